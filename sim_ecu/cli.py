@@ -1,0 +1,186 @@
+"""``sim-ecu``: the plant's command line.
+
+  sim-ecu manoeuvres                         list the manoeuvres
+  sim-ecu simulate --manoeuvre NAME --out F  run one, write a 100 Hz CSV (truth + sensor readings)
+  sim-ecu bench [--json F]                   real-time factor of the plant
+  sim-ecu vehicle                            the vehicle's parameters and derived figures
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import SimEcuError
+from .manoeuvres import PAPER_MANOEUVRES, get_manoeuvre, load_manoeuvres
+from .params import WHEELS
+from .sensors import SensorNoise
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line naming the problem, exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        sys.exit(2)
+
+
+def _out_path(text: str) -> Path:
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a directory, expected a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"directory {parent} does not exist")
+    return path
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, not {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, not {value}")
+    return value
+
+
+def _variance(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a variance must be a number, not {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"a variance must be finite and >= 0, not {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sim-ecu", description="The vehcan plant: 14-DOF vehicle with Magic "
+                     "Formula 6.1 tyres, the paper's sensor models and manoeuvres.")
+    parser.add_argument("--version", action="version", version=f"sim-ecu {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    sub.add_parser("manoeuvres", help="list the manoeuvres, one line each")
+
+    sim = sub.add_parser("simulate", help="run a manoeuvre and write a 100 Hz CSV",
+                         description="Run a manoeuvre and write one CSV row per 100 Hz sample: "
+                         "truth states, tyre forces per wheel (wheel frame), slips, and the sensor "
+                         "readings as they would go on the bus (*_m). SI units throughout.")
+    sim.add_argument("--manoeuvre", "-m", required=True, metavar="NAME",
+                     help="manoeuvre name (see 'sim-ecu manoeuvres')")
+    sim.add_argument("--seed", type=_seed, default=0, help="sensor-noise seed (default 0)")
+    sim.add_argument("--out", "-o", type=_out_path, required=True, metavar="FILE.csv",
+                     help="output CSV file")
+    sim.add_argument("--gyro-var", type=_variance, default=SensorNoise.gyro_var,
+                     help="gyro noise variance, (rad/s)^2 (default: the paper's 0.01)")
+    sim.add_argument("--accel-var", type=_variance, default=SensorNoise.accel_var,
+                     help="accelerometer noise variance, (m/s^2)^2 (default: the paper's 0.0003475)")
+    sim.add_argument("--wheel-speed-var", type=_variance, default=0.0,
+                     help="wheel-speed noise variance, (rad/s)^2 (default 0, as the paper)")
+    sim.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+
+    bench = sub.add_parser("bench", help="real-time factor of the plant on the paper's manoeuvres")
+    bench.add_argument("--json", type=_out_path, metavar="FILE", help="also write the figures as JSON")
+    bench.add_argument("--repeats", type=int, default=5, help="timed runs per manoeuvre (best counts)")
+
+    sub.add_parser("vehicle", help="print the vehicle's parameters and derived figures")
+    return parser
+
+
+def _cmd_manoeuvres() -> None:
+    table = load_manoeuvres()
+    width = max(len(n) for n in table)
+    for name, m in table.items():
+        tag = " [paper]" if name in PAPER_MANOEUVRES else ""
+        print(f"{name:<{width}}  {m.duration:5.1f} s  mu {m.mu:.1f}  +{m.payload_kg:.0f} kg  "
+              f"{m.description}{tag}")
+
+
+def _cmd_simulate(args) -> None:
+    from .simulate import simulate
+
+    m = get_manoeuvre(args.manoeuvre)
+    noise = SensorNoise(gyro_var=args.gyro_var, accel_var=args.accel_var,
+                        wheel_speed_var=args.wheel_speed_var)
+    result = simulate(m, seed=args.seed, noise=noise)
+    result.write_csv(args.out)
+    if args.quiet:
+        return
+    c = result.columns
+    print(f"{m.name}: {result.n} samples at 100 Hz ({m.duration:.1f} s), seed {args.seed} -> {args.out}")
+    print(f"  mass {c['mass'][0]:.0f} kg, mu {c['mu'][0]:.2f}; max u {c['u'].max():.2f} m/s, "
+          f"end u {c['u'][-1]:.2f} m/s, peak |ay_m| {np.abs(c['ay_m']).max():.2f} m/s^2")
+    print("  peak per wheel      " + "".join(f"{w:>8}" for w in WHEELS))
+    for label, unit in (("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("kappa", "1")):
+        vals = [np.abs(c[f"{label}_{w}"]).max() for w in WHEELS]
+        fmt = "{:8.0f}" if unit == "N" else "{:8.3f}"
+        print(f"  |{label}| ({unit})".ljust(21) + "".join(fmt.format(v) for v in vals))
+
+
+def _cmd_bench(args) -> None:
+    from .bench import realtime_factors, write_json
+
+    print(f"{'manoeuvre':<12} {'sim s':>6} {'wall ms':>8} {'x real time':>12}")
+
+    def show(name, row):
+        print(f"{name:<12} {row['simulated_s']:6.1f} {row['wall_s_best'] * 1e3:8.1f} "
+              f"{row['realtime_factor']:12.1f}", flush=True)
+
+    rows = realtime_factors(repeats=max(1, args.repeats), progress=show)
+    print("(RK4 at 1 kHz, 100 Hz truth outputs; best of the timed runs after a warm-up)")
+    if args.json:
+        write_json(rows, args.json)
+
+
+def _cmd_vehicle() -> None:
+    from .params import default_params, load_vehicle
+    from .simulate import static_corner_loads
+
+    spec = load_vehicle()
+    p = default_params()
+    loads = static_corner_loads(p)
+    print(f"{spec.name}")
+    print(f"  total mass {p.mass:.1f} kg (sprung {p.m_s:.0f}, unsprung 4 x {p.m_u:.0f})")
+    print(f"  vehicle CG: {p.a:.4f} m behind the front axle, {p.b:.4f} m ahead of the rear, "
+          f"{p.h_cg:.4f} m high; yaw inertia {p.i_z:.0f} kg m^2")
+    print("  static loads (N): " + ", ".join(f"{w} {f:.1f}" for w, f in zip(WHEELS, loads))
+          + f"; sum {loads.sum():.1f} = m g {p.mass * p.g:.1f}")
+    k_phi = (spec.spring_front * spec.track_front**2 / 2 + spec.antiroll_front
+             + spec.spring_rear * spec.track_rear**2 / 2 + spec.antiroll_rear)
+    h_ra = p.h_rc_f + (p.h_rc_r - p.h_rc_f) * p.a_s / (p.a + p.b)
+    arm = p.h_s - h_ra
+    grad = p.m_s * arm / (k_phi - p.m_s * p.g * arm) * p.g
+    print(f"  roll stiffness {k_phi / 1e3:.1f} kN m/rad, roll gradient {math.degrees(grad):.2f} deg/g")
+    t = p.tyre
+    print(f"  tyre: R0 {t.R0} m, Cz {t.CZ:.0f} N/m, relaxation lengths {t.SIGMA_KAPPA:.3f} / "
+          f"{t.SIGMA_ALPHA:.3f} m (long./lat.)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "manoeuvres":
+            _cmd_manoeuvres()
+        elif args.command == "simulate":
+            _cmd_simulate(args)
+        elif args.command == "bench":
+            _cmd_bench(args)
+        elif args.command == "vehicle":
+            _cmd_vehicle()
+    except SimEcuError as exc:
+        sys.stderr.write(f"sim-ecu: error: {exc}\n")
+        return 1
+    except KeyboardInterrupt:
+        sys.stderr.write("sim-ecu: interrupted\n")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

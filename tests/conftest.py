@@ -1,0 +1,21 @@
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from sim_ecu.manoeuvres import get_manoeuvre
+from sim_ecu.simulate import SimResult, simulate
+
+WHEELS = ("FL", "FR", "RL", "RR")
+
+
+@functools.lru_cache(maxsize=None)
+def _run(name: str, seed: int) -> SimResult:
+    return simulate(get_manoeuvre(name), seed=seed)
+
+
+@pytest.fixture(scope="session")
+def run_manoeuvre():
+    """Simulate a named manoeuvre once per session (results are immutable arrays: don't modify)."""
+    return _run

@@ -225,7 +225,8 @@ def load_tyre(path: Path | str = DEFAULT_TYRE, *, wheel_spin_inertia: float = 1.
     r0 = base["R0"]
     # Standstill: the wheel spins against the carcass spring, w_n = R sqrt(Cx/J); critical damping of
     # that mode needs c = 2 J w_n / R^2. Laterally the whole car sits on four carcass springs; damp it
-    # at zeta ~ 0.7 for a 1.7 t car (the fade-out above VXLOW makes the exact value uncritical).
+    # at zeta ~ 0.7 for a 1.7 t car. The tyre file knows no vehicle mass, so 1700 kg is fixed here;
+    # the damping only acts below VXLOW (1 m/s), where its exact value is uncritical.
     wn_x = r0 * math.sqrt(base["CX_CARCASS"] / wheel_spin_inertia)
     clow_x = 2.0 * wheel_spin_inertia * wn_x / r0**2
     clow_y = 2.0 * 0.7 * math.sqrt(base["CY_CARCASS"] * 1700.0 / 4.0)
@@ -317,15 +318,15 @@ def plant_params(spec: VehicleSpec, tyre: TyreCoeffs, *, mu: float = 1.0,
     a = (m_s * a_s + 2 * m_u * length) / mass
     b = length - a
     shift = a_s - a                                             # sprung CG ahead of vehicle CG
-    r_static = tyre.R0  # the unsprung CG is at the wheel centre, close enough for inertia and height
-    h_cg = (m_s * h_s + 4 * m_u * r_static) / mass
-    i_z = (i_z_s + m_s * shift**2
-           + 2 * m_u * (a**2 + (spec.track_front / 2) ** 2)
-           + 2 * m_u * (b**2 + (spec.track_rear / 2) ** 2))
     f_s0_f = m_s * g * b_s / (2 * length)
     f_s0_r = m_s * g * a_s / (2 * length)
     rho0_f = (f_s0_f + m_u * g) / tyre.CZ
     rho0_r = (f_s0_r + m_u * g) / tyre.CZ
+    wheel_centre = tyre.R0 - 0.5 * (rho0_f + rho0_r)   # the unsprung CGs sit at the wheel centres
+    h_cg = (m_s * h_s + 4 * m_u * wheel_centre) / mass
+    i_z = (i_z_s + m_s * shift**2
+           + 2 * m_u * (a**2 + (spec.track_front / 2) ** 2)
+           + 2 * m_u * (b**2 + (spec.track_rear / 2) ** 2))
     return PlantParams(
         g=g, mass=mass, m_s=m_s, m_u=m_u, i_x=i_x, i_y=i_y, i_z=i_z,
         a=a, b=b, a_s=a_s, b_s=b_s, h_s=h_s, h_cg=h_cg,

@@ -50,7 +50,7 @@ def initial_state(p: PlantParams, speed: float = 0.0) -> np.ndarray:
     for i in range(4):
         kappa, alpha = _zero_force_slip(loads[i], p, mirror=(i % 2 == 1))
         x[S.UX_FL + i] = kappa * p.tyre.SIGMA_KAPPA
-        x[S.UY_FL + i] = math.tan(alpha) * p.tyre.SIGMA_ALPHA
+        x[S.UY_FL + i] = alpha * p.tyre.SIGMA_ALPHA   # alpha here is MF's tan(alpha)
         r_eff = effective_rolling_radius(loads[i], speed / p.tyre.R0, p.tyre)
         x[S.OM_FL + i] = speed * (1.0 + kappa) / r_eff
     return x
@@ -94,8 +94,7 @@ def integrate(m: Manoeuvre, p: PlantParams):
     """Raw arrays (states, inputs, outputs, derivatives) at the 100 Hz samples."""
     n = int(round(m.duration / SAMPLE_S)) + 1
     steps = int(round(SAMPLE_S / STEP_S))
-    loads = static_corner_loads(p)
-    r_nominal = float(effective_rolling_radius(loads.mean(), 0.0, p.tyre))
+    r_nominal = p.tyre.R0 - 0.5 * (p.rho0_f + p.rho0_r)   # static loaded radius
     xs, us, outs, xds, n_valid = run(initial_state(p), p, n, steps, STEP_S, m.speed_table,
                                      m.steer_table, r_nominal, m.drive_front_share,
                                      m.brake_front_share)

@@ -179,3 +179,36 @@ def test_ackermann_inner_wheel_steers_more(run_manoeuvre):
     assert c["delta_FL"][k] > c["delta_FR"][k] > 0
     mean = 0.5 * (c["delta_FL"][k] + c["delta_FR"][k])
     assert mean == pytest.approx(c["delta_sw"][k] / 15.0, rel=0.01)
+
+
+def test_slip_limiter_semantics():
+    from sim_ecu.model.integrate import SLIP_BAND, SLIP_LIMIT, SLIP_SPEED, slip_limited_torque
+
+    r = 0.3
+    v = 10.0
+    assert slip_limited_torque(-500.0, v / r, v, r) == -500.0            # rolling freely: untouched
+    locked = (1.0 - SLIP_LIMIT - SLIP_BAND - 0.01) * v / r
+    assert slip_limited_torque(-500.0, locked, v, r) == 0.0             # past the band: released
+    mid = (1.0 - SLIP_LIMIT - 0.5 * SLIP_BAND) * v / r
+    assert slip_limited_torque(-500.0, mid, v, r) == pytest.approx(-250.0)
+    assert slip_limited_torque(-500.0, -1.0, 0.0, r) == 0.0             # never brakes into reverse
+    spin = (1.0 + SLIP_LIMIT + SLIP_BAND + 0.01) * v / r
+    assert slip_limited_torque(400.0, spin, v, r) == 0.0                 # traction control
+    # pulling away: slip is measured against SLIP_SPEED, so a small slip speed passes
+    assert slip_limited_torque(400.0, 0.2 / r, 0.0, r) == 400.0
+    assert SLIP_SPEED > 0
+
+
+def test_hard_stop_on_ice_keeps_wheels_turning_forward():
+    # mu 0.3 with a 6 m/s^2 demand: far past the grip; the limiter must keep every wheel near its
+    # friction peak, never spinning backwards, and the car still stops.
+    m = _custom("ice-stop", [[0, 0], [8, 15.0], [9, 15.0], [11.5, 0.0], [20, 0.0]], [], duration=20.0,
+                mu=0.3)
+    c = simulate(m).columns
+    moving = c["u"] > 3.0
+    for w in WHEELS:
+        assert c[f"omega_{w}"].min() > -0.5
+        assert np.abs(c[f"kappa_{w}"][moving]).max() < 0.3
+    assert abs(c["u"][-1]) < 0.05
+    decel = -np.gradient(c["u"], c["t"])[(c["t"] > 10.0) & moving]
+    assert decel.mean() == pytest.approx(0.3 * 9.81, rel=0.25)           # braking near the limit

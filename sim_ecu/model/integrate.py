@@ -17,6 +17,8 @@ from .rhs import evaluate
 from .state import N_INPUTS, N_OUT, N_STATES, S
 
 _U = int(S.U)
+_R = int(S.R)
+_OM = int(S.OM_FL)
 
 STEP_S = 1e-3
 SAMPLE_S = 1e-2
@@ -79,17 +81,43 @@ def steering_wheel_angle(t: float, table) -> float:
     return total
 
 
+#: Wheel-slip limiter of the motor controllers (the ABS / traction control every car has): torque
+#: is cut linearly from full at |slip| = SLIP_LIMIT to zero at SLIP_LIMIT + SLIP_BAND. The tyre's
+#: friction peak lies at |kappa| ~ 0.1-0.15, so the limiter only acts past it. Slip is measured
+#: against max(|v|, SLIP_SPEED) so that it stays quiet when pulling away from standstill.
+SLIP_LIMIT = 0.15
+SLIP_BAND = 0.10
+SLIP_SPEED = 3.0
+
+
+@njit
+def slip_limited_torque(demand, omega, v_wheel, radius):
+    """Motor torque (N m) after the slip limiter; a brake torque never drives a wheel backwards."""
+    if demand < 0.0 and omega <= 0.0:
+        return 0.0
+    slip = (omega * radius - v_wheel) / max(abs(v_wheel), SLIP_SPEED)
+    excess = (slip if demand > 0.0 else -slip) - SLIP_LIMIT
+    if excess <= 0.0:
+        return demand
+    if excess >= SLIP_BAND:
+        return 0.0
+    return demand * (1.0 - excess / SLIP_BAND)
+
+
 @njit
 def driver(t, x, p, speed_table, steer_table, r_nominal, drive_share, brake_share, u_out):
     """The test driver: feed-forward of the target acceleration plus a proportional speed loop.
 
-    It knows the car's mass, drag and rolling resistance (it is part of the scenario, not of the
-    estimator). Torque is split by axle (drive / brake share), equal left and right, and limited.
+    It knows the car's mass (plus the wheels' spin inertia, 4 J / r^2), drag and rolling
+    resistance: it is part of the scenario, not of the estimator. ``r_nominal`` is the static
+    loaded radius, the lever arm of the tyre force on the wheel. Torque is split by axle (drive /
+    brake share), equal left and right, limited, and passed through the slip limiter.
     """
     v_ref, a_ref = speed_reference(t, speed_table)
     vx = x[_U]
     resist = p.half_rho_cda * vx * abs(vx) + p.tyre.QSY1 * p.mass * p.g * math.tanh(vx / 0.5)
-    force = p.mass * (a_ref + SPEED_GAIN * (v_ref - vx)) + resist
+    inertia = p.mass + 4.0 * p.j_w / (r_nominal * r_nominal)
+    force = inertia * (a_ref + SPEED_GAIN * (v_ref - vx)) + resist
     share = drive_share if force >= 0.0 else brake_share
     total = force * r_nominal
     t_front = 0.5 * share * total
@@ -97,10 +125,11 @@ def driver(t, x, p, speed_table, steer_table, r_nominal, drive_share, brake_shar
     lim = p.t_max
     t_front = min(max(t_front, -lim), lim)
     t_rear = min(max(t_rear, -lim), lim)
-    u_out[0] = t_front
-    u_out[1] = t_front
-    u_out[2] = t_rear
-    u_out[3] = t_rear
+    yaw_rate = x[_R]
+    for i in range(4):
+        demand = t_front if i < 2 else t_rear
+        half_track = 0.5 * (p.t_f if i < 2 else p.t_r) * (1.0 if i % 2 == 0 else -1.0)
+        u_out[i] = slip_limited_torque(demand, x[_OM + i], vx - yaw_rate * half_track, r_nominal)
     u_out[4] = steering_wheel_angle(t, steer_table)
 
 

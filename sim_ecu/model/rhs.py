@@ -25,6 +25,15 @@ Modelling choices, each the usual one for a 14-DOF handling-and-ride model:
 * Aerodynamic drag 0.5 rho CdA u|u| at the CG. Tyre aligning moment is not modelled (it acts on
   the steering system, which is ideal here).
 
+Known simplifications (each small at the accelerations of the paper's manoeuvres):
+* roll and lateral motion are not solved together: the unsprung masses' lateral acceleration is
+  taken as the whole car's, which leaves ~100 kg m^2 (~11 %) out of the effective roll inertia, so
+  the roll natural frequency is ~5 % high; steady-state roll is unaffected;
+* the roll moment carries the gravity term m_s g h' sin(phi) of the CG moving about the roll axis;
+  pitch has none (no pitch centre: the body pitches about its CG);
+* the IMU sits at the vehicle CG in plan view and reads the sprung body's heave acceleration; the
+  lever-arm terms of its 0.08 m height offset from the sprung CG are neglected.
+
 ``f(x, u, p)`` is pure: it returns a new derivative vector. The integrator uses
 ``evaluate(x, u, p, xdot, out)``, which writes the derivative and the truth outputs into arrays it
 is given, so the 1 kHz loop allocates nothing.
@@ -144,11 +153,11 @@ def evaluate(x, u, p, xdot, out):
         abs_vx = abs(v_wx)
 
         kappa_t = x[_UX + i] / c.SIGMA_KAPPA
-        alpha_t = math.atan(x[_UY + i] / c.SIGMA_ALPHA)
+        tan_alpha_t = x[_UY + i] / c.SIGMA_ALPHA
         xdot[_UX + i] = -v_sx - abs_vx * kappa_t
         xdot[_UY + i] = v_wy - abs_vx * x[_UY + i] / c.SIGMA_ALPHA
 
-        fx_w, fy_w = mf_forces(fz, kappa_t, alpha_t, p.mu, c, i % 2 == 1)
+        fx_w, fy_w = mf_forces(fz, kappa_t, tan_alpha_t, p.mu, c, i % 2 == 1)
         if fz > 0.0 and abs_vx < c.VXLOW:
             fade = 1.0 - abs_vx / c.VXLOW
             fx_w -= c.CLOW_X * v_sx * fade

@@ -32,7 +32,8 @@ def mf_forces(fz: float, kappa: float, alpha: float, mu: float, c, mirror: bool)
     ----------
     fz : vertical load, N (>= 0; 0 gives no force)
     kappa : longitudinal slip ratio, 1
-    alpha : slip angle, rad (ISO: same sign as the lateral slip velocity)
+    alpha : tan of the slip angle, 1 (MF's alpha* = tan(alpha), 4.E3; ISO: same sign as the
+            lateral slip velocity). For the small angles of interest it is nearly the angle.
     mu : road friction scaling (1 = the surface the file was measured on)
     c : :class:`sim_ecu.params.TyreCoeffs`
     mirror : True for a right-side tyre
@@ -121,7 +122,7 @@ def mf_forces(fz: float, kappa: float, alpha: float, mu: float, c, mirror: bool)
 
 @njit
 def effective_rolling_radius(fz: float, omega: float, c) -> float:
-    """Effective rolling radius R_e (m) at load ``fz`` and spin ``omega`` (4.E23-type, MF 6.1).
+    """Effective rolling radius R_e (m) at load ``fz`` and spin ``omega`` (MF 6.1, Pacejka 2012 sec. 4.3.2).
 
     R_e = R_Omega - rho_Fz0 (DREFF atan(BREFF rho_d) + FREFF rho_d), with the free radius R_Omega
     growing with speed (Q_V1) and rho_d the deflection normalised by its nominal value.
@@ -136,7 +137,7 @@ def effective_rolling_radius(fz: float, omega: float, c) -> float:
 
 @njit
 def rolling_resistance_moment(fz: float, vx: float, omega: float, c) -> float:
-    """Rolling-resistance moment magnitude (N m) opposing the wheel's spin (MF 6.1 My, no Fx term).
+    """Rolling-resistance moment (N m) opposing the wheel's spin (MF 6.1 My, no Fx or camber terms).
 
     The sign is taken from the wheel's rolling speed, smoothed over +-0.5 m/s so that it vanishes
     continuously at standstill instead of chattering.
@@ -144,5 +145,6 @@ def rolling_resistance_moment(fz: float, vx: float, omega: float, c) -> float:
     if fz <= 0.0:
         return 0.0
     vr = abs(vx) / c.LONGVL
-    mag = fz * c.R0 * (c.QSY1 + c.QSY3 * vr + c.QSY4 * vr ** 4) * (fz / c.FNOMIN) ** c.QSY7
+    # MF 6.1/6.2 form: FNOMIN R0 (...) (Fz/FNOMIN)^QSY7 (the book's 4.E70 prints Fz for FNOMIN).
+    mag = c.FNOMIN * c.R0 * (c.QSY1 + c.QSY3 * vr + c.QSY4 * vr ** 4) * (fz / c.FNOMIN) ** c.QSY7
     return mag * math.tanh(omega * c.R0 / 0.5)

@@ -90,6 +90,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=5, help="timed runs per manoeuvre (best counts)")
 
     sub.add_parser("vehicle", help="print the vehicle's parameters and derived figures")
+
+    val = sub.add_parser("validate", help="closed-loop offline validation of vehcan (NRMS vs the paper)",
+                         description="Run plant -> sensors -> vehcan strategy for each manoeuvre and "
+                         "seed and score the estimates with the paper's NRMS (eq. 13).")
+    val.add_argument("--manoeuvre", "-m", default="all", metavar="all|NAME",
+                     help="'all' (the paper's three) or one manoeuvre name")
+    val.add_argument("--seeds", default="0-4", help="sensor-noise seeds, e.g. 0-4 or 0,3 (default 0-4)")
+    val.add_argument("--json", type=_out_path, required=True, metavar="FILE", help="results as JSON")
+    val.add_argument("--markdown", type=_out_path, metavar="FILE",
+                     help="also write the paper's tables with our values beside them")
+    val.add_argument("--plots", type=Path, metavar="DIR", help="also write PNG figures (seed = first)")
+    val.add_argument("--config", type=Path, metavar="FILE", help="vehcan estimator config (TOML)")
     return parser
 
 
@@ -162,6 +174,28 @@ def _cmd_vehicle() -> None:
           f"{t.SIGMA_ALPHA:.3f} m (long./lat.)")
 
 
+def _cmd_validate(args) -> None:
+    from vehcan.errors import VehcanError
+
+    from . import validate as v
+
+    names = v.ALL if args.manoeuvre == "all" else [get_manoeuvre(args.manoeuvre).name]
+    seeds = v.parse_seeds(args.seeds)
+    try:
+        doc = v.validate(names, seeds, config_path=args.config, plots=args.plots,
+                         progress=v.print_progress)
+    except VehcanError as exc:
+        raise SimEcuError(str(exc)) from None
+    v.write_json(doc, args.json)
+    table = v.markdown(doc)
+    if args.markdown:
+        try:
+            args.markdown.write_text(table + "\n")
+        except OSError as exc:
+            raise SimEcuError(f"cannot write {args.markdown}: {exc.strerror}") from None
+    print(table)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -173,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
             _cmd_bench(args)
         elif args.command == "vehicle":
             _cmd_vehicle()
+        elif args.command == "validate":
+            _cmd_validate(args)
     except SimEcuError as exc:
         sys.stderr.write(f"sim-ecu: error: {exc}\n")
         return 1

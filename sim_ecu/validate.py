@@ -1,0 +1,217 @@
+"""Offline closed-loop validation (test bench): plant -> sensor models -> vehcan strategy, scored
+with the paper's NRMS (eq. 13) against the plant's truth.
+
+This is test-bench code: it runs vehcan as the device under test. The plant itself never imports
+vehcan.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SimEcuError
+from .manoeuvres import PAPER_MANOEUVRES, get_manoeuvre
+from .params import WHEELS
+from .simulate import SimResult, simulate
+
+#: The paper's Tables 2-4: NRMS in percent and the mass percentage error.
+PAPER_TABLES = {
+    "slalom-dry": {"Fx": (4.29, 4.17, 5.2, 4.19), "Fy": (12.55, 11.15, 6.66, 7.27),
+                   "Fz": (5.9, 6.22, 7.45, 7.33), "Vx": 2.69, "mass": 0.13,
+                   "max": {"Fx": (1791, 1794, 1985, 1953), "Fy": (6727, 6993, 5979, 6018),
+                           "Fz": (9693, 9621, 8218, 8336), "Vx": 15.77}},
+    "slalom-wet": {"Fx": (4.07, 4.24, 2.09, 2.15), "Fy": (13.08, 13.43, 12.13, 13.63),
+                   "Fz": (4.01, 4.16, 7.02, 6.7), "Vx": 2.73, "mass": 1.49,
+                   "max": {"Fx": (1973, 1973, 2034, 2034), "Fy": (4079, 4011, 3083, 3065),
+                           "Fz": (8989, 8883, 6999, 7080), "Vx": 17.83}},
+    "dlc-dry": {"Fx": (3.87, 3.81, 2.14, 2.09), "Fy": (10.83, 11.96, 9.11, 6.91),
+                "Fz": (4.72, 5.1, 6.22, 6.76), "Vx": 2.12, "mass": 0.1335,
+                "max": {"Fx": (1728, 1738, 1683, 1683), "Fy": (5229, 5331, 4756, 4506),
+                        "Fz": (8955, 8740, 7167, 6926), "Vx": 15.47}},
+}
+
+
+def nrms_percent(actual: np.ndarray, estimate: np.ndarray) -> float:
+    """Paper eq. 13 in percent. A missing (NaN) estimate counts as 0, i.e. its full error."""
+    est = np.where(np.isfinite(estimate), estimate, 0.0)
+    return float(100.0 * np.sqrt(np.mean((actual - est) ** 2)) / np.max(np.abs(actual)))
+
+
+@dataclass
+class Trace:
+    """The strategy's outputs over one run, (n,) or (n, 4) arrays."""
+
+    t: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    fz: np.ndarray
+    slip: np.ndarray
+    mass: np.ndarray
+    vx: np.ndarray
+    vx_baseline: np.ndarray
+    roll: np.ndarray
+    pitch: np.ndarray
+
+
+def run_strategy(result: SimResult, config_path: Path | None = None) -> Trace:
+    from vehcan.config import load_config
+    from vehcan.estimators.strategy import Strategy
+    from vehcan.estimators.types import SensorSample
+
+    strategy = Strategy(load_config(config_path) if config_path else None)
+    c = result.columns
+    n = result.n
+    torque = np.column_stack([c[f"T_m_{w}"] for w in WHEELS])
+    omega = np.column_stack([c[f"omega_m_{w}"] for w in WHEELS])
+    accel = np.column_stack([c["ax_m"], c["ay_m"], c["az_m"]])
+    gyro = np.column_stack([c["wx_m"], c["wy_m"], c["wz_m"]])
+    out = {k: np.full((n, 4), np.nan) for k in ("fx", "fy", "fz", "slip")}
+    out.update({k: np.full(n, np.nan) for k in ("mass", "vx", "vx_baseline", "roll", "pitch")})
+    t = c["t"]
+    for k in range(n):
+        sample = SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
+                              steer_wheel_angle=float(c["delta_sw_m"][k]), accel=accel[k], gyro=gyro[k])
+        dt = float(t[k] - t[k - 1]) if k else 0.01
+        e = strategy.step(sample, dt)
+        out["fx"][k], out["fy"][k], out["fz"][k], out["slip"][k] = e.fx, e.fy, e.fz, e.slip
+        out["mass"][k], out["vx"][k], out["vx_baseline"][k] = e.mass, e.vx, e.vx_baseline
+        out["roll"][k], out["pitch"][k] = e.roll, e.pitch
+    return Trace(t=t, **out)
+
+
+def score(result: SimResult, trace: Trace) -> dict:
+    c = result.columns
+    row: dict = {"nrms_percent": {}, "max": {}}
+    for key, label in (("fx", "Fx"), ("fy", "Fy"), ("fz", "Fz")):
+        est = getattr(trace, key)
+        row["nrms_percent"][label] = {w: nrms_percent(c[f"{label}_{w}"], est[:, i])
+                                      for i, w in enumerate(WHEELS)}
+        row["max"][label] = {w: float(np.max(np.abs(c[f"{label}_{w}"]))) for w in WHEELS}
+    row["nrms_percent"]["Vx"] = nrms_percent(c["u"], trace.vx)
+    row["nrms_percent"]["Vx_baseline"] = nrms_percent(c["u"], trace.vx_baseline)
+    row["max"]["Vx"] = float(np.max(np.abs(c["u"])))
+    mass = c["mass"]
+    err = np.abs(trace.mass - mass) / mass * 100.0
+    row["mass_error_percent"] = float(err[-1])
+    bad = np.nonzero(~(err < 2.0))[0]
+    row["mass_converge_s"] = float(trace.t[bad[-1] + 1]) if len(bad) and bad[-1] + 1 < len(err) \
+        else (0.0 if not len(bad) else math.inf)
+    return row
+
+
+def _combine(rows: list[dict]) -> dict:
+    """Mean over seeds (nrms, mass error, converge time) and the worst seed's values."""
+    def over(fn, getter):
+        return fn([getter(r) for r in rows])
+
+    mean = {"nrms_percent": {}, "max": rows[0]["max"]}
+    worst = {"nrms_percent": {}}
+    for label in ("Fx", "Fy", "Fz"):
+        mean["nrms_percent"][label] = {w: over(np.mean, lambda r: r["nrms_percent"][label][w]) for w in WHEELS}
+        worst["nrms_percent"][label] = {w: over(max, lambda r: r["nrms_percent"][label][w]) for w in WHEELS}
+    for label in ("Vx", "Vx_baseline"):
+        mean["nrms_percent"][label] = over(np.mean, lambda r: r["nrms_percent"][label])
+        worst["nrms_percent"][label] = over(max, lambda r: r["nrms_percent"][label])
+    mean["mass_error_percent"] = over(np.mean, lambda r: r["mass_error_percent"])
+    mean["mass_converge_s"] = over(max, lambda r: r["mass_converge_s"])
+    worst["mass_error_percent"] = over(max, lambda r: r["mass_error_percent"])
+    mean["worst"] = {k: (float(v) if not isinstance(v, dict) else
+                         {kk: (float(vv) if not isinstance(vv, dict) else {w: float(x) for w, x in vv.items()})
+                          for kk, vv in v.items()}) for k, v in worst.items()}
+    for label in ("Fx", "Fy", "Fz"):
+        mean["nrms_percent"][label] = {w: float(x) for w, x in mean["nrms_percent"][label].items()}
+    for label in ("Vx", "Vx_baseline"):
+        mean["nrms_percent"][label] = float(mean["nrms_percent"][label])
+    mean["mass_error_percent"] = float(mean["mass_error_percent"])
+    mean["mass_converge_s"] = float(mean["mass_converge_s"])
+    return mean
+
+
+def validate(names: list[str], seeds: list[int], *, config_path: Path | None = None,
+             plots: Path | None = None, progress=None) -> dict:
+    doc = {"seeds": seeds, "manoeuvres": {}}
+    total = len(names) * len(seeds)
+    done = 0
+    t_start = time.perf_counter()
+    for name in names:
+        m = get_manoeuvre(name)
+        rows = []
+        for seed in seeds:
+            result = simulate(m, seed=seed)
+            trace = run_strategy(result, config_path)
+            rows.append(score(result, trace))
+            done += 1
+            if progress:
+                progress(done, total, name, seed, time.perf_counter() - t_start)
+            if plots is not None and seed == seeds[0]:
+                from .plots import plot_run
+                plot_run(result, trace, plots)
+        doc["manoeuvres"][name] = _combine(rows)
+    return doc
+
+
+def markdown(doc: dict) -> str:
+    lines = [f"# Offline validation: ours vs the paper (NRMS %, seeds {doc['seeds']})", ""]
+    for name, row in doc["manoeuvres"].items():
+        paper = PAPER_TABLES.get(name)
+        lines += [f"## {name}", "", "| | | FL | FR | RL | RR | N/A |", "|---|---|---|---|---|---|---|"]
+        for label in ("Fx", "Fy", "Fz"):
+            ours = row["nrms_percent"][label]
+            worst = row["worst"]["nrms_percent"][label]
+            cells = " | ".join(f"{ours[w]:.2f}" for w in WHEELS)
+            lines.append(f"| {label} | NRMS ours | {cells} | |")
+            lines.append(f"| | NRMS worst seed | {' | '.join(f'{worst[w]:.2f}' for w in WHEELS)} | |")
+            if paper:
+                lines.append(f"| | NRMS paper | {' | '.join(f'{x:.2f}' for x in paper[label])} | |")
+            peaks = " | ".join(f"{row['max'][label][w]:.0f}" for w in WHEELS)
+            lines.append(f"| | Max. ours | {peaks} | |")
+        lines.append(f"| V_x | NRMS ours (with slip) | | | | | {row['nrms_percent']['Vx']:.2f} |")
+        lines.append(f"| | NRMS ours (baseline) | | | | | {row['nrms_percent']['Vx_baseline']:.2f} |")
+        if paper:
+            lines.append(f"| | NRMS paper | | | | | {paper['Vx']:.2f} |")
+        lines.append(f"| m | PE ours (mean / worst) | | | | | {row['mass_error_percent']:.3f} / "
+                     f"{row['worst']['mass_error_percent']:.3f} |")
+        if paper:
+            lines.append(f"| | PE paper | | | | | {paper['mass']} |")
+        lines.append(f"| | converged (< 2 %) after | | | | | {row['mass_converge_s']:.2f} s |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def parse_seeds(text: str) -> list[int]:
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = part.split("-")
+                seeds.extend(range(int(lo), int(hi) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise SimEcuError(f"seeds {text!r}: expected e.g. 0-4 or 0,2,5") from None
+    if not seeds or min(seeds) < 0:
+        raise SimEcuError(f"seeds {text!r}: expected non-negative integers, e.g. 0-4")
+    return seeds
+
+
+def write_json(doc: dict, path: Path) -> None:
+    try:
+        path.write_text(json.dumps(doc, indent=2) + "\n")
+    except OSError as exc:
+        raise SimEcuError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def print_progress(done: int, total: int, name: str, seed: int, elapsed: float) -> None:
+    sys.stderr.write(f"\r[{done}/{total}] {name} seed {seed}  ({elapsed:.0f} s)")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+ALL = list(PAPER_MANOEUVRES)

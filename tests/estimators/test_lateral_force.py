@@ -1,0 +1,232 @@
+"""Lateral-force UKF against a small linear-tyre yaw-plane car written here (not the estimator's model)."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from vehcan.errors import VehcanError
+from vehcan.estimators.lateral_force import (LateralForceConfig, LateralForceEstimator,
+                                             YawPlaneGeometry)
+
+M, IZ, A, B = 1720.0, 3121.0, 1.164, 1.376      # kg, kg m^2, m, m
+CF, CR = 110e3, 105e3                           # N/rad per axle
+VX, TF, TR, H, G = 15.0, 1.5, 1.5, 0.55, 9.81   # m/s, m, m, m (CG height), m/s^2
+L = A + B
+ACCEL_VAR, GYRO_VAR = 3.475e-4, 0.01
+DT = 0.01
+
+GEOMETRY = YawPlaneGeometry(cg_to_front_axle=A, cg_to_rear_axle=B, track_front=TF, track_rear=TR,
+                            yaw_inertia=IZ, mass_nominal=M)
+
+
+def _loads(ay: float) -> np.ndarray:
+    """(4,) N: static loads plus lateral transfer (a left turn, ay > 0, loads the right wheels)."""
+    dfz = M * H * ay / ((TF + TR) / 2.0)
+    f, r = M * G * B / L / 2.0, M * G * A / L / 2.0
+    return np.array([f - dfz * B / L, f + dfz * B / L, r - dfz * A / L, r + dfz * A / L])
+
+
+def _shares(fz: np.ndarray) -> np.ndarray:
+    return fz / np.repeat([fz[0] + fz[1], fz[2] + fz[3]], 2)
+
+
+def simulate(steer, t_end: float, seed: int, rear_dfx=lambda t: 0.0) -> dict:
+    """Linear-tyre two-track car at constant speed, RK4 at 1 kHz, sampled at 100 Hz.
+
+    Axle forces from linear tyres; each split by the wheels' loads (lagged one sample: the loads
+    follow a_y); ``rear_dfx`` N adds +dfx on RR and -dfx on RL (torque vectoring).
+    """
+    rng = np.random.default_rng(seed)
+    state = {"s": np.full(4, 0.5)}
+
+    def rhs(t: float, v: np.ndarray) -> np.ndarray:
+        vy, r = v
+        d = steer(t)
+        ff = CF * (d - (vy + A * r) / VX)
+        fr = CR * (-(vy - B * r) / VX)
+        s = state["s"]
+        mz = (A * ff * math.cos(d) - B * fr + TF / 2 * (s[0] - s[1]) * ff * math.sin(d)
+              + TR * rear_dfx(t))
+        return np.array([(ff * math.cos(d) + fr) / M - r * VX, mz / IZ])
+
+    n = int(round(t_end / DT))
+    out = {k: np.zeros(n) for k in ("ay", "r", "ff", "fr", "d")}
+    out["fz"], out["fx"] = np.zeros((n, 4)), np.zeros((n, 4))
+    v, t, h = np.zeros(2), 0.0, DT / 10
+    for k in range(n):
+        for _ in range(10):
+            k1 = rhs(t, v)
+            k2 = rhs(t + h / 2, v + h / 2 * k1)
+            k3 = rhs(t + h / 2, v + h / 2 * k2)
+            k4 = rhs(t + h, v + h * k3)
+            v, t = v + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h
+        d = steer(t)
+        ff = CF * (d - (v[0] + A * v[1]) / VX)
+        fr = CR * (-(v[0] - B * v[1]) / VX)
+        ay = (ff * math.cos(d) + fr) / M
+        out["ay"][k], out["r"][k], out["ff"][k], out["fr"][k], out["d"][k] = ay, v[1], ff, fr, d
+        out["fz"][k] = _loads(ay)
+        state["s"] = _shares(out["fz"][k])
+        out["fx"][k] = [0.0, 0.0, -rear_dfx(t), rear_dfx(t)]
+    out["ay_m"] = out["ay"] + rng.normal(0.0, math.sqrt(ACCEL_VAR), n)
+    out["r_m"] = out["r"] + rng.normal(0.0, math.sqrt(GYRO_VAR), n)
+    return out
+
+
+def run(data: dict, *, est: LateralForceEstimator | None = None, bad: set[int] = frozenset(),
+        check_p: bool = False) -> dict:
+    est = est or LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=GYRO_VAR)
+    n = len(data["ay"])
+    fy, std = np.zeros((n, 4)), np.zeros((n, 4))
+    ok, nis = np.zeros((n, 4), bool), np.full(n, np.nan)
+    for k in range(n):
+        ay = math.nan if k in bad else data["ay_m"][k]
+        fy[k], std[k], ok[k] = est.step(ay=ay, yaw_rate=data["r_m"][k], vx=VX,
+                                        delta=np.array([data["d"][k]] * 2 + [0.0, 0.0]),
+                                        fx=data["fx"][k], fz=data["fz"][k], mass=M, valid=True, dt=DT)
+        nis[k] = est.nis
+        if check_p:
+            p = est.P
+            assert np.array_equal(p, p.T), f"P not symmetric at sample {k}"
+            assert np.all(np.linalg.eigvalsh(p) > 0.0), f"P not positive definite at sample {k}"
+    return {"fy": fy, "std": std, "ok": ok, "nis": nis, "est": est}
+
+
+def nrms(est: np.ndarray, true: np.ndarray) -> float:
+    """Paper eq. 13, percent."""
+    return 100.0 * float(np.sqrt(np.mean((est - true) ** 2)) / np.max(np.abs(true)))
+
+
+def slalom(t: float) -> float:
+    return 0.1 * math.sin(2.0 * math.pi * 0.5 * t)
+
+
+@pytest.fixture(scope="module")
+def slalom_run():
+    data = simulate(slalom, 10.0, seed=7)
+    return data, run(data, check_p=True)
+
+
+def test_slalom_axle_forces_track_truth(slalom_run):
+    data, res = slalom_run
+    front = res["fy"][:, 0] + res["fy"][:, 1]
+    rear = res["fy"][:, 2] + res["fy"][:, 3]
+    assert np.max(np.abs(data["ff"])) > 5000.0          # the manoeuvre is demanding
+    # Floor ~9-11 %: the axle split rests on dr/dt from a gyro of sigma 0.1 rad/s (see module doc).
+    assert nrms(front, data["ff"]) < 12.0
+    assert nrms(rear, data["fr"]) < 13.0
+    # The sum is seen directly by a_y and must be far better.
+    assert nrms(front + rear, data["ff"] + data["fr"]) < 3.0
+    assert res["ok"].all()
+
+
+def test_split_follows_fz(slalom_run):
+    data, res = slalom_run
+    fy, fz = res["fy"], data["fz"]
+    for i, j in ((0, 1), (2, 3)):
+        axle = fy[:, i] + fy[:, j]
+        np.testing.assert_allclose(fy[:, i], axle * fz[:, i] / (fz[:, i] + fz[:, j]), atol=1e-6)
+    # In a hard left turn the outer (right) front wheel carries the larger share.
+    k = int(np.argmax(data["ay"]))
+    assert fy[k, 1] > fy[k, 0] > 0.0
+
+
+def test_nis_consistent(slalom_run):
+    _, res = slalom_run
+    mean_nis = float(np.nanmean(res["nis"][100:]))
+    assert 0.5 * 2 <= mean_nis <= 2.0 * 2, mean_nis
+
+
+def test_steady_turn_converges():
+    data = simulate(lambda t: 0.03 * min(t / 0.5, 1.0), 6.0, seed=3)
+    res = run(data)
+    tail = slice(400, None)
+    front = (res["fy"][:, 0] + res["fy"][:, 1])[tail]
+    rear = (res["fy"][:, 2] + res["fy"][:, 3])[tail]
+    ff, fr = data["ff"][-1], data["fr"][-1]
+    assert abs(np.mean(front) - ff) < 0.05 * abs(ff)
+    assert abs(np.mean(rear) - fr) < 0.05 * abs(fr)
+    # The reported 1-sigma covers the actual error spread (within a factor of 3 either way).
+    err_sd = np.std(front - data["ff"][tail])
+    sd = np.mean(res["std"][tail, 0] + res["std"][tail, 1])
+    assert sd / 3.0 < err_sd < 3.0 * sd
+
+
+def test_rear_torque_vectoring_moment_sign():
+    # +600 N on RR, -600 N on RL: a left-turning moment that the estimator must attribute to Fx.
+    # A sign error shifts 2 * 900 N m / L ~ 700 N between the axles.
+    data = simulate(lambda t: 0.02, 5.0, seed=5, rear_dfx=lambda t: 600.0)
+    res = run(data)
+    rear = (res["fy"][:, 2] + res["fy"][:, 3])[300:]
+    assert abs(np.mean(rear) - data["fr"][-1]) < 150.0
+
+
+def test_nan_input_marks_invalid_and_recovers():
+    data = simulate(slalom, 6.0, seed=11)
+    bad = set(range(200, 230))
+    res = run(data, bad=bad)
+    assert np.all(np.isfinite(res["fy"])) and np.all(np.isfinite(res["std"]))
+    assert not res["ok"][200:230].any()
+    assert res["ok"][230:].all()
+    assert res["est"].resets == 0
+    # During the outage the uncertainty grows; afterwards the track is as good as without it.
+    assert res["std"][229, 0] > 2.0 * res["std"][199, 0]
+    clean = run(data)
+    front, front_clean = (r["fy"][:, 0] + r["fy"][:, 1] for r in (res, clean))
+    assert nrms(front[300:], data["ff"][300:]) < nrms(front_clean[300:], data["ff"][300:]) + 1.0
+
+
+def test_long_outage_resets_and_restarts():
+    # A tight health limit so a 4 s outage outgrows it (the default, 10 kN, takes ~14 s).
+    data = simulate(slalom, 8.0, seed=2)
+    est = LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=GYRO_VAR,
+                                config=LateralForceConfig(max_force_std=4000.0))
+    res = run(data, est=est, bad=set(range(100, 500)))
+    assert res["est"].resets == 1
+    assert np.all(np.isfinite(res["fy"]))
+    assert res["ok"][500:].all()
+
+
+def test_bad_mass_and_shapes_never_raise():
+    est = LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=GYRO_VAR)
+    fz = _loads(0.0)
+    for kwargs in ({"mass": -1.0}, {"mass": math.nan}, {"dt": math.inf}, {"fz": np.zeros(3)},
+                   {"delta": np.array([np.nan, 0, 0, 0])}, {"valid": False}):
+        args = dict(ay=0.0, yaw_rate=0.0, vx=VX, delta=np.zeros(4), fx=np.zeros(4), fz=fz,
+                    mass=M, valid=True, dt=DT) | kwargs
+        fy, std, ok = est.step(**args)
+        assert not ok.any() and np.all(np.isfinite(fy)) and np.all(np.isfinite(std))
+
+
+@pytest.mark.parametrize("field, value", [
+    ("lateral_force_rate_max", 0.0), ("yaw_moment_rate_max", -1.0), ("yaw_moment_noise", -5.0),
+    ("initial_force_std", 0.0), ("max_force_std", 1e9), ("sigma_alpha", 2.0)])
+def test_config_range_checks_name_the_field(field, value):
+    with pytest.raises(VehcanError, match=field):
+        LateralForceConfig(**{field: value})
+
+
+def test_geometry_and_noise_checks():
+    with pytest.raises(VehcanError, match="yaw_inertia"):
+        YawPlaneGeometry(cg_to_front_axle=A, cg_to_rear_axle=B, track_front=TF, track_rear=TR,
+                         yaw_inertia=-1.0, mass_nominal=M)
+    with pytest.raises(VehcanError, match="gyro_var"):
+        LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=0.0)
+
+
+def test_step_cost(capsys):
+    data = simulate(slalom, 10.0, seed=1)
+    est = LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=GYRO_VAR)
+    args = [dict(ay=data["ay_m"][k], yaw_rate=data["r_m"][k], vx=VX,
+                 delta=np.array([data["d"][k]] * 2 + [0.0, 0.0]), fx=data["fx"][k],
+                 fz=data["fz"][k], mass=M, valid=True, dt=DT) for k in range(1000)]
+    t0 = time.perf_counter()
+    for a in args:
+        est.step(**a)
+    us = (time.perf_counter() - t0) / 1000 * 1e6
+    with capsys.disabled():
+        print(f"\nlateral-force UKF step: {us:.0f} us")
+    assert us < 2000.0     # generous: a 10 ms tick shares the CPU with six other modules

@@ -1,0 +1,57 @@
+"""RLS mass estimation: recovers a known mass only while the supervisor enables it."""
+import math
+
+import numpy as np
+import pytest
+
+from vehcan.errors import VehcanError
+from vehcan.estimators.mass import MassConfig, MassEstimator
+
+
+def _estimator(nominal=1720.0):
+    return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=10.0, force_damping=1.0,
+                         accel_var=0.0003475)
+
+
+def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0):
+    rng = np.random.default_rng(seed)
+    for k in range(int(seconds * 100)):
+        t = k * 0.01
+        a = 2.0 + 1.5 * math.sin(2 * math.pi * 0.7 * t) + 0.8 * math.sin(2 * math.pi * 1.1 * t)
+        force = true_mass * a + resist + 50.0 * t          # drag / grade: slow, removed by the high-pass
+        est.step(ax=a + rng.normal(0, 0.0186), fx_total=force, speed=10.0, ay=ay, yaw_rate=0.0,
+                 steer=0.0, max_abs_slip=0.01, valid=True)
+    return est
+
+
+def test_recovers_a_known_mass_when_excited_longitudinally():
+    est = _drive(_estimator(), 1920.0)
+    assert est.mass == pytest.approx(1920.0, rel=0.005)
+    assert est.converged and est.updates > 300
+
+
+def test_frozen_while_cornering():
+    est = _drive(_estimator(), 1920.0, ay=3.0)
+    assert est.updates == 0
+    assert est.mass == 1720.0 and not est.converged
+
+
+def test_saturates_at_nominal_plus_700():
+    est = _drive(_estimator(), 3000.0)
+    assert est.mass == pytest.approx(1720.0 + 700.0)
+
+
+def test_invalid_or_nan_input_does_not_move_the_estimate():
+    est = _drive(_estimator(), 1900.0)
+    before = est.mass
+    for _ in range(100):
+        est.step(ax=math.nan, fx_total=5000.0, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
+                 max_abs_slip=0.0, valid=True)
+        est.step(ax=1.0, fx_total=9e9, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
+                 max_abs_slip=0.0, valid=False)
+    assert est.mass == before
+
+
+def test_config_checked():
+    with pytest.raises(VehcanError):
+        MassConfig(highpass_hz=2.0, lowpass_hz=1.0)

@@ -1,0 +1,199 @@
+"""Slip-ratio UKF (paper eqs. 3-6) on synthetic, kinematically consistent data with known slip."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vehcan.errors import VehcanError
+from vehcan.estimators.slip import SlipConfig, SlipEstimator, modal_friction, modal_slope
+
+R = 0.30        # m, rolling radius
+I = 1.0         # kg m^2
+FZ = 4000.0     # N per wheel
+DT = 0.01       # s
+G = 9.81
+
+
+def tyre(slip: np.ndarray, peak: float = 1.0) -> np.ndarray:
+    """'True' tyre, deliberately NOT the filter's tanh: a Magic-Formula-like curve with slope
+    B C D = 20 per unit slip at the origin and peak D (1.0 dry, 0.6 wet)."""
+    c, d = 1.65, peak
+    b = 20.0 / (c * d)
+    return d * np.sin(c * np.arctan(b * slip))
+
+
+class Drive:
+    """Straight-line run: v(t) = v0 + ax t, wheel slips lam(t) prescribed; returns the inputs the
+    filter would get, with measurement noise from a seeded generator."""
+
+    def __init__(self, v0: float, ax: float, seed: int = 1, peak: float = 1.0) -> None:
+        self.v, self.ax, self.t, self.peak = v0, ax, 0.0, peak
+        self.rng = np.random.default_rng(seed)
+
+    def sample(self, lam: np.ndarray, lam_dot: np.ndarray | None = None):
+        lam_dot = np.zeros(4) if lam_dot is None else lam_dot
+        omega = self.v * (1.0 + lam) / R
+        omega_dot = (self.ax * (1.0 + lam) + self.v * lam_dot) / R        # d/dt of eq. 2 inverted
+        torque = FZ * tyre(lam, self.peak) * R + I * omega_dot                        # eq. 5
+        noisy = dict(
+            torque=torque + self.rng.normal(0.0, 5.0, 4),
+            omega=omega + self.rng.normal(0.0, 0.01, 4),
+            omega_dot=omega_dot + self.rng.normal(0.0, 1.0, 4),
+            fz=FZ * (1.0 + self.rng.normal(0.0, 0.02, 4)),
+            ax=self.ax + self.rng.normal(0.0, math.sqrt(0.0003475)),
+            valid=np.ones(4, bool), dt=DT)
+        self.v += self.ax * DT
+        self.t += DT
+        return noisy
+
+
+def run(est: SlipEstimator, drive: Drive, lam_of_t, seconds: float):
+    out = []
+    for _ in range(int(round(seconds / DT))):
+        lam, lam_dot = lam_of_t(drive.t)
+        out.append((drive.t, lam, *est.step(**drive.sample(lam, lam_dot))))
+    return out
+
+
+def make() -> SlipEstimator:
+    return SlipEstimator(wheel_radius=R, wheel_inertia=I)
+
+
+def test_modal_curve_shape():
+    # slope 20 at the origin, odd, saturates at the nominal peak, slope falls towards the peak
+    assert modal_slope(0.0, 20.0, 1.0) == pytest.approx(20.0)
+    assert modal_friction(-0.01, 20.0, 1.0) == pytest.approx(-modal_friction(0.01, 20.0, 1.0))
+    assert modal_friction(0.01, 20.0, 1.0) == pytest.approx(0.2, rel=0.02)
+    assert 0.99 < modal_friction(0.5, 20.0, 1.0) < 1.0
+    assert modal_slope(0.05, 20.0, 1.0) < 0.5 * 20.0
+
+
+def test_recovers_constant_slip_per_wheel():
+    # driving, driving less, braking, nearly free rolling; the car accelerates at g * mean(C)
+    lam = np.array([0.02, 0.01, -0.015, 0.005])
+    drive = Drive(v0=15.0, ax=G * float(np.mean(tyre(lam))))
+    est = make()
+    out = run(est, drive, lambda t: (lam, None), 1.5)
+    for t, truth, slip, std, valid in out:
+        assert np.all(np.isfinite(slip)) and np.all(np.isfinite(std))
+        if t >= 1.0:
+            assert np.all(np.abs(slip - truth) < 0.005), (t, slip)
+            assert valid.all() and np.all(std < 0.01)
+    # the prior is lambda = 0, so a filter that ignores the torque fails wheels 0 and 2 above; and
+    # the mean error is far inside the bound (the true tyre is not the filter's modal curve)
+    late = np.array([slip - truth for t, truth, slip, _, _ in out if t >= 1.0])
+    assert np.all(np.mean(np.abs(late), axis=0) < 0.002)
+
+
+def test_tracks_a_slip_step():
+    drive = Drive(v0=15.0, ax=1.0, seed=2)
+    est = make()
+    # step of every wheel's slip at t = 1 s (the wheels jump, the observer's w_dot does not see it)
+    step = lambda t: (np.full(4, 0.005 if t < 1.0 else 0.02), None)  # noqa: E731
+    out = run(est, drive, step, 1.5)
+    before = [o for o in out if 0.8 <= o[0] < 1.0]
+    after = [o for o in out if o[0] >= 1.2]
+    assert all(np.all(np.abs(o[2] - 0.005) < 0.003) for o in before)
+    assert all(np.all(np.abs(o[2] - 0.02) < 0.003) for o in after)
+
+
+def test_wet_road_same_config():
+    # peak 0.6, same slip stiffness: at small slip the modal curve still holds (no retuning)
+    lam = np.array([0.015, 0.01, -0.01, 0.005])
+    drive = Drive(v0=15.0, ax=2.0, seed=8, peak=0.6)
+    est = make()
+    out = run(est, drive, lambda t: (lam, None), 1.5)
+    _, truth, slip, _, valid = out[-1]
+    assert valid.all() and np.all(np.abs(slip - truth) < 0.002), slip
+
+
+def test_beyond_trust_region_kinematics_carry():
+    """lambda = 0.03 with slope 20 means Fx/Fz ~ 0.55 > trust_ratio * mu_n: the update is skipped,
+    and eq. 3 driven by w_dot and a_x has to carry the slip ramp on its own."""
+    drive = Drive(v0=15.0, ax=3.0, seed=3)
+    est = make()
+
+    def ramp(t):
+        if t < 1.0:
+            return np.full(4, 0.015), np.zeros(4)
+        if t < 1.5:
+            return np.full(4, 0.015 + 0.05 * (t - 1.0)), np.full(4, 0.05)
+        return np.full(4, 0.04), np.zeros(4)
+
+    out = run(est, drive, ramp, 2.5)
+    std_trusted = out[99][3]
+    assert est.gated.all()
+    t, truth, slip, std, valid = out[-1]
+    assert np.all(np.abs(slip - 0.04) < 0.005), slip
+    assert np.all(std > std_trusted)          # honest: uncertainty grows without measurements
+
+
+def test_holds_zero_and_invalid_below_min_speed():
+    est = make()
+    drive = Drive(v0=2.0, ax=0.0, seed=4)
+    out = run(est, drive, lambda t: (np.full(4, 0.05), None), 0.5)
+    for _, _, slip, std, valid in out:
+        assert np.all(slip == 0.0) and not valid.any() and np.all(np.isfinite(std))
+
+
+def test_bad_data_marks_invalid_and_recovers():
+    lam = np.array([0.02, 0.01, -0.01, 0.015])
+    drive = Drive(v0=15.0, ax=2.0, seed=5)
+    est = make()
+    run(est, drive, lambda t: (lam, None), 1.0)
+    held = est.slip.copy()
+    for k in range(30):
+        s = drive.sample(lam)
+        s["torque"][0] = np.nan
+        s["omega"][1] = np.inf
+        s["valid"][2] = False
+        if k % 10 == 0:
+            s["ax"] = np.nan                           # the shared input: every wheel is bad
+        slip, std, valid = est.step(**s)
+        assert np.all(np.isfinite(slip)) and np.all(np.isfinite(std))
+        assert not valid[:3].any()
+        assert np.allclose(slip[:3], held[:3])         # held, not corrupted
+        assert valid[3] == (k % 10 != 0)
+    assert est.resets == 0                             # bad inputs never reached the state
+    out = run(est, drive, lambda t: (lam, None), 0.5)
+    _, truth, slip, std, valid = out[-1]
+    assert valid.all() and np.all(np.abs(slip - truth) < 0.005)
+
+
+def test_non_finite_state_resets_and_counts():
+    drive = Drive(v0=15.0, ax=0.0, seed=6)
+    est = make()
+    run(est, drive, lambda t: (np.full(4, 0.01), None), 0.3)
+    s = drive.sample(np.full(4, 0.01))
+    s["omega_dot"][0] = 1e308                          # finite input that overflows eq. 3
+    slip, std, valid = est.step(**s)
+    assert est.resets == 1 and not valid[0] and slip[0] == 0.0
+    assert np.all(np.isfinite(slip)) and np.all(np.isfinite(std)) and valid[1:].all()
+
+
+def test_loaded_radius_is_the_lever_arm():
+    # with r_l != r the torque-to-force conversion must use r_l, or the slip comes out biased
+    rl = 0.24
+    lam = np.full(4, 0.015)
+    est = SlipEstimator(wheel_radius=R, wheel_inertia=I, loaded_radius=rl)
+    drive = Drive(v0=15.0, ax=2.0, seed=7)
+    for _ in range(150):
+        s = drive.sample(lam)
+        s["torque"] = s["torque"] - FZ * tyre(lam) * (R - rl)      # torque arm is r_l, not r
+        slip, _, _ = est.step(**s)
+    assert np.all(np.abs(slip - lam) < 0.0015)   # using r instead of r_l would read 20 % less slip
+
+
+@pytest.mark.parametrize("field, value", [("trust_ratio", 2.0), ("min_speed", -1.0),
+                                          ("slip_stiffness", float("nan")),
+                                          ("peak_friction_low", 1.5), ("fz_rel_std", "5 %")])
+def test_config_range_checks_name_the_field(field, value):
+    with pytest.raises(VehcanError, match=field):
+        SlipConfig(**{field: value})
+
+
+def test_constructor_rejects_bad_geometry():
+    with pytest.raises(VehcanError, match="wheel_inertia"):
+        SlipEstimator(wheel_radius=0.3, wheel_inertia=0.0)

@@ -1,0 +1,306 @@
+"""Lateral tyre force per wheel from a UKF on the yaw-plane model (Figure 1, fourth module).
+
+Approach of Rezaeian et al. (2015) as used by Rawash et al. (2018): a bicycle-type yaw-plane model
+whose axle lateral forces are random walks, so no tyre model and no road friction enter.
+
+State (``S``):  x = [r, F_yf, F_yr]
+    r     rad/s  yaw rate (+ left, ISO 8855)
+    F_yf  N      sum of the two front wheels' lateral forces, each in its own wheel frame
+    F_yr  N      the same for the rear axle
+
+Why v_y is not a state. With random-walk forces v_y enters neither the measurements (a_y is
+sum(F_y)/m, not a function of v_y) nor the dynamics of r and the forces; it would be an unobservable
+integrator of (a_y - r v_x) whose variance grows without bound and trips the covariance health
+check, while removing it changes no force estimate. Dropping it also makes v_x unnecessary: ``step``
+accepts v_x as a known input (kept in the API for the strategy), checks that it is finite and uses
+it for nothing else. A tyre model would make v_y observable; that is exactly what the paper avoids.
+
+Inputs per step: road-wheel angles delta (4,), longitudinal forces fx (4,) in the wheel frames
+(module 1), vertical loads fz (4,) (module 3) and the mass estimate (module 5). Each axle force is
+split between its wheels in proportion to their Fz *inside* the model, so the yaw moment of the steer
+(front wheels at different angles) and of a left/right Fx difference is right. Per wheel i at
+(x_i, y_i) = (a, +t_f/2), (a, -t_f/2), (-b, +t_r/2), (-b, -t_r/2) with share s_i of its axle force:
+
+    F_y,veh,i = F_x,i sin d_i + s_i F_axle cos d_i
+    F_x,veh,i = F_x,i cos d_i - s_i F_axle sin d_i
+    m a_y     = sum_i F_y,veh,i                                   (lateral balance, = m(dv_y/dt + r v_x))
+    I_z dr/dt = sum_i x_i F_y,veh,i - y_i F_x,veh,i               (a right wheel's forward force, y < 0,
+                                                                   turns the car left)
+with I_z = yaw_inertia * mass / mass_nominal. The model is linear in x for given inputs, so forward
+Euler with the forces held over the sample (what a random walk means) is exact for r.
+
+Measurements z = [a_y, r] with R = diag(accel_var, gyro_var), the sensor noise variances.
+
+Process noise from the force bandwidth only, set on the two combinations the sensors see: the total
+lateral force F = F_yf + F_yr (observed by a_y) and the tyre yaw moment M = a F_yf - b F_yr (observed
+through the integral of r). Each is a random walk whose per-sample step is its largest rate of change
+times dt, taken as 1-sigma: Q_F = (dF/dt_max dt)^2, Q_M = (dM/dt_max dt)^2, mapped to the axles by
+F_yf = (b F + M)/L, F_yr = (a F - M)/L (so Q_axles = T Q_FM T'). Defaults: dF/dt_max = 40 kN/s
+(1720 kg x 7 m/s^2 x 2 pi 0.5 Hz in a near-limit 0.5 Hz slalom), dM/dt_max = 40 kN m/s (I_z r''
+in the same slalom, ~36 kN m/s); at 100 Hz that is a 400 N and a 400 N m step. Unmodelled yaw
+moment (Fx estimate errors, aligning moments) enters r as Q_r = (M_u dt / I_z)^2, M_u = 300 N m.
+The F -> r cross terms of continuous noise (~dt^3) are below 1e-7 (rad/s)^2 and left out.
+Observability limit: the axle split rests on dr/dt, which a gyro of variance 0.01 (rad/s)^2 gives
+only coarsely; that, not the force model, sets the floor of the per-axle error.
+
+Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
+linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
+weight moderate (W0_m = -3) instead of the -1e6 of alpha = 1e-3, which costs precision for nothing.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from ..errors import VehcanError
+
+_DT_MIN, _DT_MAX = 1e-4, 0.1     # s: the loop clamps dt; a dt outside this means lost samples
+
+
+class S(IntEnum):
+    """Named state indices."""
+    R = 0      # rad/s
+    FYF = 1    # N
+    FYR = 2    # N
+
+
+_N_X, _N_Z = 3, 2
+
+
+@dataclass(frozen=True, kw_only=True)
+class YawPlaneGeometry:
+    """Vehicle parameters of the yaw-plane model (from the vehicle config file)."""
+
+    cg_to_front_axle: float  # m (a)
+    cg_to_rear_axle: float   # m (b)
+    track_front: float       # m
+    track_rear: float        # m
+    yaw_inertia: float       # kg m^2 at the nominal mass
+    mass_nominal: float      # kg (I_z is scaled by mass / mass_nominal when a mass estimate is given)
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("cg_to_front_axle", 0.2, 5.0), ("cg_to_rear_axle", 0.2, 5.0),
+                             ("track_front", 0.5, 3.0), ("track_rear", 0.5, 3.0),
+                             ("yaw_inertia", 50.0, 1e6), ("mass_nominal", 50.0, 1e5)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and lo <= value <= hi):
+                raise VehcanError(f"YawPlaneGeometry.{name} = {value!r} is outside {lo}..{hi}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LateralForceConfig:
+    """Tuning of the lateral-force UKF: force rates and model-error levels, no manoeuvre fitting."""
+
+    lateral_force_rate_max: float = 4.0e4  # N/s, fastest change of the total lateral force (m * jerk)
+    yaw_moment_rate_max: float = 4.0e4     # N m/s, fastest change of the tyres' yaw moment (I_z * r'')
+    yaw_moment_noise: float = 300.0        # N m, 1-sigma unmodelled yaw moment (Fx errors, aligning)
+    initial_force_std: float = 3000.0      # N, 1-sigma of each axle force at (re)start
+    max_force_std: float = 1.0e4           # N, health limit: an axle-force 1-sigma above ~m g says nothing
+    sigma_alpha: float = 0.5               # 1, Merwe sigma-point spread
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("lateral_force_rate_max", 1e2, 1e7), ("yaw_moment_rate_max", 1e2, 1e7),
+                             ("yaw_moment_noise", 0.0, 1e5), ("initial_force_std", 1.0, 1e5),
+                             ("max_force_std", 1e2, 1e6), ("sigma_alpha", 1e-3, 1.0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and lo <= value <= hi):
+                raise VehcanError(f"LateralForceConfig.{name} = {value!r} is outside {lo}..{hi}")
+        if self.max_force_std <= self.initial_force_std:
+            raise VehcanError("LateralForceConfig.max_force_std must exceed initial_force_std")
+
+
+def _fx(x: np.ndarray, dt: float, *, kf: float, kr: float, m0: float, iz: float) -> np.ndarray:
+    """Process model: I_z dr/dt = kf F_yf + kr F_yr + m0; forces are random walks."""
+    out = x.copy()
+    out[S.R] = x[S.R] + dt * (kf * x[S.FYF] + kr * x[S.FYR] + m0) / iz
+    return out
+
+
+def _hx(x: np.ndarray, *, cf: float, cr: float, fy0: float, mass: float) -> np.ndarray:
+    """Measurement model: [a_y, r] with m a_y = cf F_yf + cr F_yr + fy0."""
+    return np.array([(cf * x[S.FYF] + cr * x[S.FYR] + fy0) / mass, x[S.R]])
+
+
+class LateralForceEstimator:
+    """Per-wheel lateral tyre forces from a, r and the upstream estimates. Arrays (4,), FL FR RL RR.
+
+    Parameters
+    ----------
+    geometry : yaw-plane vehicle parameters
+    accel_var : (m/s^2)^2, variance of the lateral accelerometer noise
+    gyro_var : (rad/s)^2, variance of the yaw-rate gyro noise
+    config : tuning; see the module docstring for how Q follows from it
+
+    Attributes worth reading: ``nis`` (normalised innovation squared of the last update, NaN when
+    there was none), ``resets`` (count of filter resets), ``x`` and ``P`` (copies of the state).
+    """
+
+    def __init__(self, *, geometry: YawPlaneGeometry, accel_var: float, gyro_var: float,
+                 config: LateralForceConfig = LateralForceConfig()) -> None:
+        for name, value in (("accel_var", accel_var), ("gyro_var", gyro_var)):
+            if not (isinstance(value, (int, float)) and 1e-12 < value < 1e3):
+                raise VehcanError(f"{name} = {value!r} must be a variance in 1e-12..1e3")
+        self.geometry = geometry
+        self.config = config
+        g = geometry
+        self._xw = np.array([g.cg_to_front_axle, g.cg_to_front_axle,
+                             -g.cg_to_rear_axle, -g.cg_to_rear_axle])            # m
+        self._yw = np.array([g.track_front, -g.track_front, g.track_rear, -g.track_rear]) / 2.0
+        self._R = np.diag([float(accel_var), float(gyro_var)])
+        # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
+        a, b = g.cg_to_front_axle, g.cg_to_rear_axle
+        self._to_axles = np.array([[b, 1.0], [a, -1.0]]) / (a + b)
+        points = MerweScaledSigmaPoints(_N_X, alpha=config.sigma_alpha, beta=2.0, kappa=3.0 - _N_X)
+        self._ukf = UnscentedKalmanFilter(dim_x=_N_X, dim_z=_N_Z, dt=0.01, hx=_hx, fx=_fx,
+                                          points=points)
+        self._ukf.R = self._R.copy()
+        self._ukf.x = np.zeros(_N_X)
+        self._ukf.P = np.diag([self._R[1, 1]] + [config.initial_force_std ** 2] * 2)
+        self._started = False       # the first valid sample initialises the state
+        self._shares = np.full(4, 0.5)
+        self.nis = math.nan
+        self.resets = 0
+
+    # -- state handling ---------------------------------------------------------------------------
+    @property
+    def x(self) -> np.ndarray:
+        return self._ukf.x.copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._ukf.P.copy()
+
+    def reset(self) -> None:
+        """Forget the estimate; the next valid sample restarts the filter."""
+        self._started = False
+        self._ukf.x = np.zeros(_N_X)
+        self._ukf.P = np.diag([self._R[1, 1]] + [self.config.initial_force_std ** 2] * 2)
+        self.resets += 1
+
+    def _start(self, ay: float, yaw_rate: float, mass: float) -> None:
+        """Initialise from the measurements: r from the gyro, the axle forces from m a_y split by the
+        static moment balance (b/L front, a/L rear: geometry, not a tyre model)."""
+        a, b = self.geometry.cg_to_front_axle, self.geometry.cg_to_rear_axle
+        total = mass * ay
+        self._ukf.x = np.array([yaw_rate, total * b / (a + b), total * a / (a + b)])
+        self._ukf.P = np.diag([self._R[1, 1]] + [self.config.initial_force_std ** 2] * 2)
+        self._started = True
+
+    def _healthy(self) -> bool:
+        """Finite state, symmetric positive-definite covariance, force spread below the limit."""
+        x, p = self._ukf.x, self._ukf.P
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(p))):
+            return False
+        p = 0.5 * (p + p.T)          # round-off makes P drift from symmetry; keep it exact
+        self._ukf.P = p
+        try:
+            np.linalg.cholesky(p)
+        except np.linalg.LinAlgError:
+            return False
+        return bool(max(p[S.FYF, S.FYF], p[S.FYR, S.FYR]) < self.config.max_force_std ** 2)
+
+    def _q(self, dt: float, iz: float) -> np.ndarray:
+        """Process noise per step: each random walk moves by its max rate times dt (1-sigma)."""
+        c = self.config
+        q = np.zeros((_N_X, _N_X))
+        q[S.R, S.R] = (c.yaw_moment_noise * dt / iz) ** 2
+        q_fm = np.diag([(c.lateral_force_rate_max * dt) ** 2, (c.yaw_moment_rate_max * dt) ** 2])
+        q[S.FYF:, S.FYF:] = self._to_axles @ q_fm @ self._to_axles.T
+        return q
+
+    # -- the 100 Hz step --------------------------------------------------------------------------
+    def step(self, *, ay: float, yaw_rate: float, vx: float, delta: np.ndarray, fx: np.ndarray,
+             fz: np.ndarray, mass: float, valid: bool, dt: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance one sample.
+
+        ay: m/s^2 lateral acceleration of the CG in the road frame (g sin(roll) already removed);
+        yaw_rate: rad/s measured (variance gyro_var); vx: m/s longitudinal velocity estimate — a
+        known input, only checked for finiteness (see the module docstring: with v_y out of the state
+        nothing depends on it); delta: (4,) rad road-wheel steer angles, + left; fx: (4,) N
+        longitudinal tyre forces in the wheel frames; fz: (4,) N vertical loads (left/right split);
+        mass: kg estimated vehicle mass; valid: all inputs fresh; dt: s since the last sample.
+
+        Returns (fy (4,) N in each wheel's frame, + left; fy_std (4,) N; fy_valid (4,) bool).
+        Bad data never raises: the state is held, its covariance grows by Q, the output is flagged
+        invalid (and stays finite); a covariance that outgrows ``max_force_std`` resets the filter.
+        """
+        delta = np.asarray(delta, float)
+        fx = np.asarray(fx, float)
+        fz = np.asarray(fz, float)
+        ok = (bool(valid) and delta.shape == (4,) and fx.shape == (4,) and fz.shape == (4,)
+              and all(math.isfinite(v) for v in (ay, yaw_rate, vx, mass, dt))
+              and bool(np.all(np.isfinite(delta)) and np.all(np.isfinite(fx))
+                       and np.all(np.isfinite(fz))) and mass > 0.0 and dt > 0.0)
+        dt = min(max(dt, _DT_MIN), _DT_MAX) if math.isfinite(dt) else 0.01
+        iz = self.geometry.yaw_inertia * (mass / self.geometry.mass_nominal if ok else 1.0)
+
+        if not ok:
+            if self._started:
+                # Without data the forces are as uncertain as their random walk makes them.
+                self._ukf.P = self._ukf.P + self._q(dt, iz)
+                if not self._healthy():
+                    self.reset()
+            self.nis = math.nan
+            return self._output(False)
+
+        if not self._started:
+            self._shares = self._split(fz)
+            self._start(ay, yaw_rate, mass)
+            self.nis = math.nan
+            return self._output(True)
+
+        # 1. Left/right shares of each axle force from the vertical loads.
+        s = self._split(fz)
+        self._shares = s
+        # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
+        sd, cd = np.sin(delta), np.cos(delta)
+        ay_coef = s * cd                                      # d(F_y,veh,i)/d(F_axle)
+        mz_coef = self._xw * s * cd + self._yw * s * sd       # d(M_z,i)/d(F_axle), N m / N
+        fy0 = float(np.dot(fx, sd))                           # lateral part of the Fx, N
+        m0 = float(np.dot(self._xw * fx, sd) - np.dot(self._yw * fx, cd))   # their yaw moment, N m
+        cf, cr = float(ay_coef[0] + ay_coef[1]), float(ay_coef[2] + ay_coef[3])
+        kf, kr = float(mz_coef[0] + mz_coef[1]), float(mz_coef[2] + mz_coef[3])
+        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, forces held; P- = sum W (..)(..)' + Q.
+        self._ukf.Q = self._q(dt, iz)
+        try:
+            self._ukf.predict(dt=dt, kf=kf, kr=kr, m0=m0, iz=iz)
+            # 4. Update: z = [a_y, r]; S = sum W (h - z^)(h - z^)' + R, K = P_xz S^-1,
+            #    x+ = x- + K (z - z^), P+ = P- - K S K'.
+            self._ukf.update(np.array([ay, yaw_rate]), cf=cf, cr=cr, fy0=fy0, mass=mass)
+            # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
+            self.nis = float(self._ukf.y @ self._ukf.SI @ self._ukf.y)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            self._ukf.x = np.full(_N_X, np.nan)               # let the health check reset
+        # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
+        if not self._healthy():
+            self.reset()
+            self.nis = math.nan
+            return self._output(False)
+        return self._output(True)
+
+    @staticmethod
+    def _split(fz: np.ndarray) -> np.ndarray:
+        """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
+        nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
+        load = np.maximum(fz, 0.0)
+        out = np.full(4, 0.5)
+        for i in (0, 2):
+            total = load[i] + load[i + 1]
+            if total > 1.0:
+                out[i], out[i + 1] = load[i] / total, load[i + 1] / total
+        return out
+
+    def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
+        x, p = self._ukf.x, self._ukf.P
+        axle = np.array([x[S.FYF], x[S.FYF], x[S.FYR], x[S.FYR]])
+        axle_std = np.sqrt(np.maximum([p[S.FYF, S.FYF], p[S.FYF, S.FYF],
+                                       p[S.FYR, S.FYR], p[S.FYR, S.FYR]], 0.0))
+        fy = self._shares * axle
+        fy_std = self._shares * axle_std
+        return fy, fy_std, np.full(4, bool(ok and self._started))

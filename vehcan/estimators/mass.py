@@ -1,0 +1,153 @@
+"""Vehicle mass (Figure 1, fifth module): Fathy, Kang & Stein (ACC 2008), as adopted by the paper.
+
+At increasing frequency the car's longitudinal motion is dominated by inertia (paper eq. 1):
+    m * delta_a_x = delta_F_x
+so the measured acceleration and the sum of the estimated tyre forces are passed through the *same*
+band-pass (the high-pass removes drag, rolling resistance, grade and accelerometer bias; the
+low-pass removes noise) and a scalar RLS fits m to the filtered pair.
+
+Signal details that decide the last per cent:
+* the accelerometer reads a_x - g sin(theta): body pitch (nose up by ~1 deg at 4 m/s^2) would bias
+  m by ~5 %, so a_x is corrected with the pitch observer's angle;
+* the force observer lags the true force (2nd order at its natural frequency); the acceleration
+  gets the same 2nd-order low-pass so that the two filtered signals stay in phase;
+* a supervisor updates the RLS only when the motion is predominantly longitudinal: speed above a
+  few m/s, small lateral acceleration, steering and yaw rate, no wheel slipping hard, all inputs
+  valid, and enough excitation in the band. Otherwise the estimate is frozen.
+The estimate is saturated at nominal + 700 kg as in the paper (and nominal - 300 kg below).
+
+As the paper proposes (after Rezaeian et al.), estimation runs only until the estimate has settled:
+once its 1-sigma is below ``converged_std`` and it moved less than ``settle_fraction`` over the last
+``settle_s``, it is frozen for the rest of the journey; braking and cornering data (less clean:
+brake balance, slip limiting, load transfer) then cannot pull it. A standstill longer than
+``restart_standstill_s`` (people and luggage may have changed) starts a new estimation from the
+frozen value with a fresh prior.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import VehcanError
+from ..filters.iir import SosFilter
+from ..filters.rls import ScalarRLS
+
+
+@dataclass(frozen=True, kw_only=True)
+class MassConfig:
+    highpass_hz: float = 0.3        # Hz: above the drag / grade / bias content (< 0.05 Hz)
+    lowpass_hz: float = 1.5         # Hz: below the pitch resonance (~1.5-2 Hz) and the noise
+    min_speed: float = 2.0          # m/s
+    max_lateral_accel: float = 0.5  # m/s^2
+    max_yaw_rate: float = 0.05      # rad/s
+    max_steer: float = 0.01         # rad, road-wheel
+    max_slip: float = 0.15          # 1: beyond the friction peak the wheel is no longer in the linear range
+    min_excitation: float = 0.05    # m/s^2, |band-passed a_x| below this carries no information
+    prior_std: float = 400.0        # kg, 1-sigma of the nominal mass as a prior
+    max_extra: float = 700.0        # kg above nominal (the paper's saturation)
+    max_less: float = 300.0         # kg below nominal
+    converged_std: float = 10.0     # kg, estimate's 1-sigma below which it counts as converged
+    settle_s: float = 1.0           # s: converged and moved < settle_fraction over this long -> freeze
+    settle_fraction: float = 0.002  # 1
+    restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
+    residual_inflation: float = 3.0  # the band-passed residuals are coloured: inflate the RLS sigma
+
+    def __post_init__(self) -> None:
+        if not (0.01 <= self.highpass_hz < self.lowpass_hz <= 10.0):
+            raise VehcanError("mass filter needs 0.01 <= highpass_hz < lowpass_hz <= 10 Hz")
+        for name in ("min_speed", "max_lateral_accel", "max_yaw_rate", "max_steer", "max_slip",
+                     "min_excitation", "prior_std", "max_extra", "max_less", "converged_std",
+                     "residual_inflation", "settle_s", "settle_fraction", "restart_standstill_s"):
+            if not getattr(self, name) > 0:
+                raise VehcanError(f"mass config {name} must be positive")
+
+
+class MassEstimator:
+    def __init__(self, *, mass_nominal: float, fs: float, force_bandwidth_hz: float,
+                 force_damping: float, accel_var: float, config: MassConfig = MassConfig()) -> None:
+        if not (mass_nominal > 0 and fs > 0):
+            raise VehcanError("mass estimator needs mass_nominal > 0 and fs > 0")
+        self.config = config
+        self.nominal = float(mass_nominal)
+        band = dict(fs=fs, highpass_hz=config.highpass_hz, lowpass_hz=config.lowpass_hz)
+        self._f_acc = SosFilter.design(**band)
+        self._f_force = SosFilter.design(**band)
+        self._lag = SosFilter.second_order_lowpass(fs=fs, natural_hz=force_bandwidth_hz,
+                                                   damping=force_damping)
+        # Residual variance of one update, in N^2: accelerometer noise through the band-pass
+        # (noise bandwidth ~ lowpass / (fs / 2) of the white variance) times m^2.
+        noise_var = accel_var * (config.lowpass_hz / (0.5 * fs)) * self.nominal**2
+        self._rls = ScalarRLS(theta0=self.nominal, p0=config.prior_std**2, r=noise_var)
+        self._noise_var = noise_var
+        self.enabled = False
+        self.updates = 0
+        self.frozen = False
+        self._filtering = False
+        self._history: list[float] = []
+        self._standstill_s = 0.0
+        self._fs = float(fs)
+
+    @property
+    def mass(self) -> float:
+        c = self.config
+        return min(max(self._rls.theta, self.nominal - c.max_less), self.nominal + c.max_extra)
+
+    @property
+    def std(self) -> float:
+        return math.sqrt(self._rls.P) * self.config.residual_inflation
+
+    @property
+    def converged(self) -> bool:
+        return self.std < self.config.converged_std
+
+    def _restart(self) -> None:
+        """A new journey: keep the estimate as the prior, forget the filters and the freeze."""
+        self._rls = ScalarRLS(theta0=self.mass, p0=self.config.prior_std**2, r=self._noise_var)
+        self.frozen = False
+        self._filtering = False
+        self._history.clear()
+
+    def step(self, *, ax: float, fx_total: float, speed: float, ay: float, yaw_rate: float,
+             steer: float, max_abs_slip: float, valid: bool) -> float:
+        """ax: road-frame longitudinal acceleration (pitch-corrected), m/s^2; fx_total: sum of the
+        tyre forces along the car's x axis, N; the rest feed the supervisor. Returns the mass, kg."""
+        c = self.config
+        if math.isfinite(speed) and abs(speed) < c.min_speed:
+            self._standstill_s += 1.0 / self._fs
+            if self.frozen and self._standstill_s > c.restart_standstill_s:
+                self._restart()
+        else:
+            self._standstill_s = 0.0
+        if self.frozen:
+            self.enabled = False
+            return self.mass
+        if not (valid and math.isfinite(ax) and math.isfinite(fx_total)):
+            self.enabled = False
+            return self.mass
+        if not self._filtering:
+            # Start the band-pass only once the car rolls properly, on the steady state of the first
+            # values: the launch (wheel spin-up, carcass build-up, rolling resistance setting in)
+            # and constant offsets then leave no transient in the filtered pair.
+            if speed <= c.min_speed:
+                self.enabled = False
+                return self.mass
+            self._lag.reset(ax)
+            self._f_acc.reset(ax)
+            self._f_force.reset(fx_total)
+            self._filtering = True
+        da = self._f_acc.step(self._lag.step(ax))
+        df = self._f_force.step(fx_total)
+        self.enabled = (speed > c.min_speed and abs(ay) < c.max_lateral_accel
+                        and abs(yaw_rate) < c.max_yaw_rate and abs(steer) < c.max_steer
+                        and max_abs_slip < c.max_slip and abs(da) > c.min_excitation)
+        if self.enabled:
+            self._rls.update(df, da)
+            self.updates += 1
+        self._history.append(self.mass)
+        window = int(round(c.settle_s * self._fs))
+        if len(self._history) > window:
+            del self._history[0]
+            spread = max(self._history) - min(self._history)
+            if self.converged and self.updates > window and spread < c.settle_fraction * self.mass:
+                self.frozen = True
+        return self.mass

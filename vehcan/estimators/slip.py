@@ -1,0 +1,291 @@
+"""Slip ratio per wheel: a scalar unscented Kalman filter per wheel (paper section 2.2, eqs. 2-6).
+
+State (per wheel): the slip ratio of eq. 2, lambda = (w r - v) / v, positive when driving.
+
+Process, eq. 3 discretised by forward Euler (eq. 4)::
+
+    dlambda/dt = (w_dot / w)(lambda + 1) - (v_dot / (w r))(lambda + 1)^2
+    lambda_k+1 = lambda_k + dt f(lambda_k) + w_k,     w_k ~ N(0, Q_k)
+
+with w_dot the model-based wheel acceleration of the longitudinal-force observer (never a raw
+difference of wheel speeds) and v_dot = a_x, the car's measured longitudinal acceleration, taken as
+the acceleration of every wheel centre, as the paper assumes.
+
+Measurement, eq. 6 (torque balance of the wheel, eq. 5)::
+
+    T_k = F_z C(lambda_k) r_l + I w_dot_k + v_k,      v_k ~ N(0, R_k)
+
+``C`` is a *modal* normalised friction-slip curve, with no tyre-specific coefficients::
+
+    C(lambda) = mu_n tanh(k lambda / mu_n),     C'(0) = k,   |C| < mu_n
+
+k = 20 per unit slip is a generic passenger-tyre normalised slip stiffness (C_kappa / F_z is 15-25
+for passenger tyres). The slip stiffness is nearly independent of road friction; the peak is not
+(dry ~1, wet ~0.6) and is unknown here. So the curve is trusted only at small normalised force:
+the update is skipped when |T - I w_dot| / (F_z r_l) exceeds ``trust_ratio`` mu_n, or when the slope
+C'(lambda_hat) has fallen below ``min_slope_ratio`` k, and the kinematic prediction (eq. 4) carries.
+
+Noise, from physics (all 1-sigma values are ``SlipConfig`` fields):
+
+- R = sigma_T^2 + ((fz_rel_std^2 + slope_rel_std^2) (F_z C r_l)^2) + (F_z r_l dC)^2:
+  torque noise (motor torque and the observer's I w_dot), a multiplicative error of the curve
+  (the estimated F_z, 5 %, and the unknown slip stiffness of this tyre), and the spread between the
+  dry and the wet curve, dC = |C_mu_n(lambda) - C_mu_low(lambda)|, which grows towards the peak.
+- Q = dt sigma_rw^2 + (dt (1 + lambda) / w)^2 (sigma_wdot^2 + ((1 + lambda) sigma_a / r)^2):
+  a random walk for what eq. 3 does not model, plus the eq. 3 terms driven by the noise of w_dot
+  and by the mismatch between a_x and each wheel centre's v_dot (yaw, pitch, lateral motion).
+
+Why a hand-written UKF: the state is a scalar, so the unscented transform is three sigma points and
+a few lines of `math`; filterpy's UnscentedKalmanFilter costs ~76 us per step and per wheel, which
+is 30 % of the 100 Hz budget for four wheels. The steps below follow filterpy's scaled sigma points
+(van der Merwe) with alpha = 1, beta = 2, kappa = 3 - n = 2: for n = 1 the points sit at +-sqrt(3)
+sigma (the Gauss-Hermite nodes), which samples the curvature of tanh; a tiny alpha would collapse
+the filter to an EKF.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import VehcanError
+
+# Scaled sigma points for n = 1 (van der Merwe): alpha = 1, beta = 2, kappa = 2.
+_N_PLUS_LAMBDA = 3.0                              # alpha^2 (n + kappa)
+_WM = (2.0 / 3.0, 1.0 / 6.0, 1.0 / 6.0)           # mean weights, centre first
+_WC = (2.0 / 3.0 + 2.0, 1.0 / 6.0, 1.0 / 6.0)     # covariance weights: centre + (1 - alpha^2 + beta)
+_OMEGA_FLOOR = 0.5        # rad/s: |w| is clamped to this in eq. 3 so 1/w stays bounded
+_P_FLOOR = 1e-12          # 1: variance never drops below this (keeps the sigma points distinct)
+
+
+def _check(name: str, value: float, lo: float, hi: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (lo <= value <= hi):
+        raise VehcanError(f"SlipConfig.{name} = {value!r} is outside {lo}..{hi}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SlipConfig:
+    """Tuning of the slip filter. One configuration for every manoeuvre, road and payload."""
+
+    slip_stiffness: float = 20.0        # 1/unit slip, C'(0) of the modal curve (C_kappa / F_z)
+    peak_friction_nominal: float = 1.0  # 1, asymptote mu_n of the modal curve (dry road)
+    peak_friction_low: float = 0.6      # 1, lowest road peak to allow for (wet); sets dC in R
+    trust_ratio: float = 0.5            # 1, skip the update when |T - I w_dot|/(F_z r_l) > this * mu_n
+    min_slope_ratio: float = 0.5        # 1, skip the update when C'(lambda_hat) < this * k
+    torque_noise_std: float = 10.0      # N m, motor torque noise plus the error of I w_dot
+    fz_rel_std: float = 0.05            # 1, relative error of the estimated vertical load
+    slope_rel_std: float = 0.15         # 1, relative spread of real slip stiffness around k
+    slip_rate_std: float = 0.01         # 1/sqrt(s), random-walk intensity of unmodelled slip change
+    omega_dot_std: float = 2.0          # rad/s^2, noise of the observer's wheel acceleration
+    accel_model_std: float = 0.3        # m/s^2, mismatch between a_x and a wheel centre's v_dot
+    initial_slip_std: float = 0.02      # 1, standard deviation on (re)start (slip is ~1e-3..0.1)
+    max_valid_std: float = 0.015        # 1, above this the estimate is published as invalid
+    min_speed: float = 3.0              # m/s, below |w| r = this lambda is held at 0 (eq. 2 is 0/0)
+    slip_limit: float = 0.5             # 1, the state is clipped to +-this
+    min_fz: float = 200.0               # N, below this (lift-off) the torque says nothing of slip
+    max_dt: float = 0.1                 # s, longer sample gaps are clamped to this
+
+    def __post_init__(self) -> None:
+        _check("slip_stiffness", self.slip_stiffness, 1.0, 100.0)
+        _check("peak_friction_nominal", self.peak_friction_nominal, 0.2, 2.0)
+        _check("peak_friction_low", self.peak_friction_low, 0.05, self.peak_friction_nominal)
+        _check("trust_ratio", self.trust_ratio, 0.05, 0.95)
+        _check("min_slope_ratio", self.min_slope_ratio, 0.0, 0.99)
+        _check("torque_noise_std", self.torque_noise_std, 1e-3, 1e3)
+        _check("fz_rel_std", self.fz_rel_std, 0.0, 1.0)
+        _check("slope_rel_std", self.slope_rel_std, 0.0, 1.0)
+        _check("slip_rate_std", self.slip_rate_std, 1e-6, 10.0)
+        _check("omega_dot_std", self.omega_dot_std, 0.0, 1e3)
+        _check("accel_model_std", self.accel_model_std, 0.0, 50.0)
+        _check("initial_slip_std", self.initial_slip_std, 1e-4, 1.0)
+        _check("max_valid_std", self.max_valid_std, 1e-4, 1.0)
+        _check("min_speed", self.min_speed, 0.1, 30.0)
+        _check("slip_limit", self.slip_limit, 0.05, 0.9)
+        _check("min_fz", self.min_fz, 0.0, 1e5)
+        _check("max_dt", self.max_dt, 1e-3, 1.0)
+
+
+def modal_friction(slip: float, stiffness: float, peak: float) -> float:
+    """Modal curve C(lambda) = peak tanh(stiffness lambda / peak), 1 (normalised force Fx/Fz)."""
+    return peak * math.tanh(stiffness * slip / peak)
+
+
+def modal_slope(slip: float, stiffness: float, peak: float) -> float:
+    """dC/dlambda of `modal_friction`, 1/unit slip."""
+    c = math.tanh(stiffness * slip / peak)
+    return stiffness * (1.0 - c * c)
+
+
+class SlipEstimator:
+    """Four independent scalar UKFs on the slip ratio (eqs. 3-6). Arrays (4,), order FL FR RL RR.
+
+    Parameters
+    ----------
+    wheel_radius : m, dynamic rolling radius r of eq. 2 (ground speed of a free-rolling wheel / w)
+    wheel_inertia : kg m^2, spin inertia I of wheel + rotor (eq. 5)
+    config : tuning, see `SlipConfig`
+    loaded_radius : m, lever arm r_l of the tyre force in eq. 6; defaults to ``wheel_radius``
+    """
+
+    def __init__(self, *, wheel_radius: float, wheel_inertia: float,
+                 config: SlipConfig = SlipConfig(), loaded_radius: float | None = None) -> None:
+        for name, value in (("wheel_radius", wheel_radius), ("wheel_inertia", wheel_inertia)):
+            if not (isinstance(value, (int, float)) and 0.0 < value < 100.0):
+                raise VehcanError(f"{name} = {value!r} must be a positive number (SI units)")
+        lever = wheel_radius if loaded_radius is None else loaded_radius
+        if not (isinstance(lever, (int, float)) and 0.0 < lever < 100.0):
+            raise VehcanError(f"loaded_radius = {loaded_radius!r} must be a positive number (m)")
+        self.radius = float(wheel_radius)
+        self.lever = float(lever)
+        self.inertia = float(wheel_inertia)
+        self.config = config
+        self._p0 = config.initial_slip_std ** 2
+        self.slip = np.zeros(4)                   # 1, lambda_hat
+        self.var = np.full(4, self._p0)           # 1, P
+        self.valid = np.zeros(4, dtype=bool)
+        self.gated = np.zeros(4, dtype=bool)      # True where the last update was skipped (near peak)
+        self.nis = np.zeros(4)                    # normalised innovation squared of the last update
+        self.resets = 0                           # count of non-finite / degenerate filter states
+
+    def reset(self, wheel: int | None = None) -> None:
+        """Restart one wheel (or all) from lambda = 0 with the initial variance."""
+        idx = range(4) if wheel is None else (wheel,)
+        for i in idx:
+            self.slip[i], self.var[i], self.valid[i] = 0.0, self._p0, False
+
+    # -- the model ---------------------------------------------------------------------------------
+    def _fx(self, lam: float, omega: float, omega_dot: float, ax: float, dt: float) -> float:
+        """Eq. 4: forward Euler of eq. 3. ``omega`` already clamped away from 0."""
+        s = lam + 1.0
+        return lam + dt * (omega_dot / omega * s - ax / (omega * self.radius) * s * s)
+
+    def _hx(self, lam: float, sign: float, fz: float, omega_dot: float) -> float:
+        """Eq. 6 without noise: wheel torque, N m. ``sign`` = sign(w): reversing, lambda > 0 brakes."""
+        c = self.config
+        return fz * sign * modal_friction(lam, c.slip_stiffness, c.peak_friction_nominal) * self.lever \
+            + self.inertia * omega_dot
+
+    def _q(self, lam: float, omega: float, dt: float) -> float:
+        c = self.config
+        g = dt * (1.0 + lam) / abs(omega)
+        accel = (1.0 + lam) * c.accel_model_std / self.radius
+        return dt * c.slip_rate_std ** 2 + g * g * (c.omega_dot_std ** 2 + accel * accel)
+
+    def _r(self, f_norm: float, fz: float) -> float:
+        """R of eq. 6, N^2 m^2, at the slip where the nominal curve gives the measured normalised force
+        ``f_norm`` = |T - I w_dot| / (F_z r_l): the measurement, not the (possibly poor) prior, says
+        how far up the curve the tyre is."""
+        c = self.config
+        mu = c.peak_friction_nominal
+        lam = mu / c.slip_stiffness * math.atanh(min(f_norm / mu, 0.99))
+        cn = modal_friction(lam, c.slip_stiffness, c.peak_friction_nominal)
+        spread = cn - modal_friction(lam, c.slip_stiffness, c.peak_friction_low)
+        arm = fz * self.lever
+        rel = c.fz_rel_std ** 2 + c.slope_rel_std ** 2
+        # products, not ** 2: Python floats raise OverflowError on ** but give inf on *
+        return c.torque_noise_std ** 2 + rel * (arm * cn) * (arm * cn) + (arm * spread) * (arm * spread)
+
+    # -- one wheel, one sample ---------------------------------------------------------------------
+    def _step_wheel(self, i: int, torque: float, omega: float, omega_dot: float, fz: float,
+                    ax: float, dt: float) -> bool:
+        """Steps 1-6 of the UKF for wheel ``i``; False if the result was not finite (state untouched)."""
+        c = self.config
+        m, p = float(self.slip[i]), float(self.var[i])
+        sign = 1.0 if omega >= 0.0 else -1.0
+        w = sign * max(abs(omega), _OMEGA_FLOOR)   # eq. 3 divides by w
+
+        # 1. Sigma points of the prior, propagated through eq. 4; P- = sum Wc (chi - m-)^2 + Q.
+        s = math.sqrt(_N_PLUS_LAMBDA * p)
+        chi = (self._fx(m, w, omega_dot, ax, dt), self._fx(m + s, w, omega_dot, ax, dt),
+               self._fx(m - s, w, omega_dot, ax, dt))
+        m = sum(wm * x for wm, x in zip(_WM, chi))
+        p = sum(wc * (x - m) * (x - m) for wc, x in zip(_WC, chi)) + self._q(m, w, dt)
+        if not (math.isfinite(m) and math.isfinite(p)):
+            return False
+        m = min(max(m, -c.slip_limit), c.slip_limit)
+
+        # 2. Trust gate: the modal curve says nothing near the (unknown) peak, nor at lift-off.
+        f_norm = abs(torque - self.inertia * omega_dot) / max(fz * self.lever, 1e-9)
+        slope = modal_slope(m, c.slip_stiffness, c.peak_friction_nominal)
+        self.gated[i] = (fz < c.min_fz or f_norm > c.trust_ratio * c.peak_friction_nominal
+                         or slope < c.min_slope_ratio * c.slip_stiffness)
+        if not self.gated[i]:
+            # 3. Redraw sigma points from the prediction and push them through eq. 6.
+            s = math.sqrt(_N_PLUS_LAMBDA * p)
+            chi = (m, m + s, m - s)
+            ys = tuple(self._hx(x, sign, fz, omega_dot) for x in chi)
+            y = sum(wm * v for wm, v in zip(_WM, ys))
+            # 4. Innovation covariance S = sum Wc (Y - y)^2 + R, cross covariance Pxy.
+            pyy = sum(wc * (v - y) * (v - y) for wc, v in zip(_WC, ys)) + self._r(f_norm, fz)
+            pxy = sum(wc * (x - m) * (v - y) for wc, x, v in zip(_WC, chi, ys))
+            # 5. Gain and correction: K = Pxy / S, m+ = m- + K (T - y), P+ = P- - K^2 S.
+            k = pxy / pyy
+            innov = torque - y
+            m += k * innov
+            p -= k * k * pyy
+            self.nis[i] = innov * innov / pyy
+        # 6. Health: a NaN never enters the state (checked before clipping, which would hide it).
+        if not (math.isfinite(m) and math.isfinite(p)):
+            return False
+        m = min(max(m, -c.slip_limit), c.slip_limit)
+        p = min(max(p, _P_FLOOR), self._p0)   # a gated filter's variance grows, but not past P0
+        self.slip[i], self.var[i] = m, p
+        self.valid[i] = p <= c.max_valid_std ** 2
+        return True
+
+    def step(self, torque: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, fz: np.ndarray,
+             ax: float, valid: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance all four filters by one sample.
+
+        torque (4,) N m, applied wheel torque (+ drives forward); omega (4,) rad/s measured wheel
+        spin; omega_dot (4,) rad/s^2 model-based wheel acceleration from the longitudinal-force
+        observer (NOT a raw difference); fz (4,) N estimated vertical loads; ax float m/s^2,
+        longitudinal acceleration of the car (used as v_dot of each wheel centre, eq. 3);
+        valid (4,) bool, inputs usable per wheel; dt s, time since the previous sample.
+
+        Returns (slip (4,) 1, slip_std (4,) 1, slip_valid (4,) bool), copies. Never raises on data:
+        a wheel with missing or non-finite inputs holds its slip, its variance grows by the random
+        walk dt sigma_rw^2 (capped at the initial variance), and it is flagged invalid. Below ``min_speed`` a wheel holds
+        lambda = 0 with the initial variance and is flagged invalid.
+        """
+        c = self.config
+        try:
+            arrays = [np.asarray(a, float).reshape(-1) for a in (torque, omega, omega_dot, fz)]
+            ok_in = np.asarray(valid, bool).reshape(-1)
+        except (TypeError, ValueError):
+            arrays, ok_in = [], np.zeros(0, bool)
+        if len(arrays) != 4 or any(a.shape != (4,) for a in arrays) or ok_in.shape != (4,):
+            ok_in = np.zeros(4, bool)   # malformed input is bad data, not a crash
+            arrays = [np.zeros(4)] * 4
+        t, w, wd, f = arrays
+        try:
+            ax_f, dt_f = float(ax), float(dt)
+        except (TypeError, ValueError):
+            ax_f, dt_f = math.nan, math.nan
+        common = math.isfinite(ax_f) and math.isfinite(dt_f) and dt_f > 0.0
+        dt_f = min(dt_f, c.max_dt) if common else 0.0
+        for i in range(4):
+            wheel_ok = (common and bool(ok_in[i]) and math.isfinite(t[i]) and math.isfinite(w[i])
+                        and math.isfinite(wd[i]) and math.isfinite(f[i]))
+            if not wheel_ok:
+                # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
+                if dt_f > 0.0:
+                    self.var[i] = min(self.var[i] + dt_f * c.slip_rate_std ** 2, self._p0)
+                self.valid[i] = False
+                self.gated[i] = True
+                continue
+            if abs(w[i]) * self.radius < c.min_speed:
+                # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later.
+                self.reset(i)
+                self.gated[i] = True
+                continue
+            try:
+                healthy = self._step_wheel(i, float(t[i]), float(w[i]), float(wd[i]), float(f[i]),
+                                           ax_f, dt_f)
+            except (OverflowError, ValueError, ZeroDivisionError):   # extreme but finite inputs
+                healthy = False
+            if not healthy:
+                self.reset(i)     # restart the wheel from lambda = 0 and count it
+                self.resets += 1
+        return self.slip.copy(), np.sqrt(self.var), self.valid.copy()

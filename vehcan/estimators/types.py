@@ -1,0 +1,65 @@
+"""The estimator's typed boundary: what comes in from the bus and what goes out.
+
+Arrays of per-wheel values are (4,) float64, order FL FR RL RR. SI units throughout.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _wheels(value: float = np.nan) -> np.ndarray:
+    return np.full(4, value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorSample:
+    """One 100 Hz sample of the sensors the paper's strategy uses (its Table 1).
+
+    A signal whose ``*_valid`` flag is False (timed out, failed its CRC, implausible) must not be used;
+    its value may be anything, NaN included.
+    """
+
+    t: float                          # s, sample time
+    torque: np.ndarray                # (4,) N m, motor torque, + drives forward
+    omega: np.ndarray                 # (4,) rad/s, wheel spin
+    steer_wheel_angle: float          # rad, + turns left
+    accel: np.ndarray                 # (3,) m/s^2, specific force a_x, a_y, a_z (a_z = +g at rest)
+    gyro: np.ndarray                  # (3,) rad/s, roll, pitch, yaw rate (body axes)
+    torque_valid: np.ndarray = field(default_factory=lambda: np.ones(4, bool))
+    omega_valid: np.ndarray = field(default_factory=lambda: np.ones(4, bool))
+    steer_valid: bool = True
+    accel_valid: bool = True
+    gyro_valid: bool = True
+
+
+@dataclass(kw_only=True)
+class Estimates:
+    """Outputs of one strategy step. A quantity whose flag is False must not be used (NaN or held)."""
+
+    t: float = np.nan
+    fx: np.ndarray = field(default_factory=_wheels)          # N, along the wheel heading
+    fy: np.ndarray = field(default_factory=_wheels)          # N, across the wheel heading, + left
+    fz: np.ndarray = field(default_factory=_wheels)          # N
+    slip: np.ndarray = field(default_factory=_wheels)        # 1, slip ratio (paper eq. 2)
+    mass: float = np.nan                                     # kg
+    vx: float = np.nan                                       # m/s, slip-aware (the paper's)
+    vx_baseline: float = np.nan                              # m/s, wheel speeds only (Rezaeian)
+    roll: float = np.nan                                     # rad, body roll relative to the road
+    pitch: float = np.nan                                    # rad, body pitch relative to the road
+    fx_valid: np.ndarray = field(default_factory=lambda: np.zeros(4, bool))
+    fy_valid: np.ndarray = field(default_factory=lambda: np.zeros(4, bool))
+    fz_valid: np.ndarray = field(default_factory=lambda: np.zeros(4, bool))
+    slip_valid: np.ndarray = field(default_factory=lambda: np.zeros(4, bool))
+    mass_valid: bool = False
+    vx_valid: bool = False
+    vx_baseline_valid: bool = False
+    roll_valid: bool = False
+    pitch_valid: bool = False
+    fy_std: np.ndarray = field(default_factory=_wheels)      # N, 1-sigma where the filter has one
+    slip_std: np.ndarray = field(default_factory=_wheels)
+    mass_std: float = np.nan                                 # kg
+    roll_std: float = np.nan                                 # rad
+    pitch_std: float = np.nan                                # rad
+    mass_converged: bool = False                             # the supervisor has frozen the estimate

@@ -14,10 +14,12 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The main job on a zero-setup default: the paper's dry slalom through the plant, CSV in out/.
+# The main job on a zero-setup default: the paper's dry slalom, plant -> sensors -> vehcan's
+# estimators in closed loop, scored against the paper; table, JSON and figures in out/.
 demo: $(STAMP)
 	@mkdir -p out
-	$(BIN)/sim-ecu simulate --manoeuvre slalom-dry --seed 0 --out out/slalom-dry.csv
+	$(BIN)/sim-ecu validate --manoeuvre slalom-dry --seeds 0 --json out/validate.json \
+	    --markdown out/validate.md --plots out/plots
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -102,6 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also write the paper's tables with our values beside them")
     val.add_argument("--plots", type=Path, metavar="DIR", help="also write PNG figures (seed = first)")
     val.add_argument("--config", type=Path, metavar="FILE", help="vehcan estimator config (TOML)")
+    val.add_argument("--gyro-var", type=_variance, default=SensorNoise.gyro_var,
+                     help="gyro noise variance, (rad/s)^2 (default: the paper's 0.01)")
+    val.add_argument("--accel-var", type=_variance, default=SensorNoise.accel_var,
+                     help="accelerometer noise variance, (m/s^2)^2 (default: the paper's 0.0003475)")
+    val.add_argument("--wheel-speed-var", type=_variance, default=0.0,
+                     help="wheel-speed noise variance, (rad/s)^2 (default 0, as the paper)")
+    val.add_argument("--torque-var", type=_variance, default=0.0,
+                     help="motor-torque noise variance, (N m)^2 (default 0, as the paper)")
     return parser
 
 
@@ -182,8 +190,10 @@ def _cmd_validate(args) -> None:
     names = v.ALL if args.manoeuvre == "all" else [get_manoeuvre(args.manoeuvre).name]
     seeds = v.parse_seeds(args.seeds)
     try:
+        noise = SensorNoise(gyro_var=args.gyro_var, accel_var=args.accel_var,
+                            wheel_speed_var=args.wheel_speed_var, torque_var=args.torque_var)
         doc = v.validate(names, seeds, config_path=args.config, plots=args.plots,
-                         progress=v.print_progress)
+                         progress=v.print_progress, noise=noise)
     except VehcanError as exc:
         raise SimEcuError(str(exc)) from None
     v.write_json(doc, args.json)

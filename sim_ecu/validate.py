@@ -18,6 +18,7 @@ import numpy as np
 from .errors import SimEcuError
 from .manoeuvres import PAPER_MANOEUVRES, get_manoeuvre
 from .params import WHEELS
+from .sensors import SensorNoise
 from .simulate import SimResult, simulate
 
 #: The paper's Tables 2-4: NRMS in percent and the mass percentage error.
@@ -134,8 +135,10 @@ def _combine(rows: list[dict]) -> dict:
 
 
 def validate(names: list[str], seeds: list[int], *, config_path: Path | None = None,
-             plots: Path | None = None, progress=None) -> dict:
-    doc = {"seeds": seeds, "manoeuvres": {}}
+             plots: Path | None = None, progress=None, noise: SensorNoise = SensorNoise()) -> dict:
+    doc = {"seeds": seeds, "noise": {"gyro_var": noise.gyro_var, "accel_var": noise.accel_var,
+                                     "wheel_speed_var": noise.wheel_speed_var,
+                                     "torque_var": noise.torque_var}, "manoeuvres": {}}
     total = len(names) * len(seeds)
     done = 0
     t_start = time.perf_counter()
@@ -143,7 +146,7 @@ def validate(names: list[str], seeds: list[int], *, config_path: Path | None = N
         m = get_manoeuvre(name)
         rows = []
         for seed in seeds:
-            result = simulate(m, seed=seed)
+            result = simulate(m, seed=seed, noise=noise)
             trace = run_strategy(result, config_path)
             rows.append(score(result, trace))
             done += 1

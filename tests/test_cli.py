@@ -81,3 +81,21 @@ def test_vehcan_entry_point_reports_its_version():
     res = subprocess.run([sys.executable, "-m", "vehcan.cli", "--version"], capture_output=True,
                          text=True, timeout=60)
     assert res.returncode == 0 and res.stdout.startswith("vehcan ")
+
+
+def test_validate_writes_the_paper_shaped_json(tmp_path):
+    out, md = tmp_path / "r.json", tmp_path / "r.md"
+    res = run("validate", "--manoeuvre", "dlc-dry", "--seeds", "0", "--json", str(out),
+              "--markdown", str(md))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(out.read_text())
+    assert doc["seeds"] == [0]
+    row = doc["manoeuvres"]["dlc-dry"]
+    for force in ("Fx", "Fy", "Fz"):
+        assert set(row["nrms_percent"][force]) == {"FL", "FR", "RL", "RR"}
+        assert set(row["worst"]["nrms_percent"][force]) == {"FL", "FR", "RL", "RR"}
+        assert set(row["max"][force]) == {"FL", "FR", "RL", "RR"}
+    for key in ("Vx", "Vx_baseline"):
+        assert row["nrms_percent"][key] > 0
+    assert {"mass_error_percent", "mass_converge_s"} <= set(row)
+    assert "NRMS paper" in md.read_text()

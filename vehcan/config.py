@@ -78,9 +78,16 @@ class VehicleConfig:
         return (0.5 * self.spring_front * self.track_front**2 + self.antiroll_front,
                 0.5 * self.spring_rear * self.track_rear**2 + self.antiroll_rear)
 
+    def _series_damping_factor(self, spring: float) -> float:
+        """A damper across the suspension spring, in series with the tyre: at body frequencies
+        (far below wheel hop) its effect on the body is reduced by (k_t / (k_s + k_t))^2."""
+        k_t = self.tyre_vertical_stiffness
+        return (k_t / (spring + k_t)) ** 2
+
     def roll_damping(self) -> tuple[float, float]:
-        return (0.5 * self.damper_front * self.track_front**2,
-                0.5 * self.damper_rear * self.track_rear**2)
+        """(front, rear) roll damping of the body relative to the road, N m s/rad."""
+        return (0.5 * self.damper_front * self.track_front**2 * self._series_damping_factor(self.spring_front),
+                0.5 * self.damper_rear * self.track_rear**2 * self._series_damping_factor(self.spring_rear))
 
     def roll_stiffness_to_road(self) -> float:
         """N m/rad: each axle's suspension in series with its tyres (the body rolls against both)."""
@@ -100,7 +107,8 @@ class VehicleConfig:
     def pitch_damping(self) -> float:
         a_s = self.sprung_cg_to_front_axle
         b_s = self.wheelbase - a_s
-        return 2.0 * (self.damper_front * a_s**2 + self.damper_rear * b_s**2)
+        return 2.0 * (self.damper_front * a_s**2 * self._series_damping_factor(self.spring_front)
+                      + self.damper_rear * b_s**2 * self._series_damping_factor(self.spring_rear))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -46,9 +46,11 @@ def test_tracks_a_ramping_force_with_small_lag():
     data = _wheel(lambda t: 500.0 + 1000.0 * t, lambda t: 300.0 + 250.0 * t)
     est, _ = _run(data)
     late = data[:, 0] > 1.0
-    # steady ramp-tracking lag of a 2nd-order loop: 2 zeta / w_n * slope = 2/(20 pi) * 1000 = 32 N
+    # steady ramp-tracking lag of a 2nd-order loop: 2 zeta / w_n * slope (16 N at 20 Hz, 1000 N/s)
+    cfg = ForceObserverConfig()
+    lag = 2.0 * cfg.damping_ratio / (2 * math.pi * cfg.natural_frequency_hz) * 1000.0
     err = data[late, 3] - est[late]
-    assert np.all(np.abs(err - 2.0 / (2 * math.pi * 10.0) * 1000.0) < 8.0)
+    assert np.all(np.abs(err - lag) < 2.0)
 
 
 def test_nan_input_marks_the_wheel_invalid_and_recovers():

@@ -4,22 +4,27 @@ import math
 import numpy as np
 import pytest
 
+from vehcan.filters.iir import FohSecondOrder
+
 from vehcan.errors import VehcanError
 from vehcan.estimators.mass import MassConfig, MassEstimator
 
 
 def _estimator(nominal=1720.0):
-    return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=10.0, force_damping=1.0,
+    return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=20.0, force_damping=1.0,
                          accel_var=0.0003475)
 
 
 def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0):
+    """Longitudinal excitation; the force arrives through the force observer's lag (20 Hz)."""
     rng = np.random.default_rng(seed)
+    observer_lag = FohSecondOrder(fs=100.0, natural_hz=20.0, damping=1.0)
     for k in range(int(seconds * 100)):
         t = k * 0.01
         a = 2.0 + 1.5 * math.sin(2 * math.pi * 0.7 * t) + 0.8 * math.sin(2 * math.pi * 1.1 * t)
         force = true_mass * a + resist + 50.0 * t          # drag / grade: slow, removed by the high-pass
-        est.step(ax=a + rng.normal(0, 0.0186), fx_total=force, speed=10.0, ay=ay, yaw_rate=0.0,
+        est.step(ax=a + rng.normal(0, 0.0186), fx_total=observer_lag.step(force), speed=10.0,
+                 ay=ay, yaw_rate=0.0,
                  steer=0.0, max_abs_slip=0.01, valid=True)
     return est
 

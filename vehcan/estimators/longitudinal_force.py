@@ -30,10 +30,15 @@ from ..errors import VehcanError
 
 @dataclass(frozen=True, kw_only=True)
 class ForceObserverConfig:
-    """Tuning of the observer. Bandwidth: the 10 Hz default follows tyre-force content up to a few
-    Hz with little lag while keeping the 100 Hz sampling far from the observer's poles."""
+    """Tuning of the observer.
 
-    natural_frequency_hz: float = 10.0   # Hz
+    Bandwidth: the force has steps wherever the motor torque steps (launch, brake onset), and the
+    observer's lag is the whole error there, so w_n is set as high as the sampling and the wheel-
+    speed noise allow: 20 Hz is 0.4 x Nyquist at 100 Hz (the first-order-hold discretisation is
+    exact, so no stability margin is lost), and with 0.01 rad/s wheel-speed noise plus 2 N m torque
+    noise the offline NRMS moves by < 0.05 points. zeta = 1: no overshoot on torque steps."""
+
+    natural_frequency_hz: float = 20.0   # Hz
     damping_ratio: float = 1.0           # 1
 
     def __post_init__(self) -> None:

@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import VehcanError
-from ..filters.iir import SosFilter
+from ..filters.iir import FohSecondOrder, SosFilter
 from ..filters.rls import ScalarRLS
 
 
@@ -43,12 +43,20 @@ class MassConfig:
     max_steer: float = 0.01         # rad, road-wheel
     max_slip: float = 0.15          # 1: beyond the friction peak the wheel is no longer in the linear range
     min_excitation: float = 0.05    # m/s^2, |band-passed a_x| below this carries no information
+    gate_filter_hz: float = 1.0     # Hz: low-pass on yaw rate and a_y before the gates; the gyro's
+                                    # 0.1 rad/s noise would otherwise trip a 0.05 rad/s gate at random
     prior_std: float = 400.0        # kg, 1-sigma of the nominal mass as a prior
+    # s, RLS forgetting time constant (lambda = 1 - 1/(fs memory)). The regression's inputs depend
+    # on the estimate itself (loaded radius from the vertical loads, roll gain), so data taken while
+    # the estimate was far off is biased; forgetting over ~the high-pass time constant (1/(2 pi
+    # 0.3 Hz) = 0.5 s, x2) lets each acceleration event count whole while early data fades.
+    memory_s: float = 1.0
     max_extra: float = 700.0        # kg above nominal (the paper's saturation)
     max_less: float = 300.0         # kg below nominal
     converged_std: float = 10.0     # kg, estimate's 1-sigma below which it counts as converged
     settle_s: float = 1.0           # s: converged and moved < settle_fraction over this long -> freeze
     settle_fraction: float = 0.002  # 1
+    min_updates_s: float = 2.0      # s of updates before a freeze is allowed
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
     residual_inflation: float = 3.0  # the band-passed residuals are coloured: inflate the RLS sigma
 
@@ -57,7 +65,8 @@ class MassConfig:
             raise VehcanError("mass filter needs 0.01 <= highpass_hz < lowpass_hz <= 10 Hz")
         for name in ("min_speed", "max_lateral_accel", "max_yaw_rate", "max_steer", "max_slip",
                      "min_excitation", "prior_std", "max_extra", "max_less", "converged_std",
-                     "residual_inflation", "settle_s", "settle_fraction", "restart_standstill_s"):
+                     "residual_inflation", "settle_s", "settle_fraction", "restart_standstill_s",
+                     "gate_filter_hz", "memory_s", "min_updates_s"):
             if not getattr(self, name) > 0:
                 raise VehcanError(f"mass config {name} must be positive")
 
@@ -72,12 +81,13 @@ class MassEstimator:
         band = dict(fs=fs, highpass_hz=config.highpass_hz, lowpass_hz=config.lowpass_hz)
         self._f_acc = SosFilter.design(**band)
         self._f_force = SosFilter.design(**band)
-        self._lag = SosFilter.second_order_lowpass(fs=fs, natural_hz=force_bandwidth_hz,
-                                                   damping=force_damping)
+        self._lag = FohSecondOrder(fs=fs, natural_hz=force_bandwidth_hz, damping=force_damping)
         # Residual variance of one update, in N^2: accelerometer noise through the band-pass
         # (noise bandwidth ~ lowpass / (fs / 2) of the white variance) times m^2.
         noise_var = accel_var * (config.lowpass_hz / (0.5 * fs)) * self.nominal**2
-        self._rls = ScalarRLS(theta0=self.nominal, p0=config.prior_std**2, r=noise_var)
+        self._forgetting = 1.0 - 1.0 / (fs * config.memory_s)
+        self._rls = ScalarRLS(theta0=self.nominal, p0=config.prior_std**2, r=noise_var,
+                              forgetting=self._forgetting)
         self._noise_var = noise_var
         self.enabled = False
         self.updates = 0
@@ -86,6 +96,9 @@ class MassEstimator:
         self._history: list[float] = []
         self._standstill_s = 0.0
         self._fs = float(fs)
+        self._gate_alpha = 1.0 - math.exp(-2.0 * math.pi * config.gate_filter_hz / fs)
+        self._yaw_lp = 0.0
+        self._ay_lp = 0.0
 
     @property
     def mass(self) -> float:
@@ -102,7 +115,8 @@ class MassEstimator:
 
     def _restart(self) -> None:
         """A new journey: keep the estimate as the prior, forget the filters and the freeze."""
-        self._rls = ScalarRLS(theta0=self.mass, p0=self.config.prior_std**2, r=self._noise_var)
+        self._rls = ScalarRLS(theta0=self.mass, p0=self.config.prior_std**2, r=self._noise_var,
+                              forgetting=self._forgetting)
         self.frozen = False
         self._filtering = False
         self._history.clear()
@@ -118,6 +132,11 @@ class MassEstimator:
                 self._restart()
         else:
             self._standstill_s = 0.0
+        if math.isfinite(yaw_rate) and math.isfinite(ay):
+            self._yaw_lp += self._gate_alpha * (yaw_rate - self._yaw_lp)
+            self._ay_lp += self._gate_alpha * (ay - self._ay_lp)
+        else:
+            self._yaw_lp = self._ay_lp = math.inf     # unknown lateral state: no update
         if self.frozen:
             self.enabled = False
             return self.mass
@@ -137,17 +156,19 @@ class MassEstimator:
             self._filtering = True
         da = self._f_acc.step(self._lag.step(ax))
         df = self._f_force.step(fx_total)
-        self.enabled = (speed > c.min_speed and abs(ay) < c.max_lateral_accel
-                        and abs(yaw_rate) < c.max_yaw_rate and abs(steer) < c.max_steer
+        self.enabled = (speed > c.min_speed and abs(self._ay_lp) < c.max_lateral_accel
+                        and abs(self._yaw_lp) < c.max_yaw_rate and abs(steer) < c.max_steer
                         and max_abs_slip < c.max_slip and abs(da) > c.min_excitation)
         if self.enabled:
             self._rls.update(df, da)
             self.updates += 1
+        # Settled = the estimate moved little over the last settle_s, after at least min_updates_s
+        # worth of updates in all (one acceleration event alone is not enough evidence).
         self._history.append(self.mass)
         window = int(round(c.settle_s * self._fs))
         if len(self._history) > window:
             del self._history[0]
-            spread = max(self._history) - min(self._history)
-            if self.converged and self.updates > window and spread < c.settle_fraction * self.mass:
+            if (self.converged and self.updates >= c.min_updates_s * self._fs
+                    and max(self._history) - min(self._history) < c.settle_fraction * self.mass):
                 self.frozen = True
         return self.mass

@@ -8,9 +8,12 @@ gravity moment m_s g h' phi of the roll model, so with the measured a_y the two 
 stiffness is the plain elastic one. K_phi is the suspension (springs + bars) in series with the
 tyres, because the angle that load transfer needs is the body's angle to the road.
 
-Pitch (+ nose down), moment of the longitudinal inertia force about the ground: -m h a_x with a_x
-the road-frame acceleration; the measured a_x,m = a_x - g sin(theta), so
-    I_y theta'' + C_theta theta' + (K_theta + m h g) theta = -m h a_x,m
+Pitch (+ nose down): the body pitches under the moment of the tyres' longitudinal forces about the
+CG, -h sum(F_x) (no anti-dive / anti-squat geometry assumed):
+    I_y theta'' + C_theta theta' + K_theta theta = -h sum(F_x)
+Driving it with the force observers' sum rather than with m a_x keeps the vehicle mass out of the
+pitch angle, so that the mass estimator, which needs the angle to correct a_x, is not fed back its
+own error.
 Both are advanced with the exact zero-order-hold discretisation; the filters' Q comes from the
 accelerometer noise through the input gain plus a model-error moment (documented in the config).
 """
@@ -43,7 +46,9 @@ class AngleObserverConfig:
 class AngleObserver:
     """One 1-DOF plane: I ang'' + C ang' + K ang = gain * u, measured rate = ang' + noise.
 
-    ``u`` is the measured acceleration (m/s^2); ``gain`` N m per m/s^2 may change (mass estimate).
+    ``u`` is the driving input (an acceleration in m/s^2, or a force in N) and ``gain`` its moment
+    arm (N m per unit of u); ``gain`` may change between steps (e.g. with the mass estimate).
+    ``accel_var`` is the variance of u.
     """
 
     def __init__(self, *, inertia: float, damping: float, stiffness: float, input_gain: float,

@@ -50,10 +50,12 @@ class Strategy:
                                   stiffness=v.roll_stiffness_to_road(),
                                   input_gain=v.sprung_mass_nominal * self._roll_arm,
                                   accel_var=s.accel_var, gyro_var=s.gyro_var, config=angle_cfg)
+        # Pitch is driven by the sum of the observed longitudinal forces (variance: four wheels'
+        # torque noise through the loaded radius), not by m a_x: no mass in the loop.
         self.pitch = AngleObserver(inertia=v.pitch_inertia, damping=v.pitch_damping(),
-                                   stiffness=v.pitch_stiffness_to_road() + v.mass_nominal * v.cg_height * G,
-                                   input_gain=-v.mass_nominal * v.cg_height,
-                                   accel_var=s.accel_var, gyro_var=s.gyro_var, config=angle_cfg)
+                                   stiffness=v.pitch_stiffness_to_road(), input_gain=-v.cg_height,
+                                   accel_var=4.0 * s.torque_var / v.wheel_radius_loaded**2,
+                                   gyro_var=s.gyro_var, config=angle_cfg)
         self.mass = MassEstimator(mass_nominal=v.mass_nominal, fs=sample_rate_hz,
                                   force_bandwidth_hz=fx_cfg.natural_frequency_hz,
                                   force_damping=fx_cfg.damping_ratio, accel_var=s.accel_var,
@@ -112,9 +114,10 @@ class Strategy:
         # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate
         m_hat = self.mass.mass
         self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
-        self.pitch.gain = -m_hat * v.cg_height
         roll, roll_rate, roll_std = self.roll.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
-        pitch, _, pitch_std = self.pitch.step(ax_m, q_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
+        fx_sum = float(np.sum(np.where(fx_valid, fx, 0.0) * cos_d))
+        pitch, _, pitch_std = self.pitch.step(fx_sum, q_rate, dt, accel_ok=bool(np.all(fx_valid)),
+                                              rate_ok=gyro_ok)
         angles_ok = self.roll.valid and self.pitch.valid
         # road-frame specific force: rotate the body-axis reading by roll, then pitch
         cr_, sr_ = math.cos(roll), math.sin(roll)
@@ -125,8 +128,7 @@ class Strategy:
         az_road = -sp_ * ax_m + cp_ * z_tmp
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity)
-        fx_total = float(np.sum(np.where(fx_valid, fx, 0.0) * cos_d))
-        self.mass.step(ax=ax_road, fx_total=fx_total, speed=self._vx, ay=ay_road,
+        self.mass.step(ax=ax_road, fx_total=fx_sum, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                        max_abs_slip=float(np.max(np.abs(self._slip))),
                        valid=imu_ok and angles_ok and steer_ok and bool(np.all(fx_valid)))

@@ -45,3 +45,34 @@ class SosFilter:
             z[1] = b2 * x - a2 * y
             x = y
         return x
+
+
+class FohSecondOrder:
+    """w_n^2 / (s^2 + 2 zeta w_n s + w_n^2) discretised exactly for inputs that are linear between
+    samples (first-order hold): the same lag as a continuous observer of that bandwidth sampled at
+    the same rate, e.g. the longitudinal-force observer."""
+
+    def __init__(self, *, fs: float, natural_hz: float, damping: float) -> None:
+        from scipy.linalg import expm
+
+        wn = 2 * math.pi * natural_hz
+        dt = 1.0 / fs
+        a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * damping * wn]])
+        b = np.array([0.0, wn * wn])
+        m = np.zeros((4, 4))
+        m[:2, :2] = a * dt
+        m[:2, 2] = b * dt
+        m[2, 3] = 1.0
+        e = expm(m)
+        self._phi, self._g0, self._g1 = e[:2, :2], e[:2, 2], e[:2, 3]
+        self.x = np.zeros(2)
+        self._u = 0.0
+
+    def reset(self, x0: float = 0.0) -> None:
+        self.x[:] = (x0, 0.0)
+        self._u = x0
+
+    def step(self, u: float) -> float:
+        self.x = self._phi @ self.x + self._g0 * self._u + self._g1 * (u - self._u)
+        self._u = u
+        return float(self.x[0])

@@ -1,0 +1,51 @@
+from pathlib import Path
+
+import pytest
+
+from vehcan.config import DEFAULT_CONFIG, ConfigError, load_config
+from vehcan.estimators.mass import MassConfig
+
+
+def _variant(tmp_path: Path, old: str, new: str) -> Path:
+    text = DEFAULT_CONFIG.read_text()
+    assert old in text
+    path = tmp_path / "c.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_shipped_config_loads_and_has_no_tyre_or_road_data():
+    import re
+    import tomllib
+
+    cfg = load_config()
+    raw = tomllib.loads(DEFAULT_CONFIG.read_text())
+    keys = [k for table in raw.values() for k in table]
+    for key in keys:
+        assert not re.match(r"^[PQR][A-Z]{2}\d", key), key          # MF coefficients
+        assert "mu" not in key.split("_") and "friction" not in key, key
+    assert cfg.vehicle.mass_nominal == 1720.0
+
+
+def test_misspelt_key_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="cg_heigth"):
+        load_config(_variant(tmp_path, "cg_height = ", "cg_heigth = "))
+
+
+def test_missing_and_bad_values_are_named(tmp_path):
+    with pytest.raises(ConfigError, match="wheel_inertia is missing"):
+        load_config(_variant(tmp_path, "wheel_inertia = 1.0", "# gone"))
+    with pytest.raises(ConfigError, match="track_front"):
+        load_config(_variant(tmp_path, "track_front = 1.50", "track_front = -1.5"))
+    with pytest.raises(ConfigError, match="must be a number"):
+        load_config(_variant(tmp_path, "track_rear = 1.50", 'track_rear = "wide"'))
+
+
+def test_tuning_overrides_are_checked(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mass]\nhighpass_hz = 0.25\n")
+    cfg = load_config(path)
+    assert cfg.tuning_for("mass", MassConfig).highpass_hz == 0.25
+    path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mass]\nhighpas_hz = 0.25\n")
+    with pytest.raises(ConfigError, match="highpas_hz"):
+        load_config(path).tuning_for("mass", MassConfig)

@@ -59,6 +59,22 @@ def _variance(text: str) -> float:
     return value
 
 
+def _add_noise_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gyro-var", type=_variance, default=SensorNoise.gyro_var,
+                        help="gyro noise variance, (rad/s)^2 (default: the paper's 0.01)")
+    parser.add_argument("--accel-var", type=_variance, default=SensorNoise.accel_var,
+                        help="accelerometer noise variance, (m/s^2)^2 (default: the paper's 0.0003475)")
+    parser.add_argument("--wheel-speed-var", type=_variance, default=0.0,
+                        help="wheel-speed noise variance, (rad/s)^2 (default 0, as the paper)")
+    parser.add_argument("--torque-var", type=_variance, default=0.0,
+                        help="motor-torque noise variance, (N m)^2 (default 0, as the paper)")
+
+
+def _noise(args) -> SensorNoise:
+    return SensorNoise(gyro_var=args.gyro_var, accel_var=args.accel_var,
+                       wheel_speed_var=args.wheel_speed_var, torque_var=args.torque_var)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sim-ecu", description="The vehcan plant: 14-DOF vehicle with Magic "
                      "Formula 6.1 tyres, the paper's sensor models and manoeuvres.")
@@ -77,12 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=_seed, default=0, help="sensor-noise seed (default 0)")
     sim.add_argument("--out", "-o", type=_out_path, required=True, metavar="FILE.csv",
                      help="output CSV file")
-    sim.add_argument("--gyro-var", type=_variance, default=SensorNoise.gyro_var,
-                     help="gyro noise variance, (rad/s)^2 (default: the paper's 0.01)")
-    sim.add_argument("--accel-var", type=_variance, default=SensorNoise.accel_var,
-                     help="accelerometer noise variance, (m/s^2)^2 (default: the paper's 0.0003475)")
-    sim.add_argument("--wheel-speed-var", type=_variance, default=0.0,
-                     help="wheel-speed noise variance, (rad/s)^2 (default 0, as the paper)")
+    _add_noise_options(sim)
     sim.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
 
     bench = sub.add_parser("bench", help="real-time factor of the plant on the paper's manoeuvres")
@@ -102,14 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also write the paper's tables with our values beside them")
     val.add_argument("--plots", type=Path, metavar="DIR", help="also write PNG figures (seed = first)")
     val.add_argument("--config", type=Path, metavar="FILE", help="vehcan estimator config (TOML)")
-    val.add_argument("--gyro-var", type=_variance, default=SensorNoise.gyro_var,
-                     help="gyro noise variance, (rad/s)^2 (default: the paper's 0.01)")
-    val.add_argument("--accel-var", type=_variance, default=SensorNoise.accel_var,
-                     help="accelerometer noise variance, (m/s^2)^2 (default: the paper's 0.0003475)")
-    val.add_argument("--wheel-speed-var", type=_variance, default=0.0,
-                     help="wheel-speed noise variance, (rad/s)^2 (default 0, as the paper)")
-    val.add_argument("--torque-var", type=_variance, default=0.0,
-                     help="motor-torque noise variance, (N m)^2 (default 0, as the paper)")
+    _add_noise_options(val)
     return parser
 
 
@@ -126,9 +130,7 @@ def _cmd_simulate(args) -> None:
     from .simulate import simulate
 
     m = get_manoeuvre(args.manoeuvre)
-    noise = SensorNoise(gyro_var=args.gyro_var, accel_var=args.accel_var,
-                        wheel_speed_var=args.wheel_speed_var)
-    result = simulate(m, seed=args.seed, noise=noise)
+    result = simulate(m, seed=args.seed, noise=_noise(args))
     result.write_csv(args.out)
     if args.quiet:
         return
@@ -190,10 +192,8 @@ def _cmd_validate(args) -> None:
     names = v.ALL if args.manoeuvre == "all" else [get_manoeuvre(args.manoeuvre).name]
     seeds = v.parse_seeds(args.seeds)
     try:
-        noise = SensorNoise(gyro_var=args.gyro_var, accel_var=args.accel_var,
-                            wheel_speed_var=args.wheel_speed_var, torque_var=args.torque_var)
         doc = v.validate(names, seeds, config_path=args.config, plots=args.plots,
-                         progress=v.print_progress, noise=noise)
+                         progress=v.print_progress, noise=_noise(args))
     except VehcanError as exc:
         raise SimEcuError(str(exc)) from None
     v.write_json(doc, args.json)

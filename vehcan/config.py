@@ -11,6 +11,8 @@ from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -57,10 +59,8 @@ class VehicleConfig:
     tyre_unloaded_radius: float     # m
     rolling_resistance_coefficient: float  # 1, tyre label value (rolling moment / (Fz R0))
 
-    def loaded_radius(self, fz: "np.ndarray") -> "np.ndarray":
+    def loaded_radius(self, fz: np.ndarray) -> np.ndarray:
         """Loaded radius (m) at loads ``fz`` (N): unloaded radius less the tyre's deflection."""
-        import numpy as np
-
         return self.tyre_unloaded_radius - np.maximum(fz, 0.0) / self.tyre_vertical_stiffness
 
     @property

@@ -4,7 +4,6 @@ import math
 import numpy as np
 import pytest
 
-from sim_ecu.manoeuvres import get_manoeuvre
 from sim_ecu.validate import nrms_percent, run_strategy, score
 from vehcan.estimators.strategy import Strategy
 from vehcan.estimators.types import SensorSample

@@ -67,6 +67,7 @@ class AngleObserver:
         self.resets = 0
         self._dt = -1.0
         self._gain_used = math.nan
+        self._accel = 0.0
 
     def _discretise(self, dt: float) -> None:
         a = np.array([[0.0, 1.0], [-self.stiffness / self.inertia, -self.damping / self.inertia]])
@@ -92,8 +93,6 @@ class AngleObserver:
     def acceleration(self) -> float:
         """Model angular acceleration at the current state and last input, rad/s^2."""
         return self._accel
-
-    _accel = 0.0
 
     def step(self, accel: float, rate: float, dt: float, *, accel_ok: bool = True,
              rate_ok: bool = True) -> tuple[float, float, float]:

@@ -25,13 +25,6 @@ class SosFilter:
             parts.append(signal.butter(order, lowpass_hz, "lowpass", fs=fs, output="sos"))
         return cls(np.vstack(parts))
 
-    @classmethod
-    def second_order_lowpass(cls, *, fs: float, natural_hz: float, damping: float) -> "SosFilter":
-        """w_n^2 / (s^2 + 2 zeta w_n s + w_n^2), bilinear with pre-warping at w_n."""
-        wn = 2 * math.pi * natural_hz
-        z, p, k = signal.bilinear_zpk([], np.roots([1.0, 2.0 * damping * wn, wn * wn]), wn * wn, fs)
-        return cls(signal.zpk2sos(z, p, k))
-
     def reset(self, x0: float = 0.0) -> None:
         """Reset to the steady state of a constant input ``x0`` (0: at rest)."""
         self.z[:] = signal.sosfilt_zi(self.sos) * x0 if x0 else 0.0

@@ -10,9 +10,12 @@ from vehcan.errors import VehcanError
 from vehcan.estimators.mass import MassConfig, MassEstimator
 
 
+R0, CZ = 0.3135, 209651.5
+
+
 def _estimator(nominal=1720.0):
     return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=20.0, force_damping=1.0,
-                         accel_var=0.0003475)
+                         accel_var=0.0003475, unloaded_radius=R0, tyre_vertical_stiffness=CZ)
 
 
 def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0):
@@ -23,7 +26,8 @@ def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0):
         t = k * 0.01
         a = 2.0 + 1.5 * math.sin(2 * math.pi * 0.7 * t) + 0.8 * math.sin(2 * math.pi * 1.1 * t)
         force = true_mass * a + resist + 50.0 * t          # drag / grade: slow, removed by the high-pass
-        est.step(ax=a + rng.normal(0, 0.0186), fx_total=observer_lag.step(force), speed=10.0,
+        radius = R0 - true_mass * 9.81 / (4 * CZ)          # mean loaded radius at the true mass
+        est.step(ax=a + rng.normal(0, 0.0186), moment_total=observer_lag.step(force * radius), speed=10.0,
                  ay=ay, yaw_rate=0.0,
                  steer=0.0, max_abs_slip=0.01, valid=True)
     return est
@@ -50,9 +54,9 @@ def test_invalid_or_nan_input_does_not_move_the_estimate():
     est = _drive(_estimator(), 1900.0)
     before = est.mass
     for _ in range(100):
-        est.step(ax=math.nan, fx_total=5000.0, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
+        est.step(ax=math.nan, moment_total=1500.0, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
                  max_abs_slip=0.0, valid=True)
-        est.step(ax=1.0, fx_total=9e9, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
+        est.step(ax=1.0, moment_total=9e9, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
                  max_abs_slip=0.0, valid=False)
     assert est.mass == before
 

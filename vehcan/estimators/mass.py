@@ -6,6 +6,13 @@ so the measured acceleration and the sum of the estimated tyre forces are passed
 band-pass (the high-pass removes drag, rolling resistance, grade and accelerometer bias; the
 low-pass removes noise) and a scalar RLS fits m to the filtered pair.
 
+The regression uses the wheels' summed tyre moment (what the force observers measure directly,
+sum F_x,i R_l,i) instead of the force: with the loaded radius R_l = R0 - F_z / C_z the force needs
+the loads and so the mass being estimated, a loop that biases the estimate while it is far off.
+Summed over the wheels the load transfer cancels, so  sum M = m a R_bar(m),  R_bar(m) = R0 - m g /
+(4 C_z): the RLS estimates k = m R_bar(m) with no mass in its inputs, and m follows from a
+quadratic. Rolling resistance adds a constant moment, removed by the high-pass.
+
 Signal details that decide the last per cent:
 * the accelerometer reads a_x - g sin(theta): body pitch (nose up by ~1 deg at 4 m/s^2) would bias
   m by ~5 %, so a_x is corrected with the pitch observer's angle;
@@ -57,6 +64,9 @@ class MassConfig:
     settle_s: float = 1.0           # s: converged and moved < settle_fraction over this long -> freeze
     settle_fraction: float = 0.002  # 1
     min_updates_s: float = 2.0      # s of updates before a freeze is allowed
+    release_updates_s: float = 0.25  # s of updates before the estimate replaces the prior: the
+                                     # first few samples of an event swing the RLS, and the swing
+                                     # would feed back through the vertical loads and radii
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
     residual_inflation: float = 3.0  # the band-passed residuals are coloured: inflate the RLS sigma
 
@@ -66,28 +76,38 @@ class MassConfig:
         for name in ("min_speed", "max_lateral_accel", "max_yaw_rate", "max_steer", "max_slip",
                      "min_excitation", "prior_std", "max_extra", "max_less", "converged_std",
                      "residual_inflation", "settle_s", "settle_fraction", "restart_standstill_s",
-                     "gate_filter_hz", "memory_s", "min_updates_s"):
+                     "gate_filter_hz", "memory_s", "min_updates_s", "release_updates_s"):
             if not getattr(self, name) > 0:
                 raise VehcanError(f"mass config {name} must be positive")
 
 
 class MassEstimator:
+    """Parameters: ``unloaded_radius`` m and ``tyre_vertical_stiffness`` N/m give the mean loaded
+    radius R_bar(m); ``force_bandwidth_hz`` / ``force_damping`` are the force observer's, whose lag
+    the acceleration is given too; ``accel_var`` (m/s^2)^2 sets the RLS's residual variance."""
+
     def __init__(self, *, mass_nominal: float, fs: float, force_bandwidth_hz: float,
-                 force_damping: float, accel_var: float, config: MassConfig = MassConfig()) -> None:
-        if not (mass_nominal > 0 and fs > 0):
-            raise VehcanError("mass estimator needs mass_nominal > 0 and fs > 0")
+                 force_damping: float, accel_var: float, unloaded_radius: float,
+                 tyre_vertical_stiffness: float, gravity: float = 9.81,
+                 config: MassConfig = MassConfig()) -> None:
+        if not (mass_nominal > 0 and fs > 0 and unloaded_radius > 0 and tyre_vertical_stiffness > 0):
+            raise VehcanError("mass estimator needs positive mass_nominal, fs, unloaded_radius and "
+                              "tyre_vertical_stiffness")
         self.config = config
         self.nominal = float(mass_nominal)
+        self._r0 = float(unloaded_radius)
+        self._c = gravity / (4.0 * tyre_vertical_stiffness)    # m of radius lost per kg
         band = dict(fs=fs, highpass_hz=config.highpass_hz, lowpass_hz=config.lowpass_hz)
         self._f_acc = SosFilter.design(**band)
         self._f_force = SosFilter.design(**band)
         self._lag = FohSecondOrder(fs=fs, natural_hz=force_bandwidth_hz, damping=force_damping)
         # Residual variance of one update, in N^2: accelerometer noise through the band-pass
         # (noise bandwidth ~ lowpass / (fs / 2) of the white variance) times m^2.
-        noise_var = accel_var * (config.lowpass_hz / (0.5 * fs)) * self.nominal**2
+        r_bar = self._radius(self.nominal)
+        noise_var = accel_var * (config.lowpass_hz / (0.5 * fs)) * (self.nominal * r_bar) ** 2
         self._forgetting = 1.0 - 1.0 / (fs * config.memory_s)
-        self._rls = ScalarRLS(theta0=self.nominal, p0=config.prior_std**2, r=noise_var,
-                              forgetting=self._forgetting)
+        self._rls = ScalarRLS(theta0=self._k_of(self.nominal), p0=(config.prior_std * r_bar) ** 2,
+                              r=noise_var, forgetting=self._forgetting)
         self._noise_var = noise_var
         self.enabled = False
         self.updates = 0
@@ -96,18 +116,35 @@ class MassEstimator:
         self._history: list[float] = []
         self._standstill_s = 0.0
         self._fs = float(fs)
+        self._prior = self.nominal
         self._gate_alpha = 1.0 - math.exp(-2.0 * math.pi * config.gate_filter_hz / fs)
         self._yaw_lp = 0.0
         self._ay_lp = 0.0
 
+    def _radius(self, mass: float) -> float:
+        return self._r0 - self._c * mass
+
+    def _k_of(self, mass: float) -> float:
+        return mass * self._radius(mass)
+
+    def _mass_of(self, k: float) -> float:
+        """Invert k = m (R0 - c m) on the physical branch (dk/dm > 0)."""
+        disc = self._r0**2 - 4.0 * self._c * k
+        if disc <= 0.0:
+            return self._r0 / (2.0 * self._c)
+        return (self._r0 - math.sqrt(disc)) / (2.0 * self._c)
+
     @property
     def mass(self) -> float:
         c = self.config
-        return min(max(self._rls.theta, self.nominal - c.max_less), self.nominal + c.max_extra)
+        if self.updates < c.release_updates_s * self._fs:
+            return self._prior
+        m = self._mass_of(self._rls.theta)
+        return min(max(m, self.nominal - c.max_less), self.nominal + c.max_extra)
 
     @property
     def std(self) -> float:
-        return math.sqrt(self._rls.P) * self.config.residual_inflation
+        return math.sqrt(self._rls.P) / self._radius(self.mass) * self.config.residual_inflation
 
     @property
     def converged(self) -> bool:
@@ -115,16 +152,20 @@ class MassEstimator:
 
     def _restart(self) -> None:
         """A new journey: keep the estimate as the prior, forget the filters and the freeze."""
-        self._rls = ScalarRLS(theta0=self.mass, p0=self.config.prior_std**2, r=self._noise_var,
-                              forgetting=self._forgetting)
+        self._prior = self.mass
+        r_bar = self._radius(self._prior)
+        self._rls = ScalarRLS(theta0=self._k_of(self._prior), p0=(self.config.prior_std * r_bar) ** 2,
+                              r=self._noise_var, forgetting=self._forgetting)
+        self.updates = 0
         self.frozen = False
         self._filtering = False
         self._history.clear()
 
-    def step(self, *, ax: float, fx_total: float, speed: float, ay: float, yaw_rate: float,
+    def step(self, *, ax: float, moment_total: float, speed: float, ay: float, yaw_rate: float,
              steer: float, max_abs_slip: float, valid: bool) -> float:
-        """ax: road-frame longitudinal acceleration (pitch-corrected), m/s^2; fx_total: sum of the
-        tyre forces along the car's x axis, N; the rest feed the supervisor. Returns the mass, kg."""
+        """ax: road-frame longitudinal acceleration (pitch-corrected), m/s^2; moment_total: sum of
+        the wheels' tyre moments about their centres, projected on the car's x axis, N m; the rest
+        feed the supervisor. Returns the mass, kg."""
         c = self.config
         if math.isfinite(speed) and abs(speed) < c.min_speed:
             self._standstill_s += 1.0 / self._fs
@@ -140,7 +181,7 @@ class MassEstimator:
         if self.frozen:
             self.enabled = False
             return self.mass
-        if not (valid and math.isfinite(ax) and math.isfinite(fx_total)):
+        if not (valid and math.isfinite(ax) and math.isfinite(moment_total)):
             self.enabled = False
             return self.mass
         if not self._filtering:
@@ -152,10 +193,10 @@ class MassEstimator:
                 return self.mass
             self._lag.reset(ax)
             self._f_acc.reset(ax)
-            self._f_force.reset(fx_total)
+            self._f_force.reset(moment_total)
             self._filtering = True
         da = self._f_acc.step(self._lag.step(ax))
-        df = self._f_force.step(fx_total)
+        df = self._f_force.step(moment_total)
         self.enabled = (speed > c.min_speed and abs(self._ay_lp) < c.max_lateral_accel
                         and abs(self._yaw_lp) < c.max_yaw_rate and abs(steer) < c.max_steer
                         and max_abs_slip < c.max_slip and abs(da) > c.min_excitation)

@@ -59,6 +59,8 @@ class Strategy:
         self.mass = MassEstimator(mass_nominal=v.mass_nominal, fs=sample_rate_hz,
                                   force_bandwidth_hz=fx_cfg.natural_frequency_hz,
                                   force_damping=fx_cfg.damping_ratio, accel_var=s.accel_var,
+                                  unloaded_radius=v.tyre_unloaded_radius,
+                                  tyre_vertical_stiffness=v.tyre_vertical_stiffness, gravity=G,
                                   config=cfg.tuning_for("mass", MassConfig))
         self.fz = VerticalForceEstimator(v)
         self.slip = SlipEstimator(wheel_radius=v.wheel_radius_dynamic, wheel_inertia=v.wheel_inertia,
@@ -128,7 +130,8 @@ class Strategy:
         az_road = -sp_ * ax_m + cp_ * z_tmp
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity)
-        self.mass.step(ax=ax_road, fx_total=fx_sum, speed=self._vx, ay=ay_road,
+        moment_sum = float(np.sum(np.where(fx_valid, moment, 0.0) * cos_d))
+        self.mass.step(ax=ax_road, moment_total=moment_sum, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                        max_abs_slip=float(np.max(np.abs(self._slip))),
                        valid=imu_ok and angles_ok and steer_ok and bool(np.all(fx_valid)))

@@ -115,12 +115,35 @@ def test_slalom_axle_forces_track_truth(slalom_run):
     front = res["fy"][:, 0] + res["fy"][:, 1]
     rear = res["fy"][:, 2] + res["fy"][:, 3]
     assert np.max(np.abs(data["ff"])) > 5000.0          # the manoeuvre is demanding
-    # Floor ~9-11 %: the axle split rests on dr/dt from a gyro of sigma 0.1 rad/s (see module doc).
-    assert nrms(front, data["ff"]) < 12.0
-    assert nrms(rear, data["fr"]) < 13.0
+    # The gyro alone (sigma 0.1 rad/s) gave ~9-11 %; with the slip-angle kinematics carrying the
+    # split once the stiffnesses are learnt it is ~3 %.
+    assert nrms(front, data["ff"]) < 6.0
+    assert nrms(rear, data["fr"]) < 6.0
     # The sum is seen directly by a_y and must be far better.
     assert nrms(front + rear, data["ff"] + data["fr"]) < 3.0
     assert res["ok"].all()
+
+
+def test_axle_stiffness_is_learnt(slalom_run):
+    # Started at 0 with no tyre data, the tangent stiffnesses converge to the linear tyres' values.
+    _, res = slalom_run
+    x = res["est"].x
+    assert abs(x[3] - CF) < 0.2 * CF, x[3]
+    assert abs(x[4] - CR) < 0.2 * CR, x[4]
+
+
+def test_low_speed_reverts_to_random_walk():
+    # Below slip_rate_vx_min the slip kinematics (which divide by v_x) are off: standstill with
+    # steering stays finite and valid, and the forces stay at the m a_y they are measured by.
+    est = LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=GYRO_VAR)
+    fz = _loads(0.0)
+    for k in range(300):
+        fy, std, ok = est.step(ay=0.0, yaw_rate=0.0, vx=0.0,
+                               delta=np.array([0.3 * math.sin(k * 0.05)] * 2 + [0.0, 0.0]),
+                               fx=np.zeros(4), fz=fz, mass=M, valid=True, dt=DT)
+    assert ok.all() and np.all(np.isfinite(fy)) and np.all(np.isfinite(std))
+    assert abs(float(np.sum(fy))) < 50.0
+    assert est.resets == 0
 
 
 def test_split_follows_fz(slalom_run):
@@ -149,10 +172,13 @@ def test_steady_turn_converges():
     ff, fr = data["ff"][-1], data["fr"][-1]
     assert abs(np.mean(front) - ff) < 0.05 * abs(ff)
     assert abs(np.mean(rear) - fr) < 0.05 * abs(fr)
-    # The reported 1-sigma covers the actual error spread (within a factor of 3 either way).
+    # The reported 1-sigma is never overconfident (actual spread below 3 sigma) and not uselessly
+    # wide. It is conservative in a steady turn (~3.7x): the force random walk is sized for the
+    # fastest manoeuvre (module doc), which a constant force does not need; in the slalom the
+    # actual and reported spreads agree (NIS test above).
     err_sd = np.std(front - data["ff"][tail])
     sd = np.mean(res["std"][tail, 0] + res["std"][tail, 1])
-    assert sd / 3.0 < err_sd < 3.0 * sd
+    assert sd / 6.0 < err_sd < 3.0 * sd
 
 
 def test_rear_torque_vectoring_moment_sign():

@@ -3,17 +3,28 @@
 Approach of Rezaeian et al. (2015) as used by Rawash et al. (2018): a bicycle-type yaw-plane model
 whose axle lateral forces are random walks, so no tyre model and no road friction enter.
 
-State (``S``):  x = [r, F_yf, F_yr]
+State (``S``):  x = [r, F_yf, F_yr, C_f, C_r]
     r     rad/s  yaw rate (+ left, ISO 8855)
     F_yf  N      sum of the two front wheels' lateral forces, each in its own wheel frame
     F_yr  N      the same for the rear axle
+    C_f   N/rad  front axle tangent stiffness dF_yf/d(alpha_f), learnt online, starts at 0
+    C_r   N/rad  the same for the rear axle
 
-Why v_y is not a state. With random-walk forces v_y enters neither the measurements (a_y is
-sum(F_y)/m, not a function of v_y) nor the dynamics of r and the forces; it would be an unobservable
-integrator of (a_y - r v_x) whose variance grows without bound and trips the covariance health
-check, while removing it changes no force estimate. Dropping it also makes v_x unnecessary: ``step``
-accepts v_x as a known input (kept in the API for the strategy), checks that it is finite and uses
-it for nothing else. A tyre model would make v_y observable; that is exactly what the paper avoids.
+Force model: slip-angle *rates* from kinematics, gains learnt. v_y itself is unobservable without a
+tyre model, but the rates of the axle slip angles are not: with alpha_f = delta - (v_y + a r)/v_x,
+alpha_r = -(v_y - b r)/v_x and dv_y/dt = a_y - r v_x (the lateral balance),
+
+    d(alpha_f)/dt = d(delta)/dt - (a_y - r v_x)/v_x - a (dr/dt)/v_x
+    d(alpha_r)/dt =             - (a_y - r v_x)/v_x + b (dr/dt)/v_x
+
+(v_x held over the sample), every term of which the filter has: delta measured, a_y = sum(F_y)/m and
+dr/dt = M_z/I_z from the states, v_x an input. Each axle force then moves as
+dF_y/dt = C dalpha/dt + w, with the tangent stiffness C a random-walk state of its own. No tyre
+coefficient and no friction enter: C starts at 0 with a wide spread and is identified from a_y and r
+while the car steers; near the limit it falls towards 0 (or below, past the peak) and the filter
+follows it. v_y stays out of the state (it would be an unobservable integrator whose variance grows
+without bound and trips the health check). Below ``slip_rate_vx_min`` the slip kinematics are
+singular and the drive is switched off: the forces revert to plain random walks.
 
 Inputs per step: road-wheel angles delta (4,), longitudinal forces fx (4,) in the wheel frames
 (module 1), vertical loads fz (4,) (module 3) and the mass estimate (module 5). Each axle force is
@@ -26,12 +37,14 @@ split between its wheels in proportion to their Fz *inside* the model, so the ya
     m a_y     = sum_i F_y,veh,i                                   (lateral balance, = m(dv_y/dt + r v_x))
     I_z dr/dt = sum_i x_i F_y,veh,i - y_i F_x,veh,i               (a right wheel's forward force, y < 0,
                                                                    turns the car left)
-with I_z = yaw_inertia * mass / mass_nominal. The model is linear in x for given inputs, so forward
-Euler with the forces held over the sample (what a random walk means) is exact for r.
+with I_z = yaw_inertia * mass / mass_nominal. Forward Euler over the sample; the stiffness terms are
+bilinear in the state, which the unscented transform carries without linearising.
 
 Measurements z = [a_y, r] with R = diag(accel_var, gyro_var), the sensor noise variances.
 
-Process noise from the force bandwidth only, set on the two combinations the sensors see: the total
+Process noise of the forces: the part of their rate the slip model misses (tangent stiffness change
+within a sample, relaxation, load transfer), bounded by the force bandwidth and set on the two
+combinations the sensors see: the total
 lateral force F = F_yf + F_yr (observed by a_y) and the tyre yaw moment M = a F_yf - b F_yr (observed
 through the integral of r). Each is a random walk whose per-sample step is its largest rate of change
 times dt, taken as 1-sigma: Q_F = (dF/dt_max dt)^2, Q_M = (dM/dt_max dt)^2, mapped to the axles by
@@ -40,8 +53,14 @@ F_yf = (b F + M)/L, F_yr = (a F - M)/L (so Q_axles = T Q_FM T'). Defaults: dF/dt
 in the same slalom, ~36 kN m/s); at 100 Hz that is a 400 N and a 400 N m step. Unmodelled yaw
 moment (Fx estimate errors, aligning moments) enters r as Q_r = (M_u dt / I_z)^2, M_u = 300 N m.
 The F -> r cross terms of continuous noise (~dt^3) are below 1e-7 (rad/s)^2 and left out.
-Observability limit: the axle split rests on dr/dt, which a gyro of variance 0.01 (rad/s)^2 gives
-only coarsely; that, not the force model, sets the floor of the per-axle error.
+Stiffness states: 1-sigma at start 1e5 N/rad, the order of a car axle's small-slip cornering
+stiffness (cornering coefficient ~10-20 /rad times an axle load of ~8 kN; a magnitude, not a tyre's
+coefficient), so the uninformed start at 0 covers anything from a slick to a snow tyre; random-walk
+rate 1e5 N/rad/s, i.e. the stiffness may fall from its small-slip value to 0 within ~1 s when the axle
+saturates. The results change little over 2e3..4e5 N/rad/s.
+Observability: without the slip model the axle split rests on dr/dt alone, which a gyro of variance
+0.01 (rad/s)^2 gives only coarsely and late; the steer angle and a_y are far more precise and carry
+the split once C_f and C_r are learnt.
 
 Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
 linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
@@ -66,9 +85,11 @@ class S(IntEnum):
     R = 0      # rad/s
     FYF = 1    # N
     FYR = 2    # N
+    CF = 3     # N/rad
+    CR = 4     # N/rad
 
 
-_N_X, _N_Z = 3, 2
+_N_X, _N_Z = 5, 2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -101,11 +122,16 @@ class LateralForceConfig:
     initial_force_std: float = 3000.0      # N, 1-sigma of each axle force at (re)start
     max_force_std: float = 1.0e4           # N, health limit: an axle-force 1-sigma above ~m g says nothing
     sigma_alpha: float = 0.5               # 1, Merwe sigma-point spread
+    stiffness_std: float = 1.0e5           # N/rad, 1-sigma of each axle tangent stiffness at start (0)
+    stiffness_rate_max: float = 1.0e5      # N/rad/s, fastest change of an axle's tangent stiffness
+    slip_rate_vx_min: float = 3.0          # m/s, below this the slip-angle kinematics are not used
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("lateral_force_rate_max", 1e2, 1e7), ("yaw_moment_rate_max", 1e2, 1e7),
                              ("yaw_moment_noise", 0.0, 1e5), ("initial_force_std", 1.0, 1e5),
-                             ("max_force_std", 1e2, 1e6), ("sigma_alpha", 1e-3, 1.0)):
+                             ("max_force_std", 1e2, 1e6), ("sigma_alpha", 1e-3, 1.0),
+                             ("stiffness_std", 1e2, 1e7), ("stiffness_rate_max", 0.0, 1e8),
+                             ("slip_rate_vx_min", 0.5, 50.0)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and lo <= value <= hi):
                 raise VehcanError(f"LateralForceConfig.{name} = {value!r} is outside {lo}..{hi}")
@@ -113,10 +139,19 @@ class LateralForceConfig:
             raise VehcanError("LateralForceConfig.max_force_std must exceed initial_force_std")
 
 
-def _fx(x: np.ndarray, dt: float, *, kf: float, kr: float, m0: float, iz: float) -> np.ndarray:
-    """Process model: I_z dr/dt = kf F_yf + kr F_yr + m0; forces are random walks."""
+def _fx(x: np.ndarray, dt: float, *, kf: float, kr: float, m0: float, iz: float, cf: float,
+        cr: float, fy0: float, mass: float, vx: float, d_delta: float, a: float, b: float,
+        slip_on: bool) -> np.ndarray:
+    """Process model: I_z dr/dt = kf F_yf + kr F_yr + m0; each axle force moves by its tangent
+    stiffness times its slip-angle change (module docstring); stiffnesses are random walks.
+    d_delta: rad, front steer change over the sample; vx: m/s, > 0 when slip_on."""
     out = x.copy()
-    out[S.R] = x[S.R] + dt * (kf * x[S.FYF] + kr * x[S.FYR] + m0) / iz
+    r_dot = (kf * x[S.FYF] + kr * x[S.FYR] + m0) / iz
+    out[S.R] = x[S.R] + dt * r_dot
+    if slip_on:
+        beta_dot = (cf * x[S.FYF] + cr * x[S.FYR] + fy0) / (mass * vx) - x[S.R]   # (a_y - r v_x)/v_x
+        out[S.FYF] = x[S.FYF] + x[S.CF] * (d_delta - dt * (beta_dot + a * r_dot / vx))
+        out[S.FYR] = x[S.FYR] + x[S.CR] * (-dt * (beta_dot - b * r_dot / vx))
     return out
 
 
@@ -159,9 +194,10 @@ class LateralForceEstimator:
                                           points=points)
         self._ukf.R = self._R.copy()
         self._ukf.x = np.zeros(_N_X)
-        self._ukf.P = np.diag([self._R[1, 1]] + [config.initial_force_std ** 2] * 2)
+        self._ukf.P = self._p0()
         self._started = False       # the first valid sample initialises the state
         self._shares = np.full(4, 0.5)
+        self._delta_prev = math.nan  # rad, front steer of the last valid sample (NaN: none)
         self.nis = math.nan
         self.resets = 0
 
@@ -174,11 +210,16 @@ class LateralForceEstimator:
     def P(self) -> np.ndarray:
         return self._ukf.P.copy()
 
+    def _p0(self) -> np.ndarray:
+        """Covariance at (re)start: gyro variance, force and stiffness spreads."""
+        c = self.config
+        return np.diag([self._R[1, 1]] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2)
+
     def reset(self) -> None:
         """Forget the estimate; the next valid sample restarts the filter."""
         self._started = False
         self._ukf.x = np.zeros(_N_X)
-        self._ukf.P = np.diag([self._R[1, 1]] + [self.config.initial_force_std ** 2] * 2)
+        self._ukf.P = self._p0()
         self.resets += 1
 
     def _start(self, ay: float, yaw_rate: float, mass: float) -> None:
@@ -186,8 +227,8 @@ class LateralForceEstimator:
         static moment balance (b/L front, a/L rear: geometry, not a tyre model)."""
         a, b = self.geometry.cg_to_front_axle, self.geometry.cg_to_rear_axle
         total = mass * ay
-        self._ukf.x = np.array([yaw_rate, total * b / (a + b), total * a / (a + b)])
-        self._ukf.P = np.diag([self._R[1, 1]] + [self.config.initial_force_std ** 2] * 2)
+        self._ukf.x = np.array([yaw_rate, total * b / (a + b), total * a / (a + b), 0.0, 0.0])
+        self._ukf.P = self._p0()
         self._started = True
 
     def _healthy(self) -> bool:
@@ -209,7 +250,8 @@ class LateralForceEstimator:
         q = np.zeros((_N_X, _N_X))
         q[S.R, S.R] = (c.yaw_moment_noise * dt / iz) ** 2
         q_fm = np.diag([(c.lateral_force_rate_max * dt) ** 2, (c.yaw_moment_rate_max * dt) ** 2])
-        q[S.FYF:, S.FYF:] = self._to_axles @ q_fm @ self._to_axles.T
+        q[S.FYF:S.CF, S.FYF:S.CF] = self._to_axles @ q_fm @ self._to_axles.T
+        q[S.CF, S.CF] = q[S.CR, S.CR] = (c.stiffness_rate_max * dt) ** 2
         return q
 
     # -- the 100 Hz step --------------------------------------------------------------------------
@@ -219,9 +261,8 @@ class LateralForceEstimator:
         """Advance one sample.
 
         ay: m/s^2 lateral acceleration of the CG in the road frame (g sin(roll) already removed);
-        yaw_rate: rad/s measured (variance gyro_var); vx: m/s longitudinal velocity estimate — a
-        known input, only checked for finiteness (see the module docstring: with v_y out of the state
-        nothing depends on it); delta: (4,) rad road-wheel steer angles, + left; fx: (4,) N
+        yaw_rate: rad/s measured (variance gyro_var); vx: m/s longitudinal velocity estimate, a
+        known input to the slip-angle rates (module docstring); delta: (4,) rad road-wheel steer angles, + left; fx: (4,) N
         longitudinal tyre forces in the wheel frames; fz: (4,) N vertical loads (left/right split);
         mass: kg estimated vehicle mass; valid: all inputs fresh; dt: s since the last sample.
 
@@ -246,8 +287,12 @@ class LateralForceEstimator:
                 if not self._healthy():
                     self.reset()
             self.nis = math.nan
+            self._delta_prev = math.nan        # no steer rate across a gap
             return self._output(False)
 
+        delta_front = 0.5 * float(delta[0] + delta[1])
+        d_delta = delta_front - self._delta_prev if math.isfinite(self._delta_prev) else 0.0
+        self._delta_prev = delta_front
         if not self._started:
             self._shares = self._split(fz)
             self._start(ay, yaw_rate, mass)
@@ -265,10 +310,15 @@ class LateralForceEstimator:
         m0 = float(np.dot(self._xw * fx, sd) - np.dot(self._yw * fx, cd))   # their yaw moment, N m
         cf, cr = float(ay_coef[0] + ay_coef[1]), float(ay_coef[2] + ay_coef[3])
         kf, kr = float(mz_coef[0] + mz_coef[1]), float(mz_coef[2] + mz_coef[3])
-        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, forces held; P- = sum W (..)(..)' + Q.
+        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (module doc);
+        #    P- = sum W (..)(..)' + Q.
         self._ukf.Q = self._q(dt, iz)
+        g = self.geometry
         try:
-            self._ukf.predict(dt=dt, kf=kf, kr=kr, m0=m0, iz=iz)
+            self._ukf.predict(dt=dt, kf=kf, kr=kr, m0=m0, iz=iz, cf=cf, cr=cr, fy0=fy0, mass=mass,
+                              vx=max(vx, self.config.slip_rate_vx_min), d_delta=d_delta,
+                              a=g.cg_to_front_axle, b=g.cg_to_rear_axle,
+                              slip_on=vx >= self.config.slip_rate_vx_min)
             # 4. Update: z = [a_y, r]; S = sum W (h - z^)(h - z^)' + R, K = P_xz S^-1,
             #    x+ = x- + K (z - z^), P+ = P- - K S K'.
             self._ukf.update(np.array([ay, yaw_rate]), cf=cf, cr=cr, fy0=fy0, mass=mass)

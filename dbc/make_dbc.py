@@ -1,0 +1,168 @@
+"""Generate dbc/vehcan.dbc from the message table below (the table is the source; the .dbc is
+committed so that candump / cantools users need nothing but the file). Run:
+
+    python dbc/make_dbc.py            # rewrite dbc/vehcan.dbc
+    python dbc/make_dbc.py --check    # exit 1 if the committed file differs (used by the tests)
+
+Layout of every frame (classic CAN, 8 bytes, little-endian signals):
+    byte 0        <Msg>_CRC      CRC-8 SAE J1850 over the data ID and bytes 1..7 (see E2E.md)
+    byte 1 [3:0]  <Msg>_Counter  alive counter, +1 mod 16 per transmission
+    bits 12..63   the payload signals, packed in table order
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import cantools
+from cantools.database.can import Database, Message, Node, Signal
+from cantools.database.conversion import LinearConversion
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "vehcan.dbc"
+CYCLE_MS = 10
+
+# (name, bits, signed, scale, unit, minimum, maximum, comment)
+SIG = tuple
+
+_WHEELS = ("FL", "FR", "RL", "RR")
+
+
+def _wheel_speed(w: str) -> SIG:
+    return (f"WheelSpeed_{w}", 16, True, 0.01, "rad/s", -300.0, 300.0,
+            f"Wheel spin rate {w}, + rolling forward")
+
+
+def _force(kind: str, w: str, signed: bool = True) -> SIG:
+    text = {"Fx": "longitudinal tyre force along the wheel heading",
+            "Fy": "lateral tyre force across the wheel heading, + left",
+            "Fz": "vertical tyre load"}[kind]
+    lo = -10000.0 if signed else 0.0
+    return (f"{kind}_{w}", 12, signed, 5.0, "N", lo, 10000.0 if signed else 20000.0, f"{text}, {w}")
+
+
+def _valid(name: str, what: str) -> SIG:
+    return (name, 1, False, 1.0, "", 0, 1, f"1 = {what} is valid; 0 = do not use the value")
+
+
+# name: (frame id, transmitter, comment, data id, signals)
+MESSAGES = {
+    "WheelSpeedsFront": (0x100, "WSS_ECU", "Front wheel speeds", 0x1100,
+                         [_wheel_speed("FL"), _wheel_speed("FR")]),
+    "WheelSpeedsRear": (0x101, "WSS_ECU", "Rear wheel speeds", 0x1101,
+                        [_wheel_speed("RL"), _wheel_speed("RR")]),
+    "MotorTorques": (0x110, "MCU", "In-wheel motor torques (measured), + drives forward", 0x1110,
+                     [(f"MotorTorque_{w}", 12, True, 0.5, "N.m", -1000.0, 1000.0,
+                       f"Motor torque at wheel {w}") for w in _WHEELS]),
+    "ImuAccel": (0x120, "IMU", "IMU specific force, body axes ISO 8855 (a_z = +9.81 at rest)", 0x1120,
+                 [("AccelX", 14, True, 0.005, "m/s^2", -40.0, 40.0, "Longitudinal specific force"),
+                  ("AccelY", 14, True, 0.005, "m/s^2", -40.0, 40.0, "Lateral specific force, + left"),
+                  ("AccelZ", 14, True, 0.005, "m/s^2", -40.0, 40.0, "Vertical specific force, + up")]),
+    "ImuRates": (0x121, "IMU", "IMU angular rates, body axes ISO 8855", 0x1121,
+                 [("RateX", 15, True, 0.001, "rad/s", -16.0, 16.0, "Roll rate, + right side down"),
+                  ("RateY", 15, True, 0.001, "rad/s", -16.0, 16.0, "Pitch rate, + nose down"),
+                  ("RateZ", 15, True, 0.001, "rad/s", -16.0, 16.0, "Yaw rate, + left")]),
+    "Steering": (0x130, "SAS", "Steering-wheel angle sensor", 0x1130,
+                 [("SteeringWheelAngle", 16, True, 0.001, "rad", -16.0, 16.0,
+                   "Steering-wheel angle, + turns left (road wheel = / 15)")]),
+    "EstFx": (0x300, "VEHCAN", "Estimated longitudinal tyre forces", 0x1300,
+              [_force("Fx", w) for w in _WHEELS] + [_valid(f"Fx_{w}_Valid", f"Fx_{w}") for w in _WHEELS]),
+    "EstFy": (0x301, "VEHCAN", "Estimated lateral tyre forces", 0x1301,
+              [_force("Fy", w) for w in _WHEELS] + [_valid(f"Fy_{w}_Valid", f"Fy_{w}") for w in _WHEELS]),
+    "EstFz": (0x302, "VEHCAN", "Estimated vertical tyre loads", 0x1302,
+              [_force("Fz", w, signed=False) for w in _WHEELS]
+              + [_valid(f"Fz_{w}_Valid", f"Fz_{w}") for w in _WHEELS]),
+    "EstMassVelocity": (0x303, "VEHCAN", "Estimated vehicle mass and longitudinal velocity", 0x1303,
+                        [("Mass", 12, False, 1.0, "kg", 0, 4000, "Estimated vehicle mass"),
+                         ("Vx", 14, True, 0.01, "m/s", -80.0, 80.0,
+                          "Longitudinal velocity, slip-aware (the paper's estimate)"),
+                         ("VxBaseline", 14, True, 0.01, "m/s", -80.0, 80.0,
+                          "Longitudinal velocity from wheel speeds only (Rezaeian baseline)"),
+                         _valid("Mass_Valid", "Mass"), _valid("Vx_Valid", "Vx"),
+                         _valid("VxBaseline_Valid", "VxBaseline"),
+                         ("Mass_Converged", 1, False, 1.0, "", 0, 1,
+                          "1 = the mass estimate has settled and is frozen for this journey")]),
+    "EstSlip": (0x304, "VEHCAN", "Estimated slip ratio per wheel (paper eq. 2)", 0x1304,
+                [(f"Slip_{w}", 11, True, 0.0005, "1", -0.5, 0.5, f"Slip ratio {w}, + driving")
+                 for w in _WHEELS] + [_valid(f"Slip_{w}_Valid", f"Slip_{w}") for w in _WHEELS]),
+    "EstBody": (0x305, "VEHCAN", "Estimated body roll and pitch relative to the road", 0x1305,
+                [("Roll", 14, True, 0.0001, "rad", -0.8, 0.8, "Roll angle, + right side down"),
+                 ("Pitch", 14, True, 0.0001, "rad", -0.8, 0.8, "Pitch angle, + nose down"),
+                 ("MassStd", 10, False, 1.0, "kg", 0, 1000, "1-sigma of the mass estimate"),
+                 _valid("Roll_Valid", "Roll"), _valid("Pitch_Valid", "Pitch")]),
+    "VehcanStatus": (0x310, "VEHCAN", "vehcan health: inputs, modules, loop timing", 0x1310,
+                     [("SampleCounter", 4, False, 1.0, "", 0, 15,
+                       "Alive counter of the newest sensor sample these estimates used"),
+                      *[(f"In_{m}_Ok", 1, False, 1.0, "", 0, 1, f"1 = input message {m} is healthy")
+                        for m in ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel",
+                                  "ImuRates", "Steering")],
+                      *[(f"Mod_{m}_Ok", 1, False, 1.0, "", 0, 1, f"1 = module {m} is valid")
+                        for m in ("LongForce", "RollPitch", "VertForce", "LatForce", "Mass", "Slip",
+                                  "Velocity")],
+                      ("LateTicks", 8, False, 1.0, "", 0, 255, "Late loop ticks, wrapping count"),
+                      ("MaxLagMs", 8, False, 1.0, "ms", 0, 255,
+                       "Largest tick lateness since the last status frame, saturating"),
+                      ("DroppedFrames", 8, False, 1.0, "", 0, 255,
+                       "Input frames rejected (CRC, counter, DLC), wrapping count")]),
+    # Truth frames of the sim-ECU (debug IDs, not part of a production bus)
+    "TruthFx": (0x700, "SIM_ECU", "Plant truth: longitudinal tyre forces", 0x1700,
+                [_force("Fx", w) for w in _WHEELS]),
+    "TruthFy": (0x701, "SIM_ECU", "Plant truth: lateral tyre forces", 0x1701,
+                [_force("Fy", w) for w in _WHEELS]),
+    "TruthFz": (0x702, "SIM_ECU", "Plant truth: vertical tyre loads", 0x1702,
+                [_force("Fz", w, signed=False) for w in _WHEELS]),
+    "TruthMotion": (0x703, "SIM_ECU", "Plant truth: velocity, mass, road friction", 0x1703,
+                    [("TrueVx", 14, True, 0.01, "m/s", -80.0, 80.0, "Longitudinal velocity u"),
+                     ("TrueMass", 12, False, 1.0, "kg", 0, 4000, "Vehicle mass"),
+                     ("TrueMu", 8, False, 0.01, "1", 0, 2.5, "Road friction coefficient"),
+                     ("SampleIndex", 16, False, 1.0, "", 0, 65535,
+                      "Index of the 100 Hz sample, wrapping")]),
+}
+
+
+def build() -> Database:
+    messages = []
+    nodes = sorted({tx for (_, tx, _, _, _) in MESSAGES.values()} | {"VEHCAN"})
+    for name, (frame_id, tx, comment, data_id, sigs) in MESSAGES.items():
+        signals = [
+            Signal(name=f"{name}_CRC", start=0, length=8, is_signed=False,
+                   conversion=LinearConversion(1, 0, False), minimum=0, maximum=255,
+                   comment=f"CRC-8 SAE J1850 over data ID 0x{data_id:04X} and bytes 1..7 (E2E.md)"),
+            Signal(name=f"{name}_Counter", start=8, length=4, is_signed=False,
+                   conversion=LinearConversion(1, 0, False), minimum=0, maximum=15,
+                   comment="Alive counter: +1 mod 16 per transmission"),
+        ]
+        bit = 12
+        for (sname, bits, signed, scale, unit, lo, hi, scomment) in sigs:
+            signals.append(Signal(name=sname, start=bit, length=bits, is_signed=signed,
+                                  conversion=LinearConversion(scale, 0, False), minimum=lo,
+                                  maximum=hi, unit=unit or None, comment=scomment))
+            bit += bits
+        if bit > 64:
+            raise SystemExit(f"{name}: {bit} bits do not fit in 8 bytes")
+        receivers = ["VEHCAN"] if tx != "VEHCAN" else ["HIL"]
+        for s in signals:
+            s.receivers = receivers
+        messages.append(Message(frame_id=frame_id, name=name, length=8, signals=signals,
+                                senders=[tx], comment=f"{comment}. E2E data ID 0x{data_id:04X}.",
+                                cycle_time=CYCLE_MS, strict=True))
+    db = Database(messages=messages, nodes=[Node(n) for n in nodes + ["HIL"]], strict=True)
+    return db
+
+
+def render() -> str:
+    return build().as_dbc_string()
+
+
+def main(argv: list[str]) -> int:
+    text = render()
+    if "--check" in argv:
+        return 0 if OUT.read_bytes() == text.encode() else 1
+    OUT.write_bytes(text.encode())
+    cantools.database.load_file(str(OUT), strict=True)
+    print(f"wrote {OUT} ({len(MESSAGES)} messages)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

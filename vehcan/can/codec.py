@@ -1,0 +1,96 @@
+"""Precompiled codec for the vehcan DBC: messages by ID and name, E2E applied and checked.
+
+The DBC is parsed once (cantools, strict); each message's data ID comes from its comment
+("E2E data ID 0x....", written by dbc/make_dbc.py). Encoding takes physical values (SI, the DBC's
+units) and clips nothing silently: a value outside a signal's DBC range raises ``CodecError`` in
+``encode``; the daemon clamps and flags before it calls encode.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import cantools
+
+from ..errors import VehcanError
+from .e2e import counter_of, crc_ok, protect
+
+DEFAULT_DBC = Path(__file__).resolve().parents[2] / "dbc" / "vehcan.dbc"
+_DATA_ID = re.compile(r"E2E data ID 0x([0-9A-Fa-f]{4})")
+
+
+class CodecError(VehcanError):
+    """A DBC that cannot be used, or a value that cannot be encoded."""
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    name: str
+    frame_id: int
+    data_id: int
+    length: int
+    cycle_s: float
+    signals: tuple[str, ...]          # payload signals (without _CRC / _Counter)
+    ranges: dict                      # name -> (min, max) physical
+
+
+class Codec:
+    def __init__(self, path: Path | str = DEFAULT_DBC) -> None:
+        try:
+            self.db = cantools.database.load_file(str(path), strict=True)
+        except FileNotFoundError:
+            raise CodecError(f"{path}: no such DBC file") from None
+        except Exception as exc:  # cantools raises several types for a malformed file
+            raise CodecError(f"{path}: cannot load the DBC ({exc})") from None
+        self.by_id: dict[int, MessageSpec] = {}
+        self.by_name: dict[str, MessageSpec] = {}
+        self._msg = {}
+        for m in self.db.messages:
+            match = _DATA_ID.search(m.comment or "")
+            if not match:
+                raise CodecError(f"{path}: message {m.name} has no 'E2E data ID 0x....' in its comment")
+            payload = tuple(s.name for s in m.signals
+                            if not s.name.endswith(("_CRC", "_Counter")))
+            spec = MessageSpec(name=m.name, frame_id=m.frame_id, data_id=int(match.group(1), 16),
+                               length=m.length, cycle_s=(m.cycle_time or 10) / 1000.0,
+                               signals=payload,
+                               ranges={s.name: (s.minimum, s.maximum) for s in m.signals})
+            self.by_id[m.frame_id] = spec
+            self.by_name[m.name] = spec
+            self._msg[m.name] = m
+
+    def encode(self, name: str, values: dict[str, float], counter: int) -> bytes:
+        """Physical values -> 8 protected bytes. Every payload signal must be given."""
+        m = self._msg.get(name)
+        if m is None:
+            raise CodecError(f"unknown message {name!r}")
+        data = dict(values)
+        data[f"{name}_CRC"] = 0
+        data[f"{name}_Counter"] = 0
+        try:
+            raw = bytearray(m.encode(data, scaling=True, strict=True))
+        except Exception as exc:
+            raise CodecError(f"{name}: {exc}") from None
+        spec = self.by_name[name]
+        return bytes(protect(raw, spec.data_id, counter))
+
+    def check(self, frame_id: int, data: bytes) -> tuple[MessageSpec | None, str]:
+        """E2E check before any decode: returns (spec, '') or (spec/None, reason)."""
+        spec = self.by_id.get(frame_id)
+        if spec is None:
+            return None, "unknown id"
+        if len(data) != spec.length:
+            return spec, "dlc"
+        if not crc_ok(data, spec.data_id):
+            return spec, "crc"
+        return spec, ""
+
+    def decode(self, spec: MessageSpec, data: bytes) -> dict[str, float]:
+        """Payload signals in physical units (call only after ``check`` passed)."""
+        out = self._msg[spec.name].decode(data, decode_choices=False, scaling=True)
+        return {k: float(out[k]) for k in spec.signals}
+
+    @staticmethod
+    def counter(data: bytes) -> int:
+        return counter_of(data)

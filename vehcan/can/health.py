@@ -1,0 +1,54 @@
+"""Per-message health as data (the opendbc CANParser model): timeout, counter, CRC, DLC.
+
+No exceptions: a bad frame is counted and dropped; ``ok`` says whether the message may be used.
+Time is passed in (seconds, any monotonic clock); nothing here reads a clock.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+TIMEOUT_PERIODS = 10        # a message not seen for 10 periods has timed out
+GOOD_FRAMES_TO_RECOVER = 2  # after a counter error, this many in-sequence frames clear it
+
+
+@dataclass
+class MessageHealth:
+    period_s: float
+    last_seen_s: float | None = None
+    last_counter: int | None = None
+    counter_errors: int = 0
+    crc_errors: int = 0
+    dlc_errors: int = 0
+    frames: int = 0
+    _good_run: int = field(default=GOOD_FRAMES_TO_RECOVER)
+
+    def reject(self, reason: str) -> None:
+        if reason == "crc":
+            self.crc_errors += 1
+        elif reason == "dlc":
+            self.dlc_errors += 1
+
+    def accept(self, counter: int, t_s: float) -> bool:
+        """A frame that passed DLC and CRC. Returns False for a repeated frame (not to be used)."""
+        self.frames += 1
+        if self.last_counter is not None:
+            step = (counter - self.last_counter) & 0x0F
+            if step == 0:                       # repeated: stale data, do not use, no timeout reset
+                self.counter_errors += 1
+                self._good_run = 0
+                return False
+            if step != 1:                       # skipped frames
+                self.counter_errors += 1
+                self._good_run = 0
+            else:
+                self._good_run += 1
+        self.last_counter = counter
+        self.last_seen_s = t_s
+        return True
+
+    def ok(self, now_s: float) -> bool:
+        if self.last_seen_s is None:
+            return False
+        if now_s - self.last_seen_s > TIMEOUT_PERIODS * self.period_s:
+            return False
+        return self._good_run >= GOOD_FRAMES_TO_RECOVER

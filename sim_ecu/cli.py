@@ -102,6 +102,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("vehicle", help="print the vehicle's parameters and derived figures")
 
+    rec = sub.add_parser("record", help="simulate a manoeuvre and write its bus traffic as a candump log",
+                         description="Write the frames the sim-ECU would put on the bus (sensor "
+                         "frames with E2E protection, plus truth frames) as a candump -L log, "
+                         "without a bus. Replay it with 'vehcan replay'.")
+    rec.add_argument("--manoeuvre", "-m", required=True, metavar="NAME")
+    rec.add_argument("--seed", type=_seed, default=0)
+    rec.add_argument("--out", "-o", type=_out_path, required=True, metavar="FILE.log")
+    rec.add_argument("--no-truth", action="store_true", help="leave out the truth frames")
+
     val = sub.add_parser("validate", help="closed-loop offline validation of vehcan (NRMS vs the paper)",
                          description="Run plant -> sensors -> vehcan strategy for each manoeuvre and "
                          "seed and score the estimates with the paper's NRMS (eq. 13).")
@@ -219,6 +228,13 @@ def main(argv: list[str] | None = None) -> int:
             _cmd_vehicle()
         elif args.command == "validate":
             _cmd_validate(args)
+        elif args.command == "record":
+            from .ecu import write_log
+            from .simulate import simulate
+
+            result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
+            n = write_log(result, args.out, truth=not args.no_truth)
+            print(f"{args.manoeuvre}: {result.n} samples, {n} frames -> {args.out}")
     except SimEcuError as exc:
         sys.stderr.write(f"sim-ecu: error: {exc}\n")
         return 1

@@ -1,0 +1,98 @@
+"""Frames in, samples out; estimates in, frames out; and a recorded log replayed end to end."""
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from sim_ecu.ecu import sample_frames, write_log
+from sim_ecu.validate import nrms_percent, run_strategy
+from vehcan.can.codec import Codec
+from vehcan.can.ingest import INPUTS, Ingest
+from vehcan.can.publish import Publisher
+from vehcan.estimators.types import Estimates
+from vehcan.replay import replay
+
+CODEC = Codec()
+
+
+@pytest.fixture(scope="module")
+def dlc(run_manoeuvre):
+    return run_manoeuvre("dlc-dry", 0)
+
+
+def test_complete_samples_are_assembled_by_counter(dlc):
+    ingest = Ingest(CODEC)
+    samples = []
+    for k in range(40):
+        for frame_id, data in sample_frames(dlc, k, CODEC):
+            samples += ingest.feed(frame_id, data, k * 0.01)
+    assert len(samples) == 40
+    assert [round(s.t, 2) for s in samples] == [round(0.01 * k, 2) for k in range(40)]
+    c = dlc.columns
+    s = samples[30]
+    assert s.accel[2] == pytest.approx(c["az_m"][30], abs=0.0026)
+    assert s.omega[3] == pytest.approx(c["omega_m_RR"][30], abs=0.0051)
+    assert all(s.omega_valid) and s.accel_valid and s.gyro_valid and s.steer_valid
+    assert ingest.stats.unknown_ids == 40 * 4          # the truth frames are not inputs
+    assert all(ingest.inputs_ok(0.39).values())
+
+
+def test_a_lost_or_corrupted_frame_flags_its_group_only(dlc):
+    ingest = Ingest(CODEC)
+    imu_id = CODEC.by_name["ImuAccel"].frame_id
+    samples = []
+    healthy = []
+    for k in range(20):
+        for frame_id, data in sample_frames(dlc, k, CODEC, truth=False):
+            if k == 10 and frame_id == imu_id:
+                data = bytes([data[0] ^ 0xFF]) + data[1:]        # bad CRC
+            samples += ingest.feed(frame_id, data, k * 0.01)
+        healthy.append(ingest.health["ImuAccel"].ok(k * 0.01))
+    assert ingest.stats.rejected == 1 and ingest.health["ImuAccel"].crc_errors == 1
+    bad = [s for s in samples if round(s.t, 2) == 0.10]
+    assert len(bad) == 1
+    assert not bad[0].accel_valid and bad[0].gyro_valid and all(bad[0].omega_valid)
+    assert ingest.stats.incomplete_samples == 1
+    # the counter jumped past the lost frame: unhealthy until two frames in sequence follow
+    assert healthy[9] and not healthy[11] and not healthy[12] and healthy[13]
+
+
+def test_published_frames_carry_values_and_validity():
+    pub = Publisher(CODEC)
+    e = Estimates(t=1.0, fx=np.array([1000.0, math.nan, -500.0, 20000.0]),
+                  fx_valid=np.array([True, True, False, True]), mass=1712.4, mass_valid=True,
+                  vx=15.234, vx_valid=True, vx_baseline=math.nan, vx_baseline_valid=False)
+    frames = dict(pub.frames(e, {"SampleCounter": 7, "In_ImuAccel_Ok": 1}))
+    fx = CODEC.decode(CODEC.by_name["EstFx"], frames[CODEC.by_name["EstFx"].frame_id])
+    assert fx["Fx_FL"] == 1000.0 and fx["Fx_FL_Valid"] == 1
+    assert fx["Fx_FR_Valid"] == 0 and fx["Fx_FR"] == 0.0        # NaN never goes out as a number
+    assert fx["Fx_RL_Valid"] == 0 and fx["Fx_RL"] == 0.0
+    assert fx["Fx_RR"] == 10000.0 and fx["Fx_RR_Valid"] == 1      # clamped to the DBC range
+    mv = CODEC.decode(CODEC.by_name["EstMassVelocity"], frames[CODEC.by_name["EstMassVelocity"].frame_id])
+    assert mv["Mass"] == 1712.0 and abs(mv["Vx"] - 15.234) <= 0.005 and mv["VxBaseline_Valid"] == 0
+    status = CODEC.decode(CODEC.by_name["VehcanStatus"], frames[CODEC.by_name["VehcanStatus"].frame_id])
+    assert status["SampleCounter"] == 7 and status["In_ImuAccel_Ok"] == 1
+    # counters advance per message
+    again = dict(pub.frames(e, {}))
+    assert CODEC.counter(again[0x300]) == (CODEC.counter(frames[0x300]) + 1) % 16
+
+
+def test_replay_of_a_recorded_log_matches_the_offline_run(dlc, tmp_path):
+    log, out = tmp_path / "dlc.log", tmp_path / "est.csv"
+    assert write_log(dlc, log) == dlc.n * 10
+    assert replay(log, out) == dlc.n
+    with open(out) as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == dlc.n
+    c = dlc.columns
+    offline = run_strategy(dlc)
+    for w_i, w in enumerate(("FL", "FR", "RL", "RR")):
+        fx = np.array([float(r[f"Fx_{w}"]) for r in rows])
+        fy = np.array([float(r[f"Fy_{w}"]) for r in rows])
+        # quantisation on the bus (DBC resolution) must cost little against the offline numbers
+        assert nrms_percent(c[f"Fx_{w}"], fx) < nrms_percent(c[f"Fx_{w}"], offline.fx[:, w_i]) + 0.3
+        assert nrms_percent(c[f"Fy_{w}"], fy) < nrms_percent(c[f"Fy_{w}"], offline.fy[:, w_i]) + 0.5
+    vx = np.array([float(r["Vx"]) for r in rows])
+    assert nrms_percent(c["u"], vx) < nrms_percent(c["u"], offline.vx) + 0.1
+    assert abs(float(rows[-1]["mass"]) - offline.mass[-1]) < 0.01 * offline.mass[-1]

@@ -1,0 +1,133 @@
+"""From received frames to SensorSamples: E2E check first, then decode, then assembly by counter.
+
+All sensor ECUs sample on the same 100 Hz tick and stamp that sample's frames with the same alive
+counter value, so a sample is complete when all six input messages with one counter value are in.
+The sample time is reconstructed from the counters (+1 = one 10 ms period), not from arrival
+times, so a stalled receiver still gives the estimator the true dt. A sample that stays
+incomplete (a frame lost or rejected) is released once a frame two periods newer arrives, with the
+missing signal groups flagged invalid.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..estimators.types import SensorSample
+from .codec import Codec
+from .health import MessageHealth
+
+INPUTS = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates", "Steering")
+PERIOD_S = 0.01
+
+
+@dataclass
+class _Pending:
+    counter: int
+    index: int
+    values: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+@dataclass
+class IngestStats:
+    frames: int = 0
+    unknown_ids: int = 0
+    rejected: int = 0          # DLC or CRC
+    repeated: int = 0
+    incomplete_samples: int = 0
+    error_frames: int = 0
+
+
+class Ingest:
+    def __init__(self, codec: Codec | None = None) -> None:
+        self.codec = codec or Codec()
+        self.health = {name: MessageHealth(period_s=self.codec.by_name[name].cycle_s) for name in INPUTS}
+        self._ids = {self.codec.by_name[name].frame_id: name for name in INPUTS}
+        self._pending: dict[int, _Pending] = {}
+        self._last_counter: int | None = None
+        self._index = -1
+        self.stats = IngestStats()
+
+    def _index_of(self, counter: int) -> int:
+        """Sample index for a counter value: the nearest index congruent to it mod 16."""
+        if self._last_counter is None:
+            self._last_counter = counter
+            self._index = 0
+            return 0
+        step = (counter - self._last_counter) & 0x0F
+        if step >= 8:             # an older sample's frame arriving late
+            return self._index - (16 - step)
+        self._last_counter = counter
+        self._index += step
+        return self._index
+
+    def feed(self, frame_id: int, data: bytes, t_s: float, *, is_error: bool = False) -> list[SensorSample]:
+        """One received frame; returns the samples completed by it (oldest first)."""
+        self.stats.frames += 1
+        if is_error:
+            self.stats.error_frames += 1
+            return []
+        name = self._ids.get(frame_id)
+        if name is None:
+            self.stats.unknown_ids += 1
+            return []
+        spec, reason = self.codec.check(frame_id, bytes(data))
+        health = self.health[name]
+        if reason:
+            health.reject(reason)
+            self.stats.rejected += 1
+            return []
+        counter = self.codec.counter(data)
+        if not health.accept(counter, t_s):
+            self.stats.repeated += 1
+            return []
+        values = self.codec.decode(spec, data)
+        index = self._index_of(counter)
+        pending = self._pending.get(index)
+        if pending is None:
+            pending = self._pending[index] = _Pending(counter=counter, index=index)
+        pending.values[name] = values
+        out = []
+        for idx in sorted(self._pending):
+            p = self._pending[idx]
+            if len(p.values) == len(INPUTS) or idx <= self._index - 2:
+                if len(p.values) < len(INPUTS):
+                    self.stats.incomplete_samples += 1
+                out.append(self._sample(p))
+                del self._pending[idx]
+            else:
+                break
+        return out
+
+    def inputs_ok(self, now_s: float) -> dict[str, bool]:
+        return {name: h.ok(now_s) for name, h in self.health.items()}
+
+    @staticmethod
+    def _sample(p: _Pending) -> SensorSample:
+        v = p.values
+        nan4 = np.full(4, math.nan)
+        front, rear = v.get("WheelSpeedsFront"), v.get("WheelSpeedsRear")
+        omega = nan4.copy()
+        omega_valid = np.zeros(4, bool)
+        if front:
+            omega[:2] = front["WheelSpeed_FL"], front["WheelSpeed_FR"]
+            omega_valid[:2] = True
+        if rear:
+            omega[2:] = rear["WheelSpeed_RL"], rear["WheelSpeed_RR"]
+            omega_valid[2:] = True
+        tq = v.get("MotorTorques")
+        torque = np.array([tq[f"MotorTorque_{w}"] for w in ("FL", "FR", "RL", "RR")]) if tq else nan4
+        acc = v.get("ImuAccel")
+        accel = np.array([acc["AccelX"], acc["AccelY"], acc["AccelZ"]]) if acc else np.full(3, math.nan)
+        rates = v.get("ImuRates")
+        gyro = np.array([rates["RateX"], rates["RateY"], rates["RateZ"]]) if rates else np.full(3, math.nan)
+        steer = v.get("Steering")
+        return SensorSample(
+            t=p.index * PERIOD_S, torque=torque, omega=omega,
+            steer_wheel_angle=steer["SteeringWheelAngle"] if steer else math.nan,
+            accel=accel, gyro=gyro, torque_valid=np.full(4, tq is not None), omega_valid=omega_valid,
+            steer_valid=steer is not None, accel_valid=acc is not None, gyro_valid=rates is not None)
+
+    def counter_of_index(self, index: int) -> int:
+        return (self._last_counter - (self._index - index)) & 0x0F if self._last_counter is not None else 0

@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo validate test bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,11 +14,16 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The main job on a zero-setup default: the paper's dry slalom, plant -> sensors -> vehcan's
-# estimators in closed loop, scored against the paper; table, JSON and figures in out/.
+# The main job on a zero-setup default: the sim-ECU and the vehcan service on python-can's
+# in-process virtual bus, the paper's dry slalom in real time with a live view; NRMS table,
+# candump log and plots in out/demo/.
 demo: $(STAMP)
+	$(BIN)/vehcan demo --manoeuvre slalom-dry --out out/demo
+
+# The offline closed-loop validation of issue 3: all paper manoeuvres, five noise seeds.
+validate: $(STAMP)
 	@mkdir -p out
-	$(BIN)/sim-ecu validate --manoeuvre slalom-dry --seeds 0 --json out/validate.json \
+	$(BIN)/sim-ecu validate --manoeuvre all --seeds 0-4 --json out/validate.json \
 	    --markdown out/validate.md --plots out/plots
 
 test: $(STAMP)

@@ -102,6 +102,27 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("vehicle", help="print the vehicle's parameters and derived figures")
 
+    run = sub.add_parser("run", help="play a manoeuvre onto a CAN bus in real time (100 Hz)",
+                         description="Play the plant onto the bus in real time: E2E-protected sensor "
+                         "frames plus truth frames on debug IDs. SIGINT / SIGTERM stop it.")
+    run.add_argument("--manoeuvre", "-m", required=True, metavar="NAME")
+    run.add_argument("--seed", type=_seed, default=0)
+    run.add_argument("--interface", "-i", default="socketcan",
+                     help="python-can interface: socketcan, udp_multicast or virtual")
+    run.add_argument("--channel", "-c", help="channel (default: vcan0, 239.74.163.2, vehcan)")
+    run.add_argument("--loop", action="store_true", help="repeat the manoeuvre until stopped")
+    run.add_argument("--no-truth", action="store_true", help="leave out the truth frames")
+
+    hil = sub.add_parser("hil", help="HIL on virtual CAN: sim-ECU and vehcan as separate processes",
+                         description="Start the sim-ECU and the vehcan daemon as separate OS processes "
+                         "on a virtual CAN (vcan0 where SocketCAN exists, otherwise python-can "
+                         "udp_multicast inside a private network namespace this command creates), "
+                         "record every frame, and score the estimates from the bus against the truth.")
+    hil.add_argument("--manoeuvre", "-m", default="all", metavar="all|NAME")
+    hil.add_argument("--seed", type=_seed, default=0)
+    hil.add_argument("--json", type=_out_path, required=True, metavar="FILE")
+    hil.add_argument("--log", type=_out_path, metavar="FILE.log", help="candump -L log of all frames")
+
     rec = sub.add_parser("record", help="simulate a manoeuvre and write its bus traffic as a candump log",
                          description="Write the frames the sim-ECU would put on the bus (sensor "
                          "frames with E2E protection, plus truth frames) as a candump -L log, "
@@ -193,6 +214,31 @@ def _cmd_vehicle() -> None:
           f"{t.SIGMA_ALPHA:.3f} m (long./lat.)")
 
 
+def _cmd_run(args) -> None:
+    import signal
+
+    from vehcan.can.bus import open_bus
+    from vehcan.errors import VehcanError
+
+    from .player import Player
+    from .simulate import simulate
+
+    result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
+    try:
+        bus = open_bus(args.interface, args.channel)
+    except VehcanError as exc:
+        raise SimEcuError(str(exc)) from None
+    player = Player(bus, result, loop=args.loop, truth=not args.no_truth)
+    signal.signal(signal.SIGINT, lambda *_: player.stop())
+    signal.signal(signal.SIGTERM, lambda *_: player.stop())
+    try:
+        player.run()
+    finally:
+        bus.shutdown()
+    sys.stderr.write(f"sim-ecu: played {player.samples_played} samples, {player.sent} frames, "
+                     f"{player.send_failures} send failures\n")
+
+
 def _cmd_validate(args) -> None:
     from vehcan.errors import VehcanError
 
@@ -228,6 +274,12 @@ def main(argv: list[str] | None = None) -> int:
             _cmd_vehicle()
         elif args.command == "validate":
             _cmd_validate(args)
+        elif args.command == "run":
+            _cmd_run(args)
+        elif args.command == "hil":
+            from .hil import main as hil_main
+
+            hil_main(args)
         elif args.command == "record":
             from .ecu import write_log
             from .simulate import simulate

@@ -35,7 +35,48 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("log", type=Path, metavar="FILE.log")
     rep.add_argument("--out", "-o", type=Path, required=True, metavar="FILE.csv")
     rep.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
+    run = sub.add_parser("run", help="the 100 Hz estimator service on a CAN bus",
+                         description="Run the estimator service: decode the sensor frames, estimate, "
+                         "publish estimates and status every 10 ms. SIGINT / SIGTERM stop it cleanly.")
+    run.add_argument("--interface", "-i", default="socketcan",
+                     help="python-can interface: socketcan, udp_multicast or virtual (default socketcan)")
+    run.add_argument("--channel", "-c", help="channel (default: vcan0, 239.74.163.2, vehcan)")
+    run.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
+    run.add_argument("--max-seconds", type=float, help="stop after this long (tests, benchmarks)")
+    demo = sub.add_parser("demo", help="zero-setup demo: plant and vehcan on an in-process virtual bus",
+                          description="Run the sim-ECU and the vehcan service on python-can's "
+                          "in-process virtual bus (no root, no vcan) for one manoeuvre in real time, "
+                          "with a live view; then write the NRMS table, a candump log and plots.")
+    demo.add_argument("--manoeuvre", "-m", default="slalom-dry", metavar="NAME")
+    demo.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR")
+    demo.add_argument("--seed", type=int, default=0)
     return parser
+
+
+def _cmd_run(args) -> None:
+    import logging
+    import signal
+
+    from .can.bus import open_bus
+    from .config import load_config
+    from .daemon.loop import Service
+    from .estimators.strategy import Strategy
+
+    logging.basicConfig(level=logging.INFO, format="vehcan: %(levelname)s %(message)s")
+    strategy = Strategy(load_config(args.config) if args.config else None)
+    bus = open_bus(args.interface, args.channel)
+    service = Service(bus, strategy=strategy)
+
+    def _stop(signum, frame):
+        service.stop()
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        max_ticks = int(args.max_seconds * 100) if args.max_seconds else None
+        service.run(max_ticks=max_ticks)
+    finally:
+        bus.shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,6 +93,22 @@ def main(argv: list[str] | None = None) -> int:
             speed = (n * 0.01 / wall) if wall > 0 else float("inf")
             print(f"{n} samples ({n * 0.01:.1f} s of driving) in {wall:.2f} s = {speed:.0f}x real time "
                   f"-> {args.out}")
+        elif args.command == "run":
+            _cmd_run(args)
+        elif args.command == "demo":
+            # The demo needs the plant. vehcan itself never depends on it: the demo lives on the
+            # test-bench side (sim_ecu.demo) and is looked up only when asked for.
+            import importlib
+
+            try:
+                demo = importlib.import_module("sim_ecu.demo")
+            except ImportError:
+                raise VehcanError("the demo needs the sim_ecu test bench, installed with this "
+                                  "repository ('make setup')") from None
+            try:
+                demo.run_demo(args.manoeuvre, args.out, seed=args.seed)
+            except demo.SimEcuError as exc:        # the test bench's own errors, as one line
+                raise VehcanError(str(exc)) from None
     except VehcanError as exc:
         sys.stderr.write(f"vehcan: error: {exc}\n")
         return 1

@@ -6,6 +6,7 @@ import csv
 import math
 from pathlib import Path
 
+from .can.bus import read_log
 from .can.ingest import Ingest
 from .config import EstimatorConfig
 from .errors import VehcanError
@@ -16,20 +17,6 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
            + ["mass", "Vx", "Vx_baseline", "roll", "pitch"]
            + [f"{q}_{w}_valid" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
            + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"])
-
-
-def read_frames(path: Path):
-    """Yield (timestamp s, arbitration id, data, is_error) from any log python-can reads."""
-    import can
-
-    if not path.exists():
-        raise VehcanError(f"{path}: no such log file")
-    try:
-        reader = can.LogReader(str(path))
-    except ValueError as exc:
-        raise VehcanError(f"{path}: {exc} (python-can reads .log, .asc, .blf, .csv, .trc)") from None
-    for msg in reader:
-        yield msg.timestamp, msg.arbitration_id, bytes(msg.data), bool(msg.is_error_frame)
 
 
 def row_of(e, counter: int) -> list:
@@ -59,7 +46,7 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None) -> int:
     with fh:
         writer = csv.writer(fh)
         writer.writerow(COLUMNS)
-        for t, frame_id, data, is_error in read_frames(log):
+        for t, frame_id, data, is_error in read_log(log):
             for sample in ingest.feed(frame_id, data, t, is_error=is_error):
                 dt = 0.01 if last_t is None else sample.t - last_t
                 last_t = sample.t

@@ -8,7 +8,7 @@ import pytest
 from sim_ecu.ecu import sample_frames, write_log
 from sim_ecu.validate import nrms_percent, run_strategy
 from vehcan.can.codec import Codec
-from vehcan.can.ingest import INPUTS, Ingest
+from vehcan.can.ingest import Ingest
 from vehcan.can.publish import Publisher
 from vehcan.estimators.types import Estimates
 from vehcan.replay import replay

@@ -1,0 +1,139 @@
+"""Bus-level tests: the service on python-can's virtual bus (fake clock, no sleeping), and the
+HIL command end to end in separate processes (real time: one full paper manoeuvre)."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import can
+import cantools
+import pytest
+
+from sim_ecu.ecu import sample_frames
+from vehcan.can.bus import BusError, open_bus, socketcan_available
+from vehcan.can.codec import DEFAULT_DBC, Codec
+from vehcan.daemon.loop import RateKeeper, Service
+
+CODEC = Codec()
+
+
+class FakeClock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+    def sleep(self, dt):
+        self.t += dt
+
+
+def test_service_ticks_publish_estimates_and_go_invalid_on_silence(run_manoeuvre):
+    result = run_manoeuvre("dlc-dry", 0)
+    plant = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False)
+    dut = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False)
+    probe = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False)
+    clock = FakeClock()
+    try:
+        service = Service(dut, clock=clock, sleep=clock.sleep)
+        for k in range(150):
+            for frame_id, data in sample_frames(result, k, CODEC):
+                plant.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+            clock.t += 0.01
+            tick = service.tick()
+            assert tick.samples == 1 and tick.frames_out == 7
+        assert service.ingest.stats.rejected == 0
+        published = []
+        while (msg := probe.recv(timeout=0.0)) is not None:
+            if msg.arbitration_id == CODEC.by_name["EstMassVelocity"].frame_id:
+                published.append(CODEC.decode(CODEC.by_name["EstMassVelocity"], bytes(msg.data)))
+        assert len(published) == 150
+        assert published[-1]["Vx_Valid"] == 1
+        assert abs(published[-1]["Vx"] - result.columns["u"][149]) < 0.1
+        # silence: after 100 ms without a sample every validity bit goes to 0
+        for _ in range(15):
+            clock.t += 0.01
+            service.tick()
+        last = None
+        while (msg := probe.recv(timeout=0.0)) is not None:
+            if msg.arbitration_id == CODEC.by_name["EstFx"].frame_id:
+                last = CODEC.decode(CODEC.by_name["EstFx"], bytes(msg.data))
+        assert last is not None and all(last[f"Fx_{w}_Valid"] == 0 for w in ("FL", "FR", "RL", "RR"))
+    finally:
+        for b in (plant, dut, probe):
+            b.shutdown()
+
+
+def test_rate_keeper_counts_late_ticks_without_bursting():
+    clock = FakeClock()
+    rk = RateKeeper(0.01, clock, clock.sleep)
+    for _ in range(10):
+        rk.wait()
+    assert rk.late_ticks == 0
+    clock.t += 0.2                        # a VM stall of 200 ms
+    lag = rk.wait()
+    assert lag > 0.15 and rk.late_ticks == 1
+    before = clock.t
+    rk.wait()                             # the next tick is one period later, not immediately
+    assert clock.t - before == pytest.approx(0.01)
+
+
+def test_socketcan_path_or_a_clear_reason():
+    ok, why = socketcan_available()
+    if not ok:
+        with pytest.raises(BusError, match="SocketCAN|AF_CAN"):
+            open_bus("socketcan", "vcan0")
+        pytest.skip(f"SocketCAN not available here: {why}")
+    if not os.path.exists("/sys/class/net/vcan0"):
+        pytest.skip("SocketCAN present but no vcan0 device")
+    bus = open_bus("socketcan", "vcan0")
+    bus.shutdown()
+
+
+def _can_make_netns() -> bool:
+    return os.geteuid() == 0 and shutil.which("unshare") and shutil.which("ip")
+
+
+@pytest.mark.skipif(not (_can_make_netns() or socketcan_available()[0]),
+                    reason="needs vcan0, or root with unshare/ip for a private network namespace")
+def test_hil_end_to_end_one_paper_manoeuvre(tmp_path):
+    out, log = tmp_path / "h.json", tmp_path / "bus.log"
+    res = subprocess.run([sys.executable, "-m", "sim_ecu", "hil", "--manoeuvre", "dlc-dry", "--json",
+                          str(out), "--log", str(log)], capture_output=True, text=True, timeout=240,
+                         cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    row = json.loads(out.read_text())["manoeuvres"]["dlc-dry"]
+    assert row["timing"]["crc_failures"] == 0
+    assert row["timing"]["frames_lost"] == 0
+    assert row["timing"]["sample_age_ms"]["p50"] < 20.0
+    # over the bus the estimator performs as offline (paper's DLC values as a loose bound)
+    for w, paper in zip(("FL", "FR", "RL", "RR"), (3.87, 3.81, 2.14, 2.09)):
+        assert row["nrms_percent"]["Fx"][w] < paper
+    assert row["nrms_percent"]["Vx"] < row["nrms_percent"]["Vx_baseline"]
+    assert row["mass_error_percent"] < 0.5
+    # every frame in the log decodes strictly, counters advance by one per message
+    db = cantools.database.load_file(str(DEFAULT_DBC), strict=True)
+    last = {}
+    n = 0
+    for msg in can.LogReader(str(log)):
+        db.decode_message(msg.arbitration_id, msg.data)
+        c = msg.data[1] & 0x0F
+        if msg.arbitration_id in last:
+            assert (c - last[msg.arbitration_id]) & 0x0F == 1
+        last[msg.arbitration_id] = c
+        n += 1
+    assert n > 15 * 100 * 10
+
+
+def test_vehcan_demo_zero_setup(tmp_path):
+    out = tmp_path / "demo"
+    res = subprocess.run([sys.executable, "-m", "vehcan.cli", "demo", "--manoeuvre", "dlc-dry", "--out",
+                          str(out)], capture_output=True, text=True, timeout=240, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["timing"]["crc_failures"] == 0 and doc["timing"]["frames_lost"] == 0
+    assert doc["nrms_percent"]["Vx"] < doc["nrms_percent"]["Vx_baseline"]
+    assert (out / "nrms.md").read_text().startswith("## dlc-dry over the bus")
+    assert (out / "dlc-dry.log").stat().st_size > 100_000
+    assert (out / "plots" / "dlc-dry_Fy.png").exists()

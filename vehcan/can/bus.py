@@ -1,0 +1,92 @@
+"""Open the CAN bus by python-can configuration: socketcan (vcan0/can0, production), udp_multicast
+(cross-process virtual CAN; here only inside a private network namespace), virtual (in-process)."""
+from __future__ import annotations
+
+import socket
+
+from ..errors import VehcanError
+
+INTERFACES = ("socketcan", "udp_multicast", "virtual")
+DEFAULT_CHANNEL = {"socketcan": "vcan0", "udp_multicast": "239.74.163.2", "virtual": "vehcan"}
+RCVBUF_BYTES = 4 * 1024 * 1024     # rides through VM stalls of ~1 s at 2 kframes/s
+
+
+class BusError(VehcanError):
+    """The bus cannot be opened (missing kernel support, no such device, bad settings)."""
+
+
+def socketcan_available() -> tuple[bool, str]:
+    """Whether this kernel supports AF_CAN, and if not, why."""
+    if not hasattr(socket, "AF_CAN"):
+        return False, "this Python has no AF_CAN support"
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        s.close()
+    except OSError as exc:
+        return False, f"the kernel has no SocketCAN ({exc.strerror})"
+    return True, ""
+
+
+def open_bus(interface: str, channel: str | None = None):
+    import can
+
+    if interface not in INTERFACES:
+        raise BusError(f"unknown interface {interface!r}; valid: {', '.join(INTERFACES)}")
+    channel = channel or DEFAULT_CHANNEL[interface]
+    if interface == "socketcan":
+        ok, why = socketcan_available()
+        if not ok:
+            raise BusError(f"socketcan: {why}; use --interface virtual, or udp_multicast inside a "
+                           "network namespace")
+    try:
+        if interface == "udp_multicast":
+            bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        else:
+            bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+    except (OSError, can.CanError, ValueError) as exc:
+        raise BusError(f"cannot open {interface} channel {channel}: {exc}") from None
+    _enlarge_receive_buffer(bus)
+    return bus
+
+
+def _enlarge_receive_buffer(bus) -> None:
+    """Best effort: the kernel default keeps only ~256 datagrams/frames through a stall."""
+    for attr in ("socket", "_multicast"):
+        obj = getattr(bus, attr, None)
+        sock = getattr(obj, "_socket", obj)
+        if isinstance(sock, socket.socket):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+            except OSError:
+                pass
+
+
+def send_frame(bus, frame_id: int, data: bytes) -> None:
+    """Send one standard-ID data frame without blocking; raises ``SendError`` when the bus refuses
+    it (ENOBUFS, bus-off, queue full), which the loop counts and survives."""
+    import can
+
+    try:
+        bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False), timeout=0.0)
+    except (can.CanError, OSError) as exc:
+        raise SendError(str(exc)) from None
+
+
+class SendError(VehcanError):
+    """A frame could not be sent."""
+
+
+def read_log(path):
+    """Yield (timestamp s, arbitration id, data, is_error) from any log python-can reads."""
+    import can
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.exists():
+        raise VehcanError(f"{path}: no such log file")
+    try:
+        reader = can.LogReader(str(path))
+    except ValueError as exc:
+        raise VehcanError(f"{path}: {exc} (python-can reads .log, .asc, .blf, .csv, .trc)") from None
+    for msg in reader:
+        yield msg.timestamp, msg.arbitration_id, bytes(msg.data), bool(msg.is_error_frame)

@@ -93,6 +93,9 @@ MESSAGES = {
     "VehcanStatus": (0x310, "VEHCAN", "vehcan health: inputs, modules, loop timing", 0x1310,
                      [("SampleCounter", 4, False, 1.0, "", 0, 15,
                        "Alive counter of the newest sensor sample these estimates used"),
+                      ("SampleSeq", 8, False, 1.0, "", 0, 255,
+                       "Sequence number (mod 256) of that sample since vehcan started: tells samples "
+                       "apart when the estimates lag by more than 16 periods"),
                       *[(f"In_{m}_Ok", 1, False, 1.0, "", 0, 1, f"1 = input message {m} is healthy")
                         for m in ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel",
                                   "ImuRates", "Steering")],

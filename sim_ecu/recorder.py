@@ -42,6 +42,8 @@ class Recorder:
         self._est: dict[str, dict] = {}
         self._truth_parts: dict[str, float] = {}
         self._last_scored = -1
+        self._index_of_seq: dict[int, int] = {}
+        self._seq_offset: int | None = None
 
     def on_message(self, msg) -> None:
         self.frames += 1
@@ -69,13 +71,14 @@ class Recorder:
             self._truth_parts = {}
             self.truth_time[idx] = msg.timestamp
             self._index_of_counter[counter] = idx
+            self._index_of_seq[idx & 0xFF] = idx
         elif name.startswith("Est"):
             self._est[name] = values
         elif name == "VehcanStatus":
             self.last_status = values
             # sent last in each tick: the tick's estimates are complete; SampleCounter names the
             # newest sensor sample they used
-            idx = self._index_of_counter.get(int(values["SampleCounter"]))
+            idx = self._truth_index(int(values["SampleCounter"]), int(values["SampleSeq"]))
             if idx is None or idx <= self._last_scored or not all(n in self._est for n in _EST):
                 return                  # each sample is scored once, by the first estimate using it
             self._last_scored = idx
@@ -84,6 +87,19 @@ class Recorder:
                 merged.update(self._est[n])
             age = msg.timestamp - self.truth_time.get(idx, msg.timestamp)
             self.rows.append(_Row(index=idx, age_s=age, values=merged))
+
+    def _truth_index(self, counter: int, seq: int) -> int | None:
+        """The truth sample an estimate used. The first status aligns vehcan's sample sequence with
+        the truth index through the 4-bit counter (unambiguous while the lag is < 16 periods);
+        after that the 8-bit sequence number identifies the sample within 2.56 s."""
+        if self._seq_offset is None:
+            idx = self._index_of_counter.get(counter)
+            if idx is None:
+                return None
+            self._seq_offset = (idx - seq) & 0xFF
+        want = (seq + self._seq_offset) & 0xFF
+        idx = self._index_of_seq.get(want)
+        return idx
 
     def score(self) -> dict:
         """The validate JSON row shape, from the bus; plus timing."""

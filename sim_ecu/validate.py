@@ -107,7 +107,7 @@ def score(result: SimResult, trace: Trace) -> dict:
 
 
 def _combine(rows: list[dict]) -> dict:
-    """Mean over seeds (nrms, mass error, converge time) and the worst seed's values."""
+    """Mean over seeds (nrms, mass error, converge time) and, under "worst", the largest."""
     def over(fn, getter):
         return fn([getter(r) for r in rows])
 
@@ -120,8 +120,9 @@ def _combine(rows: list[dict]) -> dict:
         mean["nrms_percent"][label] = over(np.mean, lambda r: r["nrms_percent"][label])
         worst["nrms_percent"][label] = over(max, lambda r: r["nrms_percent"][label])
     mean["mass_error_percent"] = over(np.mean, lambda r: r["mass_error_percent"])
-    mean["mass_converge_s"] = over(max, lambda r: r["mass_converge_s"])
+    mean["mass_converge_s"] = over(np.mean, lambda r: r["mass_converge_s"])
     worst["mass_error_percent"] = over(max, lambda r: r["mass_error_percent"])
+    worst["mass_converge_s"] = over(max, lambda r: r["mass_converge_s"])
     mean["worst"] = {k: (float(v) if not isinstance(v, dict) else
                          {kk: (float(vv) if not isinstance(vv, dict) else {w: float(x) for w, x in vv.items()})
                           for kk, vv in v.items()}) for k, v in worst.items()}
@@ -182,7 +183,8 @@ def markdown(doc: dict) -> str:
                      f"{row['worst']['mass_error_percent']:.3f} |")
         if paper:
             lines.append(f"| | PE paper | | | | | {paper['mass']} |")
-        lines.append(f"| | converged (< 2 %) after | | | | | {row['mass_converge_s']:.2f} s |")
+        lines.append(f"| | converged (< 2 %) after, mean / worst seed | | | | | "
+                     f"{row['mass_converge_s']:.2f} / {row['worst']['mass_converge_s']:.2f} s |")
         lines.append("")
     return "\n".join(lines)
 

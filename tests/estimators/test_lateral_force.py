@@ -256,3 +256,36 @@ def test_step_cost(capsys):
     with capsys.disabled():
         print(f"\nlateral-force UKF step: {us:.0f} us")
     assert us < 2000.0     # generous: a 10 ms tick shares the CPU with six other modules
+
+
+def test_hand_written_ukf_matches_filterpy():
+    """The module's numpy UKF is the filterpy one written out for speed: same sigma points,
+    weights and step order, so one predict + update must agree to round-off."""
+    from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+    from vehcan.estimators import lateral_force as lf
+
+    geo = lf.YawPlaneGeometry(cg_to_front_axle=1.164, cg_to_rear_axle=1.376, track_front=1.5,
+                              track_rear=1.5, yaw_inertia=3121.0, mass_nominal=1720.0)
+    est = lf.LateralForceEstimator(geometry=geo, accel_var=0.0003475, gyro_var=0.01)
+    straight = dict(vx=15.0, delta=np.zeros(4), fx=np.zeros(4), fz=np.full(4, 4200.0), mass=1720.0,
+                    valid=True, dt=0.01)
+    rng = np.random.default_rng(4)
+    for _ in range(30):                                   # get a non-trivial state and covariance
+        est.step(ay=2.0 + rng.normal(0, 0.02), yaw_rate=0.13 + rng.normal(0, 0.1), **straight)
+    x0, p0 = est.x, est.P
+    z = np.array([2.3, 0.2])
+    est.step(ay=z[0], yaw_rate=z[1], **straight)
+
+    cfg = est.config
+    points = MerweScaledSigmaPoints(lf._N_X, alpha=cfg.sigma_alpha, beta=2.0, kappa=3.0 - lf._N_X)
+    ukf = UnscentedKalmanFilter(dim_x=lf._N_X, dim_z=2, dt=0.01, hx=lf._hx, fx=lf._fx, points=points)
+    ukf.x, ukf.P = x0.copy(), p0.copy()
+    ukf.Q = est._q(0.01, geo.yaw_inertia)
+    ukf.R = np.diag([0.0003475, 0.01])
+    a, b = geo.cg_to_front_axle, geo.cg_to_rear_axle
+    ukf.predict(dt=0.01, kf=a, kr=-b, m0=0.0, iz=geo.yaw_inertia, cf=1.0, cr=1.0, fy0=0.0,
+                mass=1720.0, vx=15.0, d_delta=0.0, a=a, b=b, slip_on=True)
+    ukf.update(z, cf=1.0, cr=1.0, fy0=0.0, mass=1720.0)
+    np.testing.assert_allclose(est.x, ukf.x, rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(est.P, ukf.P, rtol=1e-6, atol=1e-6)

@@ -91,6 +91,7 @@ class Service:
         self.own_ids = {self.codec.by_name[n].frame_id for n in OUTPUTS}
         self.latest = Estimates()
         self.latest_counter = 0
+        self.latest_seq = 0
         self._last_sample_clock = -math.inf
         self._last_t = None
         self.send_failures = 0
@@ -117,6 +118,7 @@ class Service:
                 self._last_t = sample.t
                 self.latest = self.strategy.step(sample, dt)
                 self.latest_counter = round(sample.t / 0.01) & 0x0F
+                self.latest_seq = round(sample.t / 0.01)
                 self._last_sample_clock = now
                 samples += 1
         estimates = self.latest
@@ -133,6 +135,7 @@ class Service:
 
     def _status(self, now: float, e: Estimates) -> dict[str, float]:
         status = {"SampleCounter": float(self.latest_counter),
+                  "SampleSeq": float(self.latest_seq & 0xFF),
                   "LateTicks": float(self.rate.late_ticks % 256),
                   "MaxLagMs": float(min(255, round(self.rate.max_lag_s * 1000))),
                   "DroppedFrames": float((self.ingest.stats.rejected + self.ingest.stats.repeated) % 256)}

@@ -65,6 +65,10 @@ the split once C_f and C_r are learnt.
 Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
 linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
 weight moderate (W0_m = -3) instead of the -1e6 of alpha = 1e-3, which costs precision for nothing.
+The filter is written out in numpy (vectorised over the 2n + 1 sigma points) and follows filterpy's
+UnscentedKalmanFilter with MerweScaledSigmaPoints step for step (Cholesky square root, sigma points
+redrawn from the prediction for the update), so it matches filterpy to round-off at a fraction of
+its cost.
 """
 from __future__ import annotations
 
@@ -73,7 +77,6 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from ..errors import VehcanError
 
@@ -144,20 +147,38 @@ def _fx(x: np.ndarray, dt: float, *, kf: float, kr: float, m0: float, iz: float,
         slip_on: bool) -> np.ndarray:
     """Process model: I_z dr/dt = kf F_yf + kr F_yr + m0; each axle force moves by its tangent
     stiffness times its slip-angle change (module docstring); stiffnesses are random walks.
-    d_delta: rad, front steer change over the sample; vx: m/s, > 0 when slip_on."""
+    d_delta: rad, front steer change over the sample; vx: m/s, > 0 when slip_on.
+    ``x`` is one state (5,) or a stack of states (k, 5), e.g. all sigma points at once."""
     out = x.copy()
-    r_dot = (kf * x[S.FYF] + kr * x[S.FYR] + m0) / iz
-    out[S.R] = x[S.R] + dt * r_dot
+    r, fyf, fyr = x[..., S.R], x[..., S.FYF], x[..., S.FYR]
+    r_dot = (kf * fyf + kr * fyr + m0) / iz
+    out[..., S.R] = r + dt * r_dot
     if slip_on:
-        beta_dot = (cf * x[S.FYF] + cr * x[S.FYR] + fy0) / (mass * vx) - x[S.R]   # (a_y - r v_x)/v_x
-        out[S.FYF] = x[S.FYF] + x[S.CF] * (d_delta - dt * (beta_dot + a * r_dot / vx))
-        out[S.FYR] = x[S.FYR] + x[S.CR] * (-dt * (beta_dot - b * r_dot / vx))
+        beta_dot = (cf * fyf + cr * fyr + fy0) / (mass * vx) - r   # (a_y - r v_x)/v_x
+        out[..., S.FYF] = fyf + x[..., S.CF] * (d_delta - dt * (beta_dot + a * r_dot / vx))
+        out[..., S.FYR] = fyr + x[..., S.CR] * (-dt * (beta_dot - b * r_dot / vx))
     return out
 
 
 def _hx(x: np.ndarray, *, cf: float, cr: float, fy0: float, mass: float) -> np.ndarray:
-    """Measurement model: [a_y, r] with m a_y = cf F_yf + cr F_yr + fy0."""
-    return np.array([(cf * x[S.FYF] + cr * x[S.FYR] + fy0) / mass, x[S.R]])
+    """Measurement model: [a_y, r] with m a_y = cf F_yf + cr F_yr + fy0. ``x`` (5,) or (k, 5);
+    returns (2,) or (k, 2)."""
+    out = np.empty(x.shape[:-1] + (_N_Z,))
+    out[..., 0] = (cf * x[..., S.FYF] + cr * x[..., S.FYR] + fy0) / mass
+    out[..., 1] = x[..., S.R]
+    return out
+
+
+def _merwe_weights(n: int, alpha: float, beta: float, kappa: float
+                   ) -> tuple[float, np.ndarray, np.ndarray]:
+    """Van der Merwe scaled sigma points (as filterpy's MerweScaledSigmaPoints): returns the
+    Cholesky scale lambda + n = alpha^2 (n + kappa), the mean weights Wm and covariance weights Wc."""
+    lam = alpha ** 2 * (n + kappa) - n
+    wm = np.full(2 * n + 1, 0.5 / (n + lam))
+    wc = wm.copy()
+    wm[0] = lam / (n + lam)
+    wc[0] = lam / (n + lam) + (1.0 - alpha ** 2 + beta)
+    return lam + n, wm, wc
 
 
 class LateralForceEstimator:
@@ -185,16 +206,17 @@ class LateralForceEstimator:
         self._xw = np.array([g.cg_to_front_axle, g.cg_to_front_axle,
                              -g.cg_to_rear_axle, -g.cg_to_rear_axle])            # m
         self._yw = np.array([g.track_front, -g.track_front, g.track_rear, -g.track_rear]) / 2.0
+        self._xw_l, self._yw_l = self._xw.tolist(), self._yw.tolist()
         self._R = np.diag([float(accel_var), float(gyro_var)])
         # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
         a, b = g.cg_to_front_axle, g.cg_to_rear_axle
         self._to_axles = np.array([[b, 1.0], [a, -1.0]]) / (a + b)
-        points = MerweScaledSigmaPoints(_N_X, alpha=config.sigma_alpha, beta=2.0, kappa=3.0 - _N_X)
-        self._ukf = UnscentedKalmanFilter(dim_x=_N_X, dim_z=_N_Z, dt=0.01, hx=_hx, fx=_fx,
-                                          points=points)
-        self._ukf.R = self._R.copy()
-        self._ukf.x = np.zeros(_N_X)
-        self._ukf.P = self._p0()
+        self._scale, self._wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
+        self._wc = wc[:, None]           # column, to weight the rows of a sigma-point stack
+        self._x = np.zeros(_N_X)
+        self._P = self._p0()
+        self._chol: np.ndarray | None = None   # cholesky(scale P) of the current P, from _healthy
+        self._q_cache: dict[float, np.ndarray] = {}
         self._started = False       # the first valid sample initialises the state
         self._shares = np.full(4, 0.5)
         self._delta_prev = math.nan  # rad, front steer of the last valid sample (NaN: none)
@@ -204,11 +226,11 @@ class LateralForceEstimator:
     # -- state handling ---------------------------------------------------------------------------
     @property
     def x(self) -> np.ndarray:
-        return self._ukf.x.copy()
+        return self._x.copy()
 
     @property
     def P(self) -> np.ndarray:
-        return self._ukf.P.copy()
+        return self._P.copy()
 
     def _p0(self) -> np.ndarray:
         """Covariance at (re)start: gyro variance, force and stiffness spreads."""
@@ -218,8 +240,9 @@ class LateralForceEstimator:
     def reset(self) -> None:
         """Forget the estimate; the next valid sample restarts the filter."""
         self._started = False
-        self._ukf.x = np.zeros(_N_X)
-        self._ukf.P = self._p0()
+        self._x = np.zeros(_N_X)
+        self._P = self._p0()
+        self._chol = None
         self.resets += 1
 
     def _start(self, ay: float, yaw_rate: float, mass: float) -> None:
@@ -227,31 +250,56 @@ class LateralForceEstimator:
         static moment balance (b/L front, a/L rear: geometry, not a tyre model)."""
         a, b = self.geometry.cg_to_front_axle, self.geometry.cg_to_rear_axle
         total = mass * ay
-        self._ukf.x = np.array([yaw_rate, total * b / (a + b), total * a / (a + b), 0.0, 0.0])
-        self._ukf.P = self._p0()
+        self._x = np.array([yaw_rate, total * b / (a + b), total * a / (a + b), 0.0, 0.0])
+        self._P = self._p0()
+        self._chol = None
         self._started = True
 
     def _healthy(self) -> bool:
-        """Finite state, symmetric positive-definite covariance, force spread below the limit."""
-        x, p = self._ukf.x, self._ukf.P
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(p))):
+        """Finite state, symmetric positive-definite covariance, force spread below the limit.
+        The Cholesky factor of the PD test (of scale * P, as positive definite as P) is kept as the
+        square root of the next prediction's sigma points."""
+        x, p = self._x, self._P
+        self._chol = None
+        if not (np.isfinite(x).all() and np.isfinite(p).all()):
             return False
         p = 0.5 * (p + p.T)          # round-off makes P drift from symmetry; keep it exact
-        self._ukf.P = p
+        self._P = p
         try:
-            np.linalg.cholesky(p)
+            chol = np.linalg.cholesky(self._scale * p)
         except np.linalg.LinAlgError:
             return False
+        if not np.isfinite(chol).all():
+            return False
+        self._chol = chol
         return bool(max(p[S.FYF, S.FYF], p[S.FYR, S.FYR]) < self.config.max_force_std ** 2)
 
+    @staticmethod
+    def _sigmas(x: np.ndarray, chol: np.ndarray) -> np.ndarray:
+        """Merwe sigma points (2n + 1, n) from the mean and the lower Cholesky factor of scale * P,
+        ordered x, x + U[k], x - U[k] with U = chol' (filterpy's order)."""
+        u = chol.T
+        out = np.empty((2 * _N_X + 1, _N_X))
+        out[:] = x
+        out[1:_N_X + 1] += u
+        out[_N_X + 1:] -= u
+        return out
+
     def _q(self, dt: float, iz: float) -> np.ndarray:
-        """Process noise per step: each random walk moves by its max rate times dt (1-sigma)."""
+        """Process noise per step: each random walk moves by its max rate times dt (1-sigma).
+        The force and stiffness blocks depend on dt only and are cached per exact dt."""
         c = self.config
-        q = np.zeros((_N_X, _N_X))
+        base = self._q_cache.get(dt)
+        if base is None:
+            base = np.zeros((_N_X, _N_X))
+            q_fm = np.diag([(c.lateral_force_rate_max * dt) ** 2, (c.yaw_moment_rate_max * dt) ** 2])
+            base[S.FYF:S.CF, S.FYF:S.CF] = self._to_axles @ q_fm @ self._to_axles.T
+            base[S.CF, S.CF] = base[S.CR, S.CR] = (c.stiffness_rate_max * dt) ** 2
+            if len(self._q_cache) >= 32:
+                self._q_cache.clear()
+            self._q_cache[dt] = base
+        q = base.copy()
         q[S.R, S.R] = (c.yaw_moment_noise * dt / iz) ** 2
-        q_fm = np.diag([(c.lateral_force_rate_max * dt) ** 2, (c.yaw_moment_rate_max * dt) ** 2])
-        q[S.FYF:S.CF, S.FYF:S.CF] = self._to_axles @ q_fm @ self._to_axles.T
-        q[S.CF, S.CF] = q[S.CR, S.CR] = (c.stiffness_rate_max * dt) ** 2
         return q
 
     # -- the 100 Hz step --------------------------------------------------------------------------
@@ -275,15 +323,15 @@ class LateralForceEstimator:
         fz = np.asarray(fz, float)
         ok = (bool(valid) and delta.shape == (4,) and fx.shape == (4,) and fz.shape == (4,)
               and all(math.isfinite(v) for v in (ay, yaw_rate, vx, mass, dt))
-              and bool(np.all(np.isfinite(delta)) and np.all(np.isfinite(fx))
-                       and np.all(np.isfinite(fz))) and mass > 0.0 and dt > 0.0)
+              and bool(np.isfinite(delta).all() and np.isfinite(fx).all() and np.isfinite(fz).all())
+              and mass > 0.0 and dt > 0.0)
         dt = min(max(dt, _DT_MIN), _DT_MAX) if math.isfinite(dt) else 0.01
         iz = self.geometry.yaw_inertia * (mass / self.geometry.mass_nominal if ok else 1.0)
 
         if not ok:
             if self._started:
                 # Without data the forces are as uncertain as their random walk makes them.
-                self._ukf.P = self._ukf.P + self._q(dt, iz)
+                self._P = self._P + self._q(dt, iz)
                 if not self._healthy():
                     self.reset()
             self.nis = math.nan
@@ -303,29 +351,57 @@ class LateralForceEstimator:
         s = self._split(fz)
         self._shares = s
         # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
-        sd, cd = np.sin(delta), np.cos(delta)
-        ay_coef = s * cd                                      # d(F_y,veh,i)/d(F_axle)
-        mz_coef = self._xw * s * cd + self._yw * s * sd       # d(M_z,i)/d(F_axle), N m / N
-        fy0 = float(np.dot(fx, sd))                           # lateral part of the Fx, N
-        m0 = float(np.dot(self._xw * fx, sd) - np.dot(self._yw * fx, cd))   # their yaw moment, N m
-        cf, cr = float(ay_coef[0] + ay_coef[1]), float(ay_coef[2] + ay_coef[3])
-        kf, kr = float(mz_coef[0] + mz_coef[1]), float(mz_coef[2] + mz_coef[3])
+        #    Four wheels: plain float arithmetic.
+        d_l, fx_l, s_l = delta.tolist(), fx.tolist(), s.tolist()
+        sd = [math.sin(v) for v in d_l]
+        cd = [math.cos(v) for v in d_l]
+        xw, yw = self._xw_l, self._yw_l
+        ay_coef = [s_l[i] * cd[i] for i in range(4)]                         # d(F_y,veh,i)/d(F_axle)
+        mz_coef = [xw[i] * s_l[i] * cd[i] + yw[i] * s_l[i] * sd[i] for i in range(4)]   # N m / N
+        fy0 = fx_l[0] * sd[0] + fx_l[1] * sd[1] + fx_l[2] * sd[2] + fx_l[3] * sd[3]   # lateral Fx, N
+        m0 = (sum(xw[i] * fx_l[i] * sd[i] for i in range(4))
+              - sum(yw[i] * fx_l[i] * cd[i] for i in range(4)))               # their yaw moment, N m
+        cf, cr = ay_coef[0] + ay_coef[1], ay_coef[2] + ay_coef[3]
+        kf, kr = mz_coef[0] + mz_coef[1], mz_coef[2] + mz_coef[3]
         # 3. Predict: sigma points through r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (module doc);
         #    P- = sum W (..)(..)' + Q.
-        self._ukf.Q = self._q(dt, iz)
+        q = self._q(dt, iz)
         g = self.geometry
+        wm, wc = self._wm, self._wc
         try:
-            self._ukf.predict(dt=dt, kf=kf, kr=kr, m0=m0, iz=iz, cf=cf, cr=cr, fy0=fy0, mass=mass,
-                              vx=max(vx, self.config.slip_rate_vx_min), d_delta=d_delta,
-                              a=g.cg_to_front_axle, b=g.cg_to_rear_axle,
-                              slip_on=vx >= self.config.slip_rate_vx_min)
-            # 4. Update: z = [a_y, r]; S = sum W (h - z^)(h - z^)' + R, K = P_xz S^-1,
-            #    x+ = x- + K (z - z^), P+ = P- - K S K'.
-            self._ukf.update(np.array([ay, yaw_rate]), cf=cf, cr=cr, fy0=fy0, mass=mass)
+            chol = self._chol
+            if chol is None:
+                chol = np.linalg.cholesky(self._scale * self._P)
+            sig_f = _fx(self._sigmas(self._x, chol), dt, kf=kf, kr=kr, m0=m0, iz=iz, cf=cf, cr=cr,
+                        fy0=fy0, mass=mass, vx=max(vx, self.config.slip_rate_vx_min),
+                        d_delta=d_delta, a=g.cg_to_front_axle, b=g.cg_to_rear_axle,
+                        slip_on=vx >= self.config.slip_rate_vx_min)
+            x = wm @ sig_f
+            dev = sig_f - x
+            p = dev.T @ (wc * dev) + q
+            if not (np.isfinite(x).all() and np.isfinite(p).all()):
+                raise ValueError("non-finite prediction")
+            # 4. Update: sigma points redrawn from the prediction; z = [a_y, r];
+            #    S = sum W (h - z^)(h - z^)' + R, K = P_xz S^-1, x+ = x- + K (z - z^), P+ = P- - K S K'.
+            sig = self._sigmas(x, np.linalg.cholesky(self._scale * p))
+            zs = _hx(sig, cf=cf, cr=cr, fy0=fy0, mass=mass)
+            zp = wm @ zs
+            dz = zs - zp
+            s_mat = dz.T @ (wc * dz) + self._R
+            det = s_mat[0, 0] * s_mat[1, 1] - s_mat[0, 1] * s_mat[1, 0]
+            if not (math.isfinite(det) and det != 0.0):
+                raise np.linalg.LinAlgError("singular innovation covariance")
+            si = np.array([[s_mat[1, 1], -s_mat[0, 1]], [-s_mat[1, 0], s_mat[0, 0]]]) / det
+            pxz = (sig - x).T @ (wc * dz)
+            k = pxz @ si
+            y = np.array([ay - zp[0], yaw_rate - zp[1]])
+            self._x = x + k @ y
+            self._P = p - k @ (s_mat @ k.T)
             # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
-            self.nis = float(self._ukf.y @ self._ukf.SI @ self._ukf.y)
+            self.nis = float(y @ si @ y)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
-            self._ukf.x = np.full(_N_X, np.nan)               # let the health check reset
+            self._x = np.full(_N_X, np.nan)               # let the health check reset
+        self._chol = None
         # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
         if not self._healthy():
             self.reset()
@@ -337,17 +413,17 @@ class LateralForceEstimator:
     def _split(fz: np.ndarray) -> np.ndarray:
         """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
         nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
-        load = np.maximum(fz, 0.0)
-        out = np.full(4, 0.5)
+        load = [max(v, 0.0) for v in np.asarray(fz, float).tolist()]
+        out = [0.5] * 4
         for i in (0, 2):
             total = load[i] + load[i + 1]
             if total > 1.0:
                 out[i], out[i + 1] = load[i] / total, load[i + 1] / total
-        return out
+        return np.array(out)
 
     def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
-        x, p = self._ukf.x, self._ukf.P
+        x, p = self._x, self._P
         axle = np.array([x[S.FYF], x[S.FYF], x[S.FYR], x[S.FYR]])
         axle_std = np.sqrt(np.maximum([p[S.FYF, S.FYF], p[S.FYF, S.FYF],
                                        p[S.FYR, S.FYR], p[S.FYR, S.FYR]], 0.0))

@@ -72,6 +72,7 @@ class LongitudinalForceObserver:
         self.valid = np.zeros(4, dtype=bool)
         self.resets = 0
         self._cache_dt = -1.0
+        self._cache: dict[float, tuple] = {}
         self._phi = np.eye(2)
         self._last_torque = np.full(4, np.nan)
         self._last_omega = np.full(4, np.nan)
@@ -84,8 +85,15 @@ class LongitudinalForceObserver:
 
     def _discretise(self, dt: float) -> None:
         """Exact first-order-hold discretisation of z = [w_hat, Fx_hat] with inputs u = [T, w]:
-        z1 = Phi z0 + G0 u0 + G1 (u1 - u0), from one matrix exponential."""
+        z1 = Phi z0 + G0 u0 + G1 (u1 - u0), from one matrix exponential (cached per exact dt:
+        sample-time jitter gives a handful of distinct values)."""
         from scipy.linalg import expm
+
+        cached = self._cache.get(dt)
+        if cached is not None:
+            self._phi, self._g0, self._g1 = cached
+            self._cache_dt = dt
+            return
 
         a = np.array([[-self.l1, -self.radius / self.inertia], [self.gamma, 0.0]])
         b = np.array([[1.0 / self.inertia, self.l1], [0.0, -self.gamma]])
@@ -97,6 +105,9 @@ class LongitudinalForceObserver:
         self._phi = e[:2, :2]
         self._g0 = e[:2, 2:4]
         self._g1 = e[:2, 4:6]
+        if len(self._cache) >= 32:
+            self._cache.clear()
+        self._cache[dt] = (self._phi, self._g0, self._g1)
         self._cache_dt = dt
 
     def step(self, torque: np.ndarray, omega: np.ndarray, dt: float,
@@ -110,35 +121,43 @@ class LongitudinalForceObserver:
             dt = min(max(dt, 1e-4), 0.1)
         if dt != self._cache_dt:
             self._discretise(dt)
-        torque = np.asarray(torque, float)
-        omega = np.asarray(omega, float)
-        ok = np.isfinite(torque) & np.isfinite(omega)
+        t_in = np.asarray(torque, float).tolist()
+        w_in = np.asarray(omega, float).tolist()
+        ok = [math.isfinite(t) and math.isfinite(w) for t, w in zip(t_in, w_in)]
         if valid is not None:
-            ok &= np.asarray(valid, bool)
+            ok = [o and bool(v) for o, v in zip(ok, np.asarray(valid, bool).tolist())]
+        (p00, p01), (p10, p11) = self._phi.tolist()
+        (a00, a01), (a10, a11) = self._g0.tolist()
+        (b00, b01), (b10, b11) = self._g1.tolist()
+        w_hat, force, flag = self.omega_hat.tolist(), self.force.tolist(), self.valid.tolist()
+        last_t, last_w = self._last_torque.tolist(), self._last_omega.tolist()
         for i in range(4):
             if not ok[i]:
-                self.valid[i] = False
+                flag[i] = False
                 continue
-            if not self.valid[i]:
+            t_i, w_i = t_in[i], w_in[i]
+            if not flag[i]:
                 # (re)start: no previous sample to average with, begin at the measured speed
-                self.omega_hat[i] = omega[i]
-                self._last_omega[i] = omega[i]
-                self._last_torque[i] = torque[i]
-            u0 = (self._last_torque[i], self._last_omega[i])
-            du = (torque[i] - u0[0], omega[i] - u0[1])
-            self._last_torque[i], self._last_omega[i] = torque[i], omega[i]
-            z0, z1 = self.omega_hat[i], self.force[i]
-            g0, g1, ph = self._g0, self._g1, self._phi
-            w_new = (ph[0, 0] * z0 + ph[0, 1] * z1 + g0[0, 0] * u0[0] + g0[0, 1] * u0[1]
-                     + g1[0, 0] * du[0] + g1[0, 1] * du[1])
-            f_new = (ph[1, 0] * z0 + ph[1, 1] * z1 + g0[1, 0] * u0[0] + g0[1, 1] * u0[1]
-                     + g1[1, 0] * du[0] + g1[1, 1] * du[1])
+                w_hat[i] = w_i
+                last_w[i] = w_i
+                last_t[i] = t_i
+            u0, u1 = last_t[i], last_w[i]
+            du0, du1 = t_i - u0, w_i - u1
+            last_t[i], last_w[i] = t_i, w_i
+            z0, z1 = w_hat[i], force[i]
+            w_new = p00 * z0 + p01 * z1 + a00 * u0 + a01 * u1 + b00 * du0 + b01 * du1
+            f_new = p10 * z0 + p11 * z1 + a10 * u0 + a11 * u1 + b10 * du0 + b11 * du1
             if math.isfinite(w_new) and math.isfinite(f_new):
-                self.omega_hat[i], self.force[i] = w_new, f_new
-                self.valid[i] = True
+                w_hat[i], force[i] = w_new, f_new
+                flag[i] = True
             else:  # cannot happen with finite inputs, but never let a NaN into the state
-                self.omega_hat[i], self.force[i], self.valid[i] = omega[i], 0.0, False
+                w_hat[i], force[i], flag[i] = w_i, 0.0, False
                 self.resets += 1
+        self.omega_hat = np.array(w_hat)
+        self.force = np.array(force)
+        self.valid = np.array(flag, dtype=bool)
+        self._last_torque = np.array(last_t)
+        self._last_omega = np.array(last_w)
         return self.force.copy()
 
     def wheel_acceleration(self) -> np.ndarray:

@@ -16,6 +16,9 @@ pitch angle, so that the mass estimator, which needs the angle to correct a_x, i
 own error.
 Both are advanced with the exact zero-order-hold discretisation; the filters' Q comes from the
 accelerometer noise through the input gain plus a model-error moment (documented in the config).
+The discretisation (F and the moment input vector B) depends on dt only and is redone only when dt
+changes (the last few dt, exactly as given, are kept: sample-time jitter gives a handful of
+distinct values); Q = B B' (gain^2 accel_var + model_moment_std^2) is rescaled when the gain moves.
 """
 from __future__ import annotations
 
@@ -66,10 +69,18 @@ class AngleObserver:
         self.valid = False
         self.resets = 0
         self._dt = -1.0
+        self._cache: dict[float, tuple] = {}       # dt -> (F, B, B B', F flat, B flat)
         self._gain_used = math.nan
         self._accel = 0.0
 
     def _discretise(self, dt: float) -> None:
+        """F and B for this dt (matrix exponential, cached per exact dt), then Q for the gain."""
+        cached = self._cache.get(dt)
+        if cached is not None:
+            self.F, self.B, self._bb, self._f, self._b = cached
+            self._dt = dt
+            self._update_q()
+            return
         a = np.array([[0.0, 1.0], [-self.stiffness / self.inertia, -self.damping / self.inertia]])
         m = np.zeros((3, 3))
         m[:2, :2] = a
@@ -77,10 +88,21 @@ class AngleObserver:
         e = expm(m * dt)
         self.F = e[:2, :2]
         self.B = e[:2, 2]
-        # Q: the moment noise (accelerometer noise through the gain, plus model error) held over dt
-        moment_var = self.gain**2 * self.accel_var + self.config.model_moment_std**2
-        self.Q = np.outer(self.B, self.B) * moment_var
+        self._bb = np.outer(self.B, self.B)
+        self._f = tuple(float(v) for v in self.F.ravel())     # f00, f01, f10, f11
+        self._b = (float(self.B[0]), float(self.B[1]))
+        if len(self._cache) >= 32:
+            self._cache.clear()
+        self._cache[dt] = (self.F, self.B, self._bb, self._f, self._b)
         self._dt = dt
+        self._update_q()
+
+    def _update_q(self) -> None:
+        """Q: the moment noise (accelerometer noise through the gain, plus model error) held over
+        dt, B B' times the moment variance; only the gain changes it for a given dt."""
+        moment_var = self.gain**2 * self.accel_var + self.config.model_moment_std**2
+        self.Q = self._bb * moment_var
+        self._q = tuple(float(v) for v in self.Q.ravel())     # q00, q01, q10, q11
         self._gain_used = self.gain
 
     def reset(self) -> None:
@@ -101,23 +123,40 @@ class AngleObserver:
         if not (accel_ok and math.isfinite(accel)):
             self.valid = False        # without the driving input the model cannot run
             return self.x[0], self.x[1], math.sqrt(self.P[0, 0])
-        if dt != self._dt or abs(self.gain - self._gain_used) > 1e-3 * abs(self._gain_used):
+        if dt != self._dt:
             self._discretise(dt)
+        elif abs(self.gain - self._gain_used) > 1e-3 * abs(self._gain_used):
+            self._update_q()
         moment = self.gain * accel
-        # 1. predict
-        x = self.F @ self.x + self.B * moment
-        P = self.F @ self.P @ self.F.T + self.Q
+        f00, f01, f10, f11 = self._f
+        b0, b1 = self._b
+        q00, q01, q10, q11 = self._q
+        x0, x1 = float(self.x[0]), float(self.x[1])
+        p00, p01 = float(self.P[0, 0]), float(self.P[0, 1])
+        p10, p11 = float(self.P[1, 0]), float(self.P[1, 1])
+        # 1. predict: x = F x + B moment, P = F P F' + Q
+        n0 = f00 * x0 + f01 * x1 + b0 * moment
+        n1 = f10 * x0 + f11 * x1 + b1 * moment
+        a00, a01 = f00 * p00 + f01 * p10, f00 * p01 + f01 * p11     # F P
+        a10, a11 = f10 * p00 + f11 * p10, f10 * p01 + f11 * p11
+        p00 = a00 * f00 + a01 * f01 + q00                             # (F P) F' + Q
+        p01 = a00 * f10 + a01 * f11 + q01
+        p10 = a10 * f00 + a11 * f01 + q10
+        p11 = a10 * f10 + a11 * f11 + q11
         # 2. update with the gyro rate, H = [0, 1]
         if rate_ok and math.isfinite(rate):
-            s = P[1, 1] + self.gyro_var
-            k = P[:, 1] / s
-            x = x + k * (rate - x[1])
-            P = P - np.outer(k, P[1, :])
-        P = 0.5 * (P + P.T)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P)) and P[0, 0] > 0 and P[1, 1] > 0):
+            s = p11 + self.gyro_var
+            k0, k1 = p01 / s, p11 / s
+            innov = rate - n1
+            n0, n1 = n0 + k0 * innov, n1 + k1 * innov
+            p00, p01, p10, p11 = p00 - k0 * p10, p01 - k0 * p11, p10 - k1 * p10, p11 - k1 * p11
+        p01 = p10 = 0.5 * (p01 + p10)
+        if not (math.isfinite(n0) and math.isfinite(n1) and math.isfinite(p00)
+                and math.isfinite(p01) and math.isfinite(p11) and p00 > 0 and p11 > 0):
             self.reset()
             return self.x[0], self.x[1], math.sqrt(self.P[0, 0])
-        self.x, self.P = x, P
-        self._accel = (moment - self.damping * x[1] - self.stiffness * x[0]) / self.inertia
+        self.x = np.array([n0, n1])
+        self.P = np.array([[p00, p01], [p10, p11]])
+        self._accel = (moment - self.damping * n1 - self.stiffness * n0) / self.inertia
         self.valid = True
-        return x[0], x[1], math.sqrt(P[0, 0])
+        return n0, n1, math.sqrt(p00)

@@ -141,6 +141,9 @@ class SlipEstimator:
         self.inertia = float(wheel_inertia)
         self.config = config
         self._p0 = config.initial_slip_std ** 2
+        self._rw_var = config.slip_rate_std ** 2          # constants of `_q` and the valid test
+        self._wd_var = config.omega_dot_std ** 2
+        self._max_var = config.max_valid_std ** 2
         self.slip = np.zeros(4)                   # 1, lambda_hat
         self.var = np.full(4, self._p0)           # 1, P
         self.valid = np.zeros(4, dtype=bool)
@@ -194,31 +197,46 @@ class SlipEstimator:
         m, p = float(self.slip[i]), float(self.var[i])
         sign = 1.0 if omega >= 0.0 else -1.0
         w = sign * max(abs(omega), _OMEGA_FLOOR)   # eq. 3 divides by w
+        wm0, wm1, wm2 = _WM
+        wc0, wc1, wc2 = _WC
+        k_slip, mu = c.slip_stiffness, c.peak_friction_nominal
 
-        # 1. Sigma points of the prior, propagated through eq. 4; P- = sum Wc (chi - m-)^2 + Q.
+        # 1. Sigma points of the prior, propagated through eq. 4 (`_fx`, written out);
+        #    P- = sum Wc (chi - m-)^2 + Q (`_q`).
         s = math.sqrt(_N_PLUS_LAMBDA * p)
-        chi = (self._fx(m, w, omega_dot, ax, dt), self._fx(m + s, w, omega_dot, ax, dt),
-               self._fx(m - s, w, omega_dot, ax, dt))
-        m = sum(wm * x for wm, x in zip(_WM, chi))
-        p = sum(wc * (x - m) * (x - m) for wc, x in zip(_WC, chi)) + self._q(m, w, dt)
+        c1, c2 = omega_dot / w, ax / (w * self.radius)
+        s0, s1, s2 = m + 1.0, (m + s) + 1.0, (m - s) + 1.0
+        x0 = m + dt * (c1 * s0 - c2 * s0 * s0)
+        x1 = (m + s) + dt * (c1 * s1 - c2 * s1 * s1)
+        x2 = (m - s) + dt * (c1 * s2 - c2 * s2 * s2)
+        m = wm0 * x0 + wm1 * x1 + wm2 * x2
+        p = wc0 * (x0 - m) * (x0 - m) + wc1 * (x1 - m) * (x1 - m) + wc2 * (x2 - m) * (x2 - m)
+        g = dt * (1.0 + m) / abs(w)
+        accel = (1.0 + m) * c.accel_model_std / self.radius
+        p += dt * self._rw_var + g * g * (self._wd_var + accel * accel)
         if not (math.isfinite(m) and math.isfinite(p)):
             return False
         m = min(max(m, -c.slip_limit), c.slip_limit)
 
         # 2. Trust gate: the modal curve says nothing near the (unknown) peak, nor at lift-off.
         f_norm = abs(torque - self.inertia * omega_dot) / max(fz * self.lever, 1e-9)
-        slope = modal_slope(m, c.slip_stiffness, c.peak_friction_nominal)
-        self.gated[i] = (fz < c.min_fz or f_norm > c.trust_ratio * c.peak_friction_nominal
-                         or slope < c.min_slope_ratio * c.slip_stiffness)
-        if not self.gated[i]:
-            # 3. Redraw sigma points from the prediction and push them through eq. 6.
+        t = math.tanh(k_slip * m / mu)
+        slope = k_slip * (1.0 - t * t)                # `modal_slope`
+        gated = (fz < c.min_fz or f_norm > c.trust_ratio * mu or slope < c.min_slope_ratio * k_slip)
+        self.gated[i] = gated
+        if not gated:
+            # 3. Redraw sigma points from the prediction and push them through eq. 6 (`_hx`).
             s = math.sqrt(_N_PLUS_LAMBDA * p)
-            chi = (m, m + s, m - s)
-            ys = tuple(self._hx(x, sign, fz, omega_dot) for x in chi)
-            y = sum(wm * v for wm, v in zip(_WM, ys))
+            fs, iwd, lever = fz * sign, self.inertia * omega_dot, self.lever
+            xa, xb = m + s, m - s
+            y0 = fs * (mu * math.tanh(k_slip * m / mu)) * lever + iwd
+            y1 = fs * (mu * math.tanh(k_slip * xa / mu)) * lever + iwd
+            y2 = fs * (mu * math.tanh(k_slip * xb / mu)) * lever + iwd
+            y = wm0 * y0 + wm1 * y1 + wm2 * y2
             # 4. Innovation covariance S = sum Wc (Y - y)^2 + R, cross covariance Pxy.
-            pyy = sum(wc * (v - y) * (v - y) for wc, v in zip(_WC, ys)) + self._r(f_norm, fz)
-            pxy = sum(wc * (x - m) * (v - y) for wc, x, v in zip(_WC, chi, ys))
+            pyy = (wc0 * (y0 - y) * (y0 - y) + wc1 * (y1 - y) * (y1 - y) + wc2 * (y2 - y) * (y2 - y)
+                   + self._r(f_norm, fz))
+            pxy = wc0 * (m - m) * (y0 - y) + wc1 * (xa - m) * (y1 - y) + wc2 * (xb - m) * (y2 - y)
             # 5. Gain and correction: K = Pxy / S, m+ = m- + K (T - y), P+ = P- - K^2 S.
             k = pxy / pyy
             innov = torque - y
@@ -231,7 +249,7 @@ class SlipEstimator:
         m = min(max(m, -c.slip_limit), c.slip_limit)
         p = min(max(p, _P_FLOOR), self._p0)   # a gated filter's variance grows, but not past P0
         self.slip[i], self.var[i] = m, p
-        self.valid[i] = p <= c.max_valid_std ** 2
+        self.valid[i] = p <= self._max_var
         return True
 
     def step(self, torque: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, fz: np.ndarray,

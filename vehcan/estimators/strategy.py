@@ -94,11 +94,11 @@ class Strategy:
                     & np.isfinite(torque) & np.isfinite(omega))
         accel = np.asarray(s.accel, float)
         gyro = np.asarray(s.gyro, float)
-        imu_ok = bool(s.accel_valid and np.all(np.isfinite(accel)))
-        gyro_ok = bool(s.gyro_valid and np.all(np.isfinite(gyro)))
+        imu_ok = bool(s.accel_valid and np.isfinite(accel).all())
+        gyro_ok = bool(s.gyro_valid and np.isfinite(gyro).all())
         steer_ok = bool(s.steer_valid and math.isfinite(s.steer_wheel_angle))
-        ax_m, ay_m, az_m = accel
-        p_rate, q_rate, yaw_rate = gyro
+        ax_m, ay_m, az_m = accel.tolist()
+        p_rate, q_rate, yaw_rate = gyro.tolist()
         delta = s.steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
         d_fl, d_fr = ackermann(delta, v.wheelbase, v.track_front)
         cos_d = np.array([math.cos(d_fl), math.cos(d_fr), 1.0, 1.0])
@@ -108,17 +108,19 @@ class Strategy:
         # (last step's Fz), less the rolling-resistance moment that the wheel also feels.
         moment = self.fx.step(torque, omega, dt, valid=wheel_ok) * v.wheel_radius_loaded
         fx_valid = self.fx.valid.copy()
+        all_fx_valid = bool(fx_valid.all())
         r_loaded = v.loaded_radius(self._fz)
         fx = (moment - v.rolling_resistance_coefficient * v.tyre_unloaded_radius
               * np.maximum(self._fz, 0.0) * np.tanh(omega / 2.0)) / r_loaded
+        fx_used = np.where(fx_valid, fx, 0.0)
         omega_dot = np.where(wheel_ok, self.fx.wheel_acceleration(), 0.0)
 
         # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate
         m_hat = self.mass.mass
         self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
         roll, roll_rate, roll_std = self.roll.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
-        fx_sum = float(np.sum(np.where(fx_valid, fx, 0.0) * cos_d))
-        pitch, _, pitch_std = self.pitch.step(fx_sum, q_rate, dt, accel_ok=bool(np.all(fx_valid)),
+        fx_sum = float(np.sum(fx_used * cos_d))
+        pitch, _, pitch_std = self.pitch.step(fx_sum, q_rate, dt, accel_ok=all_fx_valid,
                                               rate_ok=gyro_ok)
         angles_ok = self.roll.valid and self.pitch.valid
         # road-frame specific force: rotate the body-axis reading by roll, then pitch
@@ -133,14 +135,14 @@ class Strategy:
         moment_sum = float(np.sum(np.where(fx_valid, moment, 0.0) * cos_d))
         self.mass.step(ax=ax_road, moment_total=moment_sum, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
-                       max_abs_slip=float(np.max(np.abs(self._slip))),
-                       valid=imu_ok and angles_ok and steer_ok and bool(np.all(fx_valid)))
+                       max_abs_slip=max(abs(v) for v in self._slip.tolist()),
+                       valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
         mass = self.mass.mass
 
         # 3. vertical forces
         fz = self.fz.step(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road, roll=roll,
                           roll_rate=roll_rate, pitch_accel=self.pitch.acceleration)
-        fz_ok = imu_ok and angles_ok and bool(np.all(np.isfinite(fz)))
+        fz_ok = imu_ok and angles_ok and bool(np.isfinite(fz).all())
         if fz_ok:
             self._fz = fz
 
@@ -157,8 +159,8 @@ class Strategy:
         # 4. lateral forces
         fy, fy_std, fy_valid = self.lateral.step(
             ay=ay_road, yaw_rate=yaw_rate, vx=vx, delta=np.array([d_fl, d_fr, 0.0, 0.0]),
-            fx=np.where(fx_valid, fx, 0.0), fz=fz, mass=mass,
-            valid=imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and bool(np.all(fx_valid)), dt=dt)
+            fx=fx_used, fz=fz, mass=mass,
+            valid=imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid, dt=dt)
 
         self.steps += 1
         nan4 = np.full(4, math.nan)

@@ -109,15 +109,19 @@ class VelocityEstimator:
         self.used_baseline = np.zeros(4, dtype=bool)   # wheels in the last baseline average
         self.used_slip = np.zeros(4, dtype=bool)       # wheels corrected by their slip estimate
 
-    def _kept(self, omega: np.ndarray, omega_dot: np.ndarray, usable: np.ndarray) -> np.ndarray:
-        """The baseline's drop rule on circumferential acceleration w_dot r (paper section 2.2)."""
+    def _kept(self, omega: list[float], omega_dot: list[float], usable: list[bool]) -> list[bool]:
+        """The baseline's drop rule on circumferential acceleration w_dot r (paper section 2.2).
+        Per-wheel lists (4): the median of at most four values is taken on a sorted list (the mean
+        of the middle two for an even count, as np.median)."""
         c = self.config
-        acc = omega_dot * self.geometry.wheel_radius
-        keep = usable & np.isfinite(acc)
-        keep &= np.abs(np.where(keep, acc, 0.0)) <= c.max_wheel_accel
-        if keep.any():
-            median = float(np.median(acc[keep]))
-            keep &= np.abs(np.where(keep, acc, median) - median) <= c.max_accel_deviation
+        r = self.geometry.wheel_radius
+        acc = [wd * r for wd in omega_dot]
+        keep = [u and math.isfinite(a) and abs(a) <= c.max_wheel_accel for u, a in zip(usable, acc)]
+        kept = sorted(a for a, k in zip(acc, keep) if k)
+        n = len(kept)
+        if n:
+            median = kept[n // 2] if n % 2 else (kept[n // 2 - 1] + kept[n // 2]) / 2.0
+            keep = [k and abs(a - median) <= c.max_accel_deviation for k, a in zip(keep, acc)]
         return keep
 
     def step(self, omega: np.ndarray, omega_dot: np.ndarray, yaw_rate: float,
@@ -135,40 +139,43 @@ class VelocityEstimator:
         c = self.config
         r = self.geometry.wheel_radius
         try:
-            w = np.asarray(omega, float).reshape(4)
-            wd = np.asarray(omega_dot, float).reshape(4)
-            lam = np.asarray(slip, float).reshape(4)
-            lam_ok = np.asarray(slip_valid, bool).reshape(4)
-            w_ok = np.asarray(omega_valid, bool).reshape(4)
-            delta = np.asarray(delta_front, float).reshape(2)
+            w = np.asarray(omega, float).reshape(4).tolist()
+            wd = np.asarray(omega_dot, float).reshape(4).tolist()
+            lam = np.asarray(slip, float).reshape(4).tolist()
+            lam_ok = np.asarray(slip_valid, bool).reshape(4).tolist()
+            w_ok = np.asarray(omega_valid, bool).reshape(4).tolist()
+            delta = np.asarray(delta_front, float).reshape(2).tolist()
             rz, dt = float(yaw_rate), float(dt)
         except (TypeError, ValueError):   # malformed input is bad data: hold both estimates
-            w = wd = lam = np.zeros(4)
-            lam_ok = w_ok = np.zeros(4, bool)
-            delta, rz, dt = np.zeros(2), math.nan, math.nan
+            w = wd = lam = [0.0] * 4
+            lam_ok = w_ok = [False] * 4
+            delta, rz, dt = [0.0, 0.0], math.nan, math.nan
         # A hold with unknown elapsed time is treated as expired rather than as fresh.
         dt = dt if (math.isfinite(dt) and dt >= 0.0) else math.inf
 
         # Heading factor per wheel (cos delta at the front, 1 at the rear).
-        cos_d = np.array([math.cos(delta[0]), math.cos(delta[1]), 1.0, 1.0]) \
-            if np.all(np.isfinite(delta)) else np.array([math.nan, math.nan, 1.0, 1.0])
-        usable = w_ok & np.isfinite(w) & np.isfinite(cos_d) & math.isfinite(rz)
+        cos_d = [math.cos(delta[0]), math.cos(delta[1]), 1.0, 1.0] \
+            if (math.isfinite(delta[0]) and math.isfinite(delta[1])) else [math.nan, math.nan, 1.0, 1.0]
+        rz_ok = math.isfinite(rz)
+        usable = [w_ok[i] and math.isfinite(w[i]) and math.isfinite(cos_d[i]) and rz_ok
+                  for i in range(4)]
 
         # Baseline: u_i = w_i r cos(delta_i) + r_z y_i over the wheels that pass the drop rule.
         keep = self._kept(w, wd, usable)
-        base_terms = [w[i] * r * cos_d[i] + rz * self._y[i] for i in range(4) if keep[i]]
+        base = [w[i] * r * cos_d[i] + rz * self._y[i] for i in range(4)]
+        base_terms = [base[i] for i in range(4) if keep[i]]
         vb, vb_ok = self._baseline.update(base_terms, dt, c.hold_time)
-        self.used_baseline = keep
+        self.used_baseline = np.array(keep, dtype=bool)
 
         # Slip-aware: ground speed w_i r / (1 + lambda_i) (eq. 2), else the wheel's baseline term.
-        lam_fin = np.isfinite(lam)
-        corrected = usable & lam_ok & lam_fin & (np.abs(np.where(lam_fin, lam, 1.0)) <= c.max_slip)
+        corrected = [usable[i] and lam_ok[i] and math.isfinite(lam[i]) and abs(lam[i]) <= c.max_slip
+                     for i in range(4)]
         terms = []
         for i in range(4):
             if corrected[i]:
                 terms.append(w[i] * r / (1.0 + lam[i]) * cos_d[i] + rz * self._y[i])
             elif keep[i]:
-                terms.append(w[i] * r * cos_d[i] + rz * self._y[i])
+                terms.append(base[i])
         vx, vx_ok = self._slip_aware.update(terms, dt, c.hold_time)
-        self.used_slip = corrected
+        self.used_slip = np.array(corrected, dtype=bool)
         return vx, vx_ok, vb, vb_ok

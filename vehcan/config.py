@@ -57,6 +57,7 @@ class VehicleConfig:
     wheel_inertia: float            # kg m^2
     steering_ratio: float           # 1
     tyre_unloaded_radius: float     # m
+    drag_area: float = 0.0          # m^2, Cd * A (aerodynamic drag at 1.2 kg/m^3 air)
     rolling_resistance_coefficient: float  # 1, tyre label value (rolling moment / (Fz R0))
 
     def loaded_radius(self, fz: np.ndarray) -> np.ndarray:
@@ -140,7 +141,7 @@ class EstimatorConfig:
 
 
 _POSITIVE_EXCEPT = {"antiroll_front", "antiroll_rear", "roll_centre_height_front",
-                    "roll_centre_height_rear", "rolling_resistance_coefficient"}
+                    "roll_centre_height_rear", "rolling_resistance_coefficient", "drag_area"}
 
 
 def _build(cls, table: dict[str, Any], section: str, path: Path):

@@ -11,7 +11,9 @@ sum F_x,i R_l,i) instead of the force: with the loaded radius R_l = R0 - F_z / C
 the loads and so the mass being estimated, a loop that biases the estimate while it is far off.
 Summed over the wheels the load transfer cancels, so  sum M = m a R_bar(m),  R_bar(m) = R0 - m g /
 (4 C_z): the RLS estimates k = m R_bar(m) with no mass in its inputs, and m follows from a
-quadratic. Rolling resistance adds a constant moment, removed by the high-pass.
+quadratic. Rolling resistance adds a constant moment, removed by the high-pass; aerodynamic drag,
+whose rise with speed the high-pass does not remove at the acceleration steps (~0.3 % per step),
+is taken out of the moment by the strategy from the spec-sheet Cd*A.
 
 Signal details that decide the last per cent:
 * the accelerometer reads a_x - g sin(theta): body pitch (nose up by ~1 deg at 4 m/s^2) would bias

@@ -27,6 +27,7 @@ from .velocity import VelocityConfig, VelocityEstimator, VelocityGeometry
 from .vertical_force import VerticalForceEstimator
 
 G = 9.81
+AIR_DENSITY = 1.2   # kg/m^3, ISO standard atmosphere near sea level
 
 
 class Strategy:
@@ -133,6 +134,10 @@ class Strategy:
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity)
         moment_sum = float(np.sum(np.where(fx_valid, moment, 0.0) * cos_d))
+        # Aerodynamic drag is the one resistance whose rise with speed the band-pass does not remove
+        # at the acceleration steps; take it out of the tyres' moment (at the mean loaded radius).
+        drag = 0.5 * AIR_DENSITY * v.drag_area * self._vx * abs(self._vx)
+        moment_sum -= drag * (v.tyre_unloaded_radius - self.mass.mass * G / (4.0 * v.tyre_vertical_stiffness))
         self.mass.step(ax=ax_road, moment_total=moment_sum, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                        max_abs_slip=max(abs(v) for v in self._slip.tolist()),

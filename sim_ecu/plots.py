@@ -8,6 +8,14 @@ from .errors import SimEcuError
 from .params import WHEELS
 
 
+def _save(plt, fig, title: str, path: Path) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_run(result, trace, folder: Path) -> list[Path]:
     try:
         import matplotlib
@@ -30,12 +38,7 @@ def plot_run(result, trace, folder: Path) -> list[Path]:
         for ax in axes[1]:
             ax.set_xlabel("t (s)")
         axes[0, 0].legend(loc="best", fontsize=8)
-        fig.suptitle(f"{result.manoeuvre}: {label} per wheel, estimate vs actual")
-        fig.tight_layout()
-        path = folder / f"{result.manoeuvre}_{label}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(plt, fig, f"{result.manoeuvre}: {label} per wheel, estimate vs actual", folder / f"{result.manoeuvre}_{label}.png"))
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     a1.plot(t, c["mass"], "k-", label="m actual")
     a1.plot(t, trace.mass, "r--", label="m estimated")
@@ -48,12 +51,7 @@ def plot_run(result, trace, folder: Path) -> list[Path]:
     a2.set_ylabel("error (%)")
     a2.set_xlabel("t (s)")
     a2.grid(alpha=0.3)
-    fig.suptitle(f"{result.manoeuvre}: mass estimate")
-    fig.tight_layout()
-    path = folder / f"{result.manoeuvre}_mass.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(plt, fig, f"{result.manoeuvre}: mass estimate", folder / f"{result.manoeuvre}_mass.png"))
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, c["u"], "k-", label="u actual")
     ax.plot(t, trace.vx_baseline, "b:", label="V_x without slip estimation (baseline)")
@@ -62,10 +60,5 @@ def plot_run(result, trace, folder: Path) -> list[Path]:
     ax.set_ylabel("m/s")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.suptitle(f"{result.manoeuvre}: longitudinal velocity")
-    fig.tight_layout()
-    path = folder / f"{result.manoeuvre}_Vx.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(plt, fig, f"{result.manoeuvre}: longitudinal velocity", folder / f"{result.manoeuvre}_Vx.png"))
     return written

@@ -60,9 +60,11 @@ def test_round_trip_every_message_within_one_resolution_step(name):
         assert reason == "" and checked is spec
         assert CODEC.counter(data) == counter % 16
         out = CODEC.decode(spec, data)
+        reference = msg.decode(data, decode_choices=False, scaling=True)   # cantools, generic
         for s in msg.signals:
             if s.name in values:
                 assert abs(out[s.name] - values[s.name]) <= s.scale * 0.5 + 1e-9, s.name
+                assert out[s.name] == pytest.approx(float(reference[s.name]), abs=1e-12), s.name
 
 
 @settings(max_examples=200, deadline=None)

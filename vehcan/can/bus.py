@@ -76,7 +76,7 @@ class SendError(VehcanError):
     """A frame could not be sent."""
 
 
-def _read_candump(path):
+def _read_candump(path, ids=None):
     """candump -L lines '(1700000000.000010) vcan0 101#DF00000000000000 [R|T]', parsed directly:
     python-can's generic reader costs ~10 us a line, this ~1.5 us. Error frames (CAN_ERR_FLAG in
     the 8-hex-digit ID) are passed on flagged; remote frames and malformed lines are skipped."""
@@ -89,14 +89,17 @@ def _read_candump(path):
                     continue
                 frame_id = int(ident, 16)
                 is_error = len(ident) == 8 and bool(frame_id & 0x20000000)
+                if ids is not None and not is_error and frame_id not in ids:
+                    continue
                 yield float(stamp[1:-1]), frame_id & 0x1FFFFFFF, bytes.fromhex(data.replace(".", "")), is_error
             except ValueError:
                 continue
 
 
-def read_log(path):
+def read_log(path, ids=None):
     """Yield (timestamp s, arbitration id, data, is_error) from a candump -L .log (parsed
-    directly) or any other log python-can reads (.asc, .blf, .csv, .trc)."""
+    directly) or any other log python-can reads (.asc, .blf, .csv, .trc). With ``ids``, frames
+    with other IDs are skipped (error frames always pass)."""
     import can
     from pathlib import Path
 
@@ -104,11 +107,13 @@ def read_log(path):
     if not path.exists():
         raise VehcanError(f"{path}: no such log file")
     if path.suffix == ".log":
-        yield from _read_candump(path)
+        yield from _read_candump(path, ids)
         return
     try:
         reader = can.LogReader(str(path))
     except ValueError as exc:
         raise VehcanError(f"{path}: {exc} (python-can reads .log, .asc, .blf, .csv, .trc)") from None
     for msg in reader:
+        if ids is not None and not msg.is_error_frame and msg.arbitration_id not in ids:
+            continue
         yield msg.timestamp, msg.arbitration_id, bytes(msg.data), bool(msg.is_error_frame)

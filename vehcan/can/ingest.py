@@ -100,6 +100,10 @@ class Ingest:
                 break
         return out
 
+    @property
+    def input_ids(self) -> tuple[int, ...]:
+        return tuple(self._ids)
+
     def inputs_ok(self, now_s: float) -> dict[str, bool]:
         return {name: h.ok(now_s) for name, h in self.health.items()}
 

@@ -65,10 +65,12 @@ the split once C_f and C_r are learnt.
 Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
 linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
 weight moderate (W0_m = -3) instead of the -1e6 of alpha = 1e-3, which costs precision for nothing.
-The filter is written out in numpy (vectorised over the 2n + 1 sigma points) and follows filterpy's
-UnscentedKalmanFilter with MerweScaledSigmaPoints step for step (Cholesky square root, sigma points
-redrawn from the prediction for the update), so it matches filterpy to round-off at a fraction of
-its cost.
+The filter is written out in plain Python floats (5 states, 11 sigma points, 2 measurements: at
+these sizes numpy's per-call overhead costs more than the few hundred flops themselves) and follows
+filterpy's UnscentedKalmanFilter with MerweScaledSigmaPoints step for step (Cholesky square root,
+sigma points redrawn from the prediction for the update), so it matches filterpy to round-off at a
+fraction of its cost. The numpy `_fx` and `_hx` below are the same models in filterpy's calling
+convention (the reference the step is tested against).
 """
 from __future__ import annotations
 
@@ -181,6 +183,49 @@ def _merwe_weights(n: int, alpha: float, beta: float, kappa: float
     return lam + n, wm, wc
 
 
+def _cholesky(a: list[list[float]], scale: float) -> list[list[float]] | None:
+    """Lower Cholesky factor (5 rows, zeros above the diagonal) of ``scale * a`` from its lower
+    triangle, as numpy.linalg.cholesky; None where that raises (a pivot not > 0, NaN included).
+    Written out for n = 5 (the loops of the textbook algorithm cost more than its flops)."""
+    sqrt = math.sqrt
+    a0, a1, a2, a3, a4 = a
+    v = scale * a0[0]
+    if not v > 0.0:
+        return None
+    l00 = sqrt(v)
+    l10 = scale * a1[0] / l00
+    l20 = scale * a2[0] / l00
+    l30 = scale * a3[0] / l00
+    l40 = scale * a4[0] / l00
+    v = scale * a1[1] - l10 * l10
+    if not v > 0.0:
+        return None
+    l11 = sqrt(v)
+    l21 = (scale * a2[1] - l20 * l10) / l11
+    l31 = (scale * a3[1] - l30 * l10) / l11
+    l41 = (scale * a4[1] - l40 * l10) / l11
+    v = scale * a2[2] - l20 * l20 - l21 * l21
+    if not v > 0.0:
+        return None
+    l22 = sqrt(v)
+    l32 = (scale * a3[2] - l30 * l20 - l31 * l21) / l22
+    l42 = (scale * a4[2] - l40 * l20 - l41 * l21) / l22
+    v = scale * a3[3] - l30 * l30 - l31 * l31 - l32 * l32
+    if not v > 0.0:
+        return None
+    l33 = sqrt(v)
+    l43 = (scale * a4[3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
+    v = scale * a4[4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
+    if not v > 0.0:
+        return None
+    l44 = sqrt(v)
+    return [[l00, 0.0, 0.0, 0.0, 0.0], [l10, l11, 0.0, 0.0, 0.0], [l20, l21, l22, 0.0, 0.0],
+            [l30, l31, l32, l33, 0.0], [l40, l41, l42, l43, l44]]
+
+
+_PAIRS = [(i, j) for i in range(_N_X) for j in range(i, _N_X)]   # upper triangle, row by row
+
+
 class LateralForceEstimator:
     """Per-wheel lateral tyre forces from a, r and the upstream estimates. Arrays (4,), FL FR RL RR.
 
@@ -208,17 +253,22 @@ class LateralForceEstimator:
         self._yw = np.array([g.track_front, -g.track_front, g.track_rear, -g.track_rear]) / 2.0
         self._xw_l, self._yw_l = self._xw.tolist(), self._yw.tolist()
         self._R = np.diag([float(accel_var), float(gyro_var)])
+        self._r_acc, self._r_gyro = float(accel_var), float(gyro_var)
         # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
         a, b = g.cg_to_front_axle, g.cg_to_rear_axle
         self._to_axles = np.array([[b, 1.0], [a, -1.0]]) / (a + b)
         self._scale, self._wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
         self._wc = wc[:, None]           # column, to weight the rows of a sigma-point stack
-        self._x = np.zeros(_N_X)
+        self._wm_l, self._wc_l = self._wm.tolist(), wc.tolist()
+        self._max_var = config.max_force_std * config.max_force_std
+        # The filter's own state: plain lists, x (5,) and P (5 rows of 5); see ``x`` and ``P``.
+        self._x = [0.0] * _N_X
         self._P = self._p0()
-        self._chol: np.ndarray | None = None   # cholesky(scale P) of the current P, from _healthy
+        self._chol: list[list[float]] | None = None   # cholesky(scale P) of the current P, from _healthy
         self._q_cache: dict[float, np.ndarray] = {}
+        self._q_float: dict[float, tuple[float, ...]] = {}
         self._started = False       # the first valid sample initialises the state
-        self._shares = np.full(4, 0.5)
+        self._shares = [0.5] * 4
         self._delta_prev = math.nan  # rad, front steer of the last valid sample (NaN: none)
         self.nis = math.nan
         self.resets = 0
@@ -226,21 +276,22 @@ class LateralForceEstimator:
     # -- state handling ---------------------------------------------------------------------------
     @property
     def x(self) -> np.ndarray:
-        return self._x.copy()
+        return np.array(self._x)
 
     @property
     def P(self) -> np.ndarray:
-        return self._P.copy()
+        return np.array(self._P)
 
-    def _p0(self) -> np.ndarray:
-        """Covariance at (re)start: gyro variance, force and stiffness spreads."""
+    def _p0(self) -> list[list[float]]:
+        """Covariance at (re)start: gyro variance, force and stiffness spreads (rows of a 5x5)."""
         c = self.config
-        return np.diag([self._R[1, 1]] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2)
+        diag = [self._r_gyro] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2
+        return [[diag[i] if i == j else 0.0 for j in range(_N_X)] for i in range(_N_X)]
 
     def reset(self) -> None:
         """Forget the estimate; the next valid sample restarts the filter."""
         self._started = False
-        self._x = np.zeros(_N_X)
+        self._x = [0.0] * _N_X
         self._P = self._p0()
         self._chol = None
         self.resets += 1
@@ -250,44 +301,33 @@ class LateralForceEstimator:
         static moment balance (b/L front, a/L rear: geometry, not a tyre model)."""
         a, b = self.geometry.cg_to_front_axle, self.geometry.cg_to_rear_axle
         total = mass * ay
-        self._x = np.array([yaw_rate, total * b / (a + b), total * a / (a + b), 0.0, 0.0])
+        self._x = [float(yaw_rate), total * b / (a + b), total * a / (a + b), 0.0, 0.0]
         self._P = self._p0()
         self._chol = None
         self._started = True
 
     def _healthy(self) -> bool:
         """Finite state, symmetric positive-definite covariance, force spread below the limit.
-        The Cholesky factor of the PD test (of scale * P, as positive definite as P) is kept as the
-        square root of the next prediction's sigma points."""
+        P is exactly symmetric by construction (every update writes its upper triangle to both
+        halves, and Q is symmetric). The Cholesky factor of the PD test (of scale * P, as positive
+        definite as P) is kept as the square root of the next prediction's sigma points."""
         x, p = self._x, self._P
         self._chol = None
-        if not (np.isfinite(x).all() and np.isfinite(p).all()):
+        isfinite = math.isfinite
+        if not (all(map(isfinite, x)) and all(map(isfinite, p[0])) and all(map(isfinite, p[1]))
+                and all(map(isfinite, p[2])) and all(map(isfinite, p[3]))
+                and all(map(isfinite, p[4]))):
             return False
-        p = 0.5 * (p + p.T)          # round-off makes P drift from symmetry; keep it exact
-        self._P = p
-        try:
-            chol = np.linalg.cholesky(self._scale * p)
-        except np.linalg.LinAlgError:
-            return False
-        if not np.isfinite(chol).all():
+        chol = _cholesky(p, self._scale)
+        if chol is None or not (all(map(isfinite, chol[1])) and all(map(isfinite, chol[2]))
+                                and all(map(isfinite, chol[3])) and all(map(isfinite, chol[4]))
+                                and isfinite(chol[0][0])):
             return False
         self._chol = chol
-        return bool(max(p[S.FYF, S.FYF], p[S.FYR, S.FYR]) < self.config.max_force_std ** 2)
+        return max(p[1][1], p[2][2]) < self._max_var
 
-    @staticmethod
-    def _sigmas(x: np.ndarray, chol: np.ndarray) -> np.ndarray:
-        """Merwe sigma points (2n + 1, n) from the mean and the lower Cholesky factor of scale * P,
-        ordered x, x + U[k], x - U[k] with U = chol' (filterpy's order)."""
-        u = chol.T
-        out = np.empty((2 * _N_X + 1, _N_X))
-        out[:] = x
-        out[1:_N_X + 1] += u
-        out[_N_X + 1:] -= u
-        return out
-
-    def _q(self, dt: float, iz: float) -> np.ndarray:
-        """Process noise per step: each random walk moves by its max rate times dt (1-sigma).
-        The force and stiffness blocks depend on dt only and are cached per exact dt."""
+    def _q_base(self, dt: float) -> np.ndarray:
+        """The force and stiffness blocks of Q: they depend on dt only and are cached per exact dt."""
         c = self.config
         base = self._q_cache.get(dt)
         if base is None:
@@ -298,9 +338,27 @@ class LateralForceEstimator:
             if len(self._q_cache) >= 32:
                 self._q_cache.clear()
             self._q_cache[dt] = base
-        q = base.copy()
-        q[S.R, S.R] = (c.yaw_moment_noise * dt / iz) ** 2
+        return base
+
+    def _q(self, dt: float, iz: float) -> np.ndarray:
+        """Process noise per step: each random walk moves by its max rate times dt (1-sigma).
+        The force and stiffness blocks depend on dt only and are cached per exact dt."""
+        q = self._q_base(dt).copy()
+        q[S.R, S.R] = (self.config.yaw_moment_noise * dt / iz) ** 2
         return q
+
+    def _q_terms(self, dt: float, iz: float) -> tuple[float, ...]:
+        """The non-zero entries of `_q` as floats: Q_rr, Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf,
+        Q_CrCr (indices (0,0), (1,1), (1,2), (2,2), (3,3), (4,4))."""
+        base = self._q_base(dt)
+        q = self._q_float.get(dt)
+        if q is None:
+            q = self._q_float[dt] = (float(base[1, 1]), float(base[1, 2]), float(base[2, 2]),
+                                     float(base[3, 3]), float(base[4, 4]))
+            if len(self._q_float) > 32:
+                self._q_float.clear()
+        m = self.config.yaw_moment_noise * dt / iz
+        return (m * m,) + q
 
     # -- the 100 Hz step --------------------------------------------------------------------------
     def step(self, *, ay: float, yaw_rate: float, vx: float, delta: np.ndarray, fx: np.ndarray,
@@ -314,45 +372,63 @@ class LateralForceEstimator:
         longitudinal tyre forces in the wheel frames; fz: (4,) N vertical loads (left/right split);
         mass: kg estimated vehicle mass; valid: all inputs fresh; dt: s since the last sample.
 
-        Returns (fy (4,) N in each wheel's frame, + left; fy_std (4,) N; fy_valid (4,) bool).
+        The (4,) inputs may be arrays or lists. Returns (fy (4,) N in each wheel's frame, + left;
+        fy_std (4,) N; fy_valid (4,) bool), arrays.
         Bad data never raises: the state is held, its covariance grows by Q, the output is flagged
         invalid (and stays finite); a covariance that outgrows ``max_force_std`` resets the filter.
         """
-        delta = np.asarray(delta, float)
-        fx = np.asarray(fx, float)
-        fz = np.asarray(fz, float)
-        ok = (bool(valid) and delta.shape == (4,) and fx.shape == (4,) and fz.shape == (4,)
-              and all(math.isfinite(v) for v in (ay, yaw_rate, vx, mass, dt))
-              and bool(np.isfinite(delta).all() and np.isfinite(fx).all() and np.isfinite(fz).all())
+        isfinite = math.isfinite
+        if (type(delta) is list and len(delta) == 4 and type(fx) is list and len(fx) == 4
+                and type(fz) is list and len(fz) == 4):     # lists of four: no arrays needed
+            shapes_ok = True
+            d_l, fx_l, fz_l = [float(v) for v in delta], [float(v) for v in fx], [float(v) for v in fz]
+        else:
+            delta = np.asarray(delta, float)
+            fx = np.asarray(fx, float)
+            fz = np.asarray(fz, float)
+            shapes_ok = delta.shape == (4,) and fx.shape == (4,) and fz.shape == (4,)
+            if shapes_ok:
+                d_l, fx_l, fz_l = delta.tolist(), fx.tolist(), fz.tolist()
+        ok = (bool(valid) and shapes_ok
+              and all(isfinite(v) for v in (ay, yaw_rate, vx, mass, dt))
+              and all(map(isfinite, d_l)) and all(map(isfinite, fx_l)) and all(map(isfinite, fz_l))
               and mass > 0.0 and dt > 0.0)
-        dt = min(max(dt, _DT_MIN), _DT_MAX) if math.isfinite(dt) else 0.01
+        dt = min(max(dt, _DT_MIN), _DT_MAX) if isfinite(dt) else 0.01
         iz = self.geometry.yaw_inertia * (mass / self.geometry.mass_nominal if ok else 1.0)
 
         if not ok:
             if self._started:
                 # Without data the forces are as uncertain as their random walk makes them.
-                self._P = self._P + self._q(dt, iz)
+                q00, q11, q12, q22, q33, q44 = self._q_terms(dt, iz)
+                p = [row[:] for row in self._P]
+                p[0][0] += q00
+                p[1][1] += q11
+                p[1][2] += q12
+                p[2][1] += q12
+                p[2][2] += q22
+                p[3][3] += q33
+                p[4][4] += q44
+                self._P = p
                 if not self._healthy():
                     self.reset()
             self.nis = math.nan
             self._delta_prev = math.nan        # no steer rate across a gap
             return self._output(False)
 
-        delta_front = 0.5 * float(delta[0] + delta[1])
-        d_delta = delta_front - self._delta_prev if math.isfinite(self._delta_prev) else 0.0
+        delta_front = 0.5 * (d_l[0] + d_l[1])
+        d_delta = delta_front - self._delta_prev if isfinite(self._delta_prev) else 0.0
         self._delta_prev = delta_front
         if not self._started:
-            self._shares = self._split(fz)
+            self._shares = self._split(fz_l)
             self._start(ay, yaw_rate, mass)
             self.nis = math.nan
             return self._output(True)
 
         # 1. Left/right shares of each axle force from the vertical loads.
-        s = self._split(fz)
-        self._shares = s
+        s_l = self._split(fz_l)
+        self._shares = s_l
         # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
         #    Four wheels: plain float arithmetic.
-        d_l, fx_l, s_l = delta.tolist(), fx.tolist(), s.tolist()
         sd = [math.sin(v) for v in d_l]
         cd = [math.cos(v) for v in d_l]
         xw, yw = self._xw_l, self._yw_l
@@ -363,44 +439,126 @@ class LateralForceEstimator:
               - sum(yw[i] * fx_l[i] * cd[i] for i in range(4)))               # their yaw moment, N m
         cf, cr = ay_coef[0] + ay_coef[1], ay_coef[2] + ay_coef[3]
         kf, kr = mz_coef[0] + mz_coef[1], mz_coef[2] + mz_coef[3]
-        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (module doc);
-        #    P- = sum W (..)(..)' + Q.
-        q = self._q(dt, iz)
+        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (module doc,
+        #    `_fx` written out per point); P- = sum W (..)(..)' + Q.
+        q00, q11, q12, q22, q33, q44 = self._q_terms(dt, iz)
         g = self.geometry
-        wm, wc = self._wm, self._wc
+        a, b = g.cg_to_front_axle, g.cg_to_rear_axle
+        wm, wc = self._wm_l, self._wc_l
+        scale = self._scale
         try:
             chol = self._chol
             if chol is None:
-                chol = np.linalg.cholesky(self._scale * self._P)
-            sig_f = _fx(self._sigmas(self._x, chol), dt, kf=kf, kr=kr, m0=m0, iz=iz, cf=cf, cr=cr,
-                        fy0=fy0, mass=mass, vx=max(vx, self.config.slip_rate_vx_min),
-                        d_delta=d_delta, a=g.cg_to_front_axle, b=g.cg_to_rear_axle,
-                        slip_on=vx >= self.config.slip_rate_vx_min)
-            x = wm @ sig_f
-            dev = sig_f - x
-            p = dev.T @ (wc * dev) + q
-            if not (np.isfinite(x).all() and np.isfinite(p).all()):
+                chol = _cholesky(self._P, scale)
+                if chol is None:
+                    raise ValueError("covariance not positive definite")
+            pts = []
+            if vx >= self.config.slip_rate_vx_min:
+                mvx = mass * vx
+                for r, fyf, fyr, c_f, c_r in self._sigmas(self._x, chol):
+                    r_dot = (kf * fyf + kr * fyr + m0) / iz
+                    beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r   # (a_y - r v_x)/v_x
+                    pts.append((r + dt * r_dot,
+                                fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx)),
+                                fyr + c_r * (-dt * (beta_dot - b * r_dot / vx)), c_f, c_r))
+            else:
+                for r, fyf, fyr, c_f, c_r in self._sigmas(self._x, chol):
+                    pts.append((r + dt * ((kf * fyf + kr * fyr + m0) / iz), fyf, fyr, c_f, c_r))
+            m_r = m_f = m_h = m_cf = m_cr = 0.0
+            for w, (r, fyf, fyr, c_f, c_r) in zip(wm, pts):
+                m_r += w * r
+                m_f += w * fyf
+                m_h += w * fyr
+                m_cf += w * c_f
+                m_cr += w * c_r
+            p00 = p01 = p02 = p03 = p04 = p11 = p12 = p13 = p14 = 0.0
+            p22 = p23 = p24 = p33 = p34 = p44 = 0.0
+            for w, (r, fyf, fyr, c_f, c_r) in zip(wc, pts):
+                d0, d1, d2, d3, d4 = r - m_r, fyf - m_f, fyr - m_h, c_f - m_cf, c_r - m_cr
+                e0, e1, e2, e3, e4 = w * d0, w * d1, w * d2, w * d3, w * d4
+                p00 += d0 * e0
+                p01 += d0 * e1
+                p02 += d0 * e2
+                p03 += d0 * e3
+                p04 += d0 * e4
+                p11 += d1 * e1
+                p12 += d1 * e2
+                p13 += d1 * e3
+                p14 += d1 * e4
+                p22 += d2 * e2
+                p23 += d2 * e3
+                p24 += d2 * e4
+                p33 += d3 * e3
+                p34 += d3 * e4
+                p44 += d4 * e4
+            p00 += q00
+            p11 += q11
+            p12 += q12
+            p22 += q22
+            p33 += q33
+            p44 += q44
+            x = [m_r, m_f, m_h, m_cf, m_cr]
+            p = [[p00, p01, p02, p03, p04], [p01, p11, p12, p13, p14], [p02, p12, p22, p23, p24],
+                 [p03, p13, p23, p33, p34], [p04, p14, p24, p34, p44]]
+            if not (all(map(isfinite, x)) and all(isfinite(v) for row in p for v in row)):
                 raise ValueError("non-finite prediction")
             # 4. Update: sigma points redrawn from the prediction; z = [a_y, r];
             #    S = sum W (h - z^)(h - z^)' + R, K = P_xz S^-1, x+ = x- + K (z - z^), P+ = P- - K S K'.
-            sig = self._sigmas(x, np.linalg.cholesky(self._scale * p))
-            zs = _hx(sig, cf=cf, cr=cr, fy0=fy0, mass=mass)
-            zp = wm @ zs
-            dz = zs - zp
-            s_mat = dz.T @ (wc * dz) + self._R
-            det = s_mat[0, 0] * s_mat[1, 1] - s_mat[0, 1] * s_mat[1, 0]
-            if not (math.isfinite(det) and det != 0.0):
-                raise np.linalg.LinAlgError("singular innovation covariance")
-            si = np.array([[s_mat[1, 1], -s_mat[0, 1]], [-s_mat[1, 0], s_mat[0, 0]]]) / det
-            pxz = (sig - x).T @ (wc * dz)
-            k = pxz @ si
-            y = np.array([ay - zp[0], yaw_rate - zp[1]])
-            self._x = x + k @ y
-            self._P = p - k @ (s_mat @ k.T)
+            chol = _cholesky(p, scale)
+            if chol is None:
+                raise ValueError("predicted covariance not positive definite")
+            sig = self._sigmas(x, chol)
+            z0 = [(cf * fyf + cr * fyr + fy0) / mass for _, fyf, fyr, _, _ in sig]   # `_hx`
+            zp0 = zp1 = 0.0
+            for w, y, pt in zip(wm, z0, sig):
+                zp0 += w * y
+                zp1 += w * pt[0]
+            s00 = s01 = s11 = 0.0
+            c00 = c01 = c10 = c11 = c20 = c21 = c30 = c31 = c40 = c41 = 0.0   # P_xz
+            for w, y, (r, fyf, fyr, c_f, c_r) in zip(wc, z0, sig):
+                dz0, dz1 = y - zp0, r - zp1
+                e0, e1 = w * dz0, w * dz1
+                s00 += dz0 * e0
+                s01 += dz0 * e1
+                s11 += dz1 * e1
+                d = r - m_r
+                c00 += d * e0
+                c01 += d * e1
+                d = fyf - m_f
+                c10 += d * e0
+                c11 += d * e1
+                d = fyr - m_h
+                c20 += d * e0
+                c21 += d * e1
+                d = c_f - m_cf
+                c30 += d * e0
+                c31 += d * e1
+                d = c_r - m_cr
+                c40 += d * e0
+                c41 += d * e1
+            s00 += self._r_acc
+            s11 += self._r_gyro
+            det = s00 * s11 - s01 * s01
+            if not (isfinite(det) and det != 0.0):
+                raise ValueError("singular innovation covariance")
+            i00, i01, i11 = s11 / det, -s01 / det, s00 / det       # S^-1 (symmetric)
+            y0, y1 = ay - zp0, yaw_rate - zp1
+            kg = [(c00 * i00 + c01 * i01, c00 * i01 + c01 * i11),
+                  (c10 * i00 + c11 * i01, c10 * i01 + c11 * i11),
+                  (c20 * i00 + c21 * i01, c20 * i01 + c21 * i11),
+                  (c30 * i00 + c31 * i01, c30 * i01 + c31 * i11),
+                  (c40 * i00 + c41 * i01, c40 * i01 + c41 * i11)]
+            self._x = [xi + (k0 * y0 + k1 * y1) for xi, (k0, k1) in zip(x, kg)]
+            sk = [(s00 * k0 + s01 * k1, s01 * k0 + s11 * k1) for k0, k1 in kg]   # S K'
+            new_p = [row[:] for row in p]
+            for i, j in _PAIRS:
+                ki, skj = kg[i], sk[j]
+                new_p[i][j] = new_p[j][i] = p[i][j] - (ki[0] * skj[0] + ki[1] * skj[1])
+            self._P = new_p
             # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
-            self.nis = float(y @ si @ y)
-        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
-            self._x = np.full(_N_X, np.nan)               # let the health check reset
+            self.nis = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
+        except (ValueError, ZeroDivisionError, OverflowError):
+            self._x = [math.nan] * _N_X               # let the health check reset
         self._chol = None
         # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
         if not self._healthy():
@@ -410,23 +568,41 @@ class LateralForceEstimator:
         return self._output(True)
 
     @staticmethod
-    def _split(fz: np.ndarray) -> np.ndarray:
+    def _sigmas(x: list[float], chol: list[list[float]]) -> list[tuple[float, ...]]:
+        """Merwe sigma points (2n + 1 tuples of n) from the mean and the lower Cholesky factor of
+        scale * P, ordered x, x + U[k], x - U[k] with U = chol' (filterpy's order)."""
+        x0, x1, x2, x3, x4 = x
+        (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, l33, _), \
+            (l40, l41, l42, l43, l44) = chol
+        return [(x0, x1, x2, x3, x4),
+                (x0 + l00, x1 + l10, x2 + l20, x3 + l30, x4 + l40),
+                (x0, x1 + l11, x2 + l21, x3 + l31, x4 + l41),
+                (x0, x1, x2 + l22, x3 + l32, x4 + l42),
+                (x0, x1, x2, x3 + l33, x4 + l43),
+                (x0, x1, x2, x3, x4 + l44),
+                (x0 - l00, x1 - l10, x2 - l20, x3 - l30, x4 - l40),
+                (x0, x1 - l11, x2 - l21, x3 - l31, x4 - l41),
+                (x0, x1, x2 - l22, x3 - l32, x4 - l42),
+                (x0, x1, x2, x3 - l33, x4 - l43),
+                (x0, x1, x2, x3, x4 - l44)]
+
+    @staticmethod
+    def _split(fz) -> list[float]:
         """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
         nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
-        load = [max(v, 0.0) for v in np.asarray(fz, float).tolist()]
+        load = [max(v, 0.0) for v in (fz.tolist() if isinstance(fz, np.ndarray) else fz)]
         out = [0.5] * 4
         for i in (0, 2):
             total = load[i] + load[i + 1]
             if total > 1.0:
                 out[i], out[i + 1] = load[i] / total, load[i + 1] / total
-        return np.array(out)
+        return out
 
     def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
-        x, p = self._x, self._P
-        axle = np.array([x[S.FYF], x[S.FYF], x[S.FYR], x[S.FYR]])
-        axle_std = np.sqrt(np.maximum([p[S.FYF, S.FYF], p[S.FYF, S.FYF],
-                                       p[S.FYR, S.FYR], p[S.FYR, S.FYR]], 0.0))
-        fy = self._shares * axle
-        fy_std = self._shares * axle_std
+        x, p, s = self._x, self._P, self._shares
+        ff, fr = x[S.FYF], x[S.FYR]
+        sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
+        fy = np.array([s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr])
+        fy_std = np.array([s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr])
         return fy, fy_std, np.full(4, bool(ok and self._started))

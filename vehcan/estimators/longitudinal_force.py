@@ -166,3 +166,10 @@ class LongitudinalForceObserver:
         Fx_hat after a torque change) without differentiating it; the slip filter's eq. 3 uses it."""
         return ((self._last_torque - self.radius * self.force) / self.inertia
                 + self.l1 * (self._last_omega - self.omega_hat))
+
+    def wheel_acceleration_list(self) -> list[float]:
+        """`wheel_acceleration` as a list of four floats (the same operations, per wheel)."""
+        r, inertia, l1 = self.radius, self.inertia, self.l1
+        return [(t - r * f) / inertia + l1 * (w - wh) for t, f, w, wh in
+                zip(self._last_torque.tolist(), self.force.tolist(), self._last_omega.tolist(),
+                    self.omega_hat.tolist())]

@@ -190,11 +190,13 @@ class SlipEstimator:
         return c.torque_noise_std ** 2 + rel * (arm * cn) * (arm * cn) + (arm * spread) * (arm * spread)
 
     # -- one wheel, one sample ---------------------------------------------------------------------
-    def _step_wheel(self, i: int, torque: float, omega: float, omega_dot: float, fz: float,
-                    ax: float, dt: float) -> bool:
-        """Steps 1-6 of the UKF for wheel ``i``; False if the result was not finite (state untouched)."""
+    def _step_wheel(self, i: int, state: tuple[list, list, list, list, list], torque: float,
+                    omega: float, omega_dot: float, fz: float, ax: float, dt: float) -> bool:
+        """Steps 1-6 of the UKF for wheel ``i`` on ``state`` = the per-wheel lists (slip, var,
+        valid, gated, nis) of `step`; False if the result was not finite (slip and var untouched)."""
         c = self.config
-        m, p = float(self.slip[i]), float(self.var[i])
+        st_slip, st_var, st_valid, st_gated, st_nis = state
+        m, p = st_slip[i], st_var[i]
         sign = 1.0 if omega >= 0.0 else -1.0
         w = sign * max(abs(omega), _OMEGA_FLOOR)   # eq. 3 divides by w
         wm0, wm1, wm2 = _WM
@@ -223,7 +225,7 @@ class SlipEstimator:
         t = math.tanh(k_slip * m / mu)
         slope = k_slip * (1.0 - t * t)                # `modal_slope`
         gated = (fz < c.min_fz or f_norm > c.trust_ratio * mu or slope < c.min_slope_ratio * k_slip)
-        self.gated[i] = gated
+        st_gated[i] = gated
         if not gated:
             # 3. Redraw sigma points from the prediction and push them through eq. 6 (`_hx`).
             s = math.sqrt(_N_PLUS_LAMBDA * p)
@@ -242,14 +244,14 @@ class SlipEstimator:
             innov = torque - y
             m += k * innov
             p -= k * k * pyy
-            self.nis[i] = innov * innov / pyy
+            st_nis[i] = innov * innov / pyy
         # 6. Health: a NaN never enters the state (checked before clipping, which would hide it).
         if not (math.isfinite(m) and math.isfinite(p)):
             return False
         m = min(max(m, -c.slip_limit), c.slip_limit)
         p = min(max(p, _P_FLOOR), self._p0)   # a gated filter's variance grows, but not past P0
-        self.slip[i], self.var[i] = m, p
-        self.valid[i] = p <= self._max_var
+        st_slip[i], st_var[i] = m, p
+        st_valid[i] = p <= self._max_var
         return True
 
     def step(self, torque: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, fz: np.ndarray,
@@ -268,42 +270,61 @@ class SlipEstimator:
         lambda = 0 with the initial variance and is flagged invalid.
         """
         c = self.config
-        try:
-            arrays = [np.asarray(a, float).reshape(-1) for a in (torque, omega, omega_dot, fz)]
-            ok_in = np.asarray(valid, bool).reshape(-1)
-        except (TypeError, ValueError):
-            arrays, ok_in = [], np.zeros(0, bool)
-        if len(arrays) != 4 or any(a.shape != (4,) for a in arrays) or ok_in.shape != (4,):
-            ok_in = np.zeros(4, bool)   # malformed input is bad data, not a crash
-            arrays = [np.zeros(4)] * 4
-        t, w, wd, f = arrays
+        if (type(valid) is list and len(valid) == 4 and type(torque) is list and len(torque) == 4
+                and type(omega) is list and len(omega) == 4 and type(omega_dot) is list
+                and len(omega_dot) == 4 and type(fz) is list and len(fz) == 4):
+            # Lists of four (the strategy's fast path): the same values the arrays would give.
+            t, w, wd, f = ([float(v) for v in a] for a in (torque, omega, omega_dot, fz))
+            ok_in = [bool(v) for v in valid]
+        else:
+            try:
+                arrays = [np.asarray(a, float).reshape(-1) for a in (torque, omega, omega_dot, fz)]
+                ok_arr = np.asarray(valid, bool).reshape(-1)
+            except (TypeError, ValueError):
+                arrays, ok_arr = [], np.zeros(0, bool)
+            if len(arrays) != 4 or any(a.shape != (4,) for a in arrays) or ok_arr.shape != (4,):
+                ok_arr = np.zeros(4, bool)   # malformed input is bad data, not a crash
+                arrays = [np.zeros(4)] * 4
+            t, w, wd, f = (a.tolist() for a in arrays)
+            ok_in = ok_arr.tolist()
         try:
             ax_f, dt_f = float(ax), float(dt)
         except (TypeError, ValueError):
             ax_f, dt_f = math.nan, math.nan
         common = math.isfinite(ax_f) and math.isfinite(dt_f) and dt_f > 0.0
         dt_f = min(dt_f, c.max_dt) if common else 0.0
+        isfinite = math.isfinite
+        slip, var = self.slip.tolist(), self.var.tolist()
+        flag, gated, nis = self.valid.tolist(), self.gated.tolist(), self.nis.tolist()
+        rw_var, p0 = c.slip_rate_std ** 2, self._p0
+        state = (slip, var, flag, gated, nis)
         for i in range(4):
-            wheel_ok = (common and bool(ok_in[i]) and math.isfinite(t[i]) and math.isfinite(w[i])
-                        and math.isfinite(wd[i]) and math.isfinite(f[i]))
+            wheel_ok = (common and ok_in[i] and isfinite(t[i]) and isfinite(w[i])
+                        and isfinite(wd[i]) and isfinite(f[i]))
             if not wheel_ok:
                 # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
                 if dt_f > 0.0:
-                    self.var[i] = min(self.var[i] + dt_f * c.slip_rate_std ** 2, self._p0)
-                self.valid[i] = False
-                self.gated[i] = True
+                    var[i] = min(var[i] + dt_f * rw_var, p0)
+                flag[i] = False
+                gated[i] = True
                 continue
             if abs(w[i]) * self.radius < c.min_speed:
-                # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later.
-                self.reset(i)
-                self.gated[i] = True
+                # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later
+                # (`reset` of this wheel).
+                slip[i], var[i], flag[i] = 0.0, p0, False
+                gated[i] = True
                 continue
             try:
-                healthy = self._step_wheel(i, float(t[i]), float(w[i]), float(wd[i]), float(f[i]),
-                                           ax_f, dt_f)
+                healthy = self._step_wheel(i, state, t[i], w[i], wd[i], f[i], ax_f, dt_f)
             except (OverflowError, ValueError, ZeroDivisionError):   # extreme but finite inputs
                 healthy = False
             if not healthy:
-                self.reset(i)     # restart the wheel from lambda = 0 and count it
+                # restart the wheel from lambda = 0 (`reset` of this wheel) and count it
+                slip[i], var[i], flag[i] = 0.0, p0, False
                 self.resets += 1
-        return self.slip.copy(), np.sqrt(self.var), self.valid.copy()
+        self.slip = np.array(slip)
+        self.var = np.array(var)
+        self.valid = np.array(flag, dtype=bool)
+        self.gated = np.array(gated, dtype=bool)
+        self.nis = np.array(nis)
+        return np.array(slip), np.array([math.sqrt(v) for v in var]), np.array(flag, dtype=bool)

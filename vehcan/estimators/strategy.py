@@ -79,51 +79,62 @@ class Strategy:
             accel_var=s.accel_var, gyro_var=s.gyro_var,
             config=cfg.tuning_for("lateral_force", LateralForceConfig))
         self._vx = 0.0
-        self._slip = np.zeros(4)
+        self._slip = [0.0] * 4          # last valid slip per wheel (0 where invalid)
         # static loads at the nominal mass until the first vertical-force estimate
         self._fz = np.array([v.cg_to_rear_axle, v.cg_to_rear_axle, v.cg_to_front_axle,
                              v.cg_to_front_axle]) * v.mass_nominal * G / (2 * v.wheelbase)
         self.steps = 0
 
     def step(self, sample: SensorSample, dt: float) -> Estimates:
+        # Per-wheel quantities are lists of four Python floats (numpy's per-call cost dominates at
+        # this size); the output arrays are built once at the end.
         v = self.vehicle
         s = sample
+        isfinite = math.isfinite
         dt = min(max(float(dt), 1e-3), 0.05)
         torque = np.asarray(s.torque, float)
         omega = np.asarray(s.omega, float)
-        wheel_ok = (np.asarray(s.torque_valid, bool) & np.asarray(s.omega_valid, bool)
-                    & np.isfinite(torque) & np.isfinite(omega))
-        accel = np.asarray(s.accel, float)
-        gyro = np.asarray(s.gyro, float)
-        imu_ok = bool(s.accel_valid and np.isfinite(accel).all())
-        gyro_ok = bool(s.gyro_valid and np.isfinite(gyro).all())
-        steer_ok = bool(s.steer_valid and math.isfinite(s.steer_wheel_angle))
-        ax_m, ay_m, az_m = accel.tolist()
-        p_rate, q_rate, yaw_rate = gyro.tolist()
+        t_l, w_l = torque.tolist(), omega.tolist()
+        wheel_ok = [tv and wv and isfinite(t) and isfinite(w) for tv, wv, t, w in
+                    zip(np.asarray(s.torque_valid, bool).tolist(),
+                        np.asarray(s.omega_valid, bool).tolist(), t_l, w_l)]
+        accel = np.asarray(s.accel, float).tolist()
+        gyro = np.asarray(s.gyro, float).tolist()
+        imu_ok = bool(s.accel_valid and all(map(isfinite, accel)))
+        gyro_ok = bool(s.gyro_valid and all(map(isfinite, gyro)))
+        steer_ok = bool(s.steer_valid and isfinite(s.steer_wheel_angle))
+        ax_m, ay_m, az_m = accel
+        p_rate, q_rate, yaw_rate = gyro
         delta = s.steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
         d_fl, d_fr = ackermann(delta, v.wheelbase, v.track_front)
-        cos_d = np.array([math.cos(d_fl), math.cos(d_fr), 1.0, 1.0])
+        cos_d = [math.cos(d_fl), math.cos(d_fr), 1.0, 1.0]
 
         # 1. longitudinal forces (wheel dynamics only). The observer estimates the tyre's moment
         # about the wheel centre; it becomes a force through the loaded radius at the current load
         # (last step's Fz), less the rolling-resistance moment that the wheel also feels.
-        moment = self.fx.step(torque, omega, dt, valid=wheel_ok) * v.wheel_radius_loaded
-        fx_valid = self.fx.valid.copy()
-        all_fx_valid = bool(fx_valid.all())
-        r_loaded = v.loaded_radius(self._fz)
-        fx = (moment - v.rolling_resistance_coefficient * v.tyre_unloaded_radius
-              * np.maximum(self._fz, 0.0) * np.tanh(omega / 2.0)) / r_loaded
-        fx_used = np.where(fx_valid, fx, 0.0)
-        omega_dot = np.where(wheel_ok, self.fx.wheel_acceleration(), 0.0)
+        r_l = v.wheel_radius_loaded
+        moment = [f * r_l for f in self.fx.step(torque, omega, dt, valid=wheel_ok).tolist()]
+        fx_valid = self.fx.valid.tolist()
+        all_fx_valid = all(fx_valid)
+        r0, kz = v.tyre_unloaded_radius, v.tyre_vertical_stiffness
+        crr_r0 = v.rolling_resistance_coefficient * r0
+        fz_prev = [max(f, 0.0) for f in self._fz.tolist()]
+        fx = [(mo - crr_r0 * f * math.tanh(w / 2.0)) / (r0 - f / kz)      # r0 - f / kz: loaded_radius
+              for mo, f, w in zip(moment, fz_prev, w_l)]
+        fx_used = [f if ok else 0.0 for f, ok in zip(fx, fx_valid)]
+        omega_dot = [a if ok else 0.0 for a, ok in zip(self.fx.wheel_acceleration_list(), wheel_ok)]
 
         # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate
         m_hat = self.mass.mass
         self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
         roll, roll_rate, roll_std = self.roll.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
-        fx_sum = float(np.sum(fx_used * cos_d))
+        fx_sum = 0.0
+        for f, c in zip(fx_used, cos_d):
+            fx_sum += f * c
         pitch, _, pitch_std = self.pitch.step(fx_sum, q_rate, dt, accel_ok=all_fx_valid,
                                               rate_ok=gyro_ok)
-        angles_ok = self.roll.valid and self.pitch.valid
+        roll_valid, pitch_valid = self.roll.valid, self.pitch.valid
+        angles_ok = roll_valid and pitch_valid
         # road-frame specific force: rotate the body-axis reading by roll, then pitch
         cr_, sr_ = math.cos(roll), math.sin(roll)
         cp_, sp_ = math.cos(pitch), math.sin(pitch)
@@ -133,53 +144,60 @@ class Strategy:
         az_road = -sp_ * ax_m + cp_ * z_tmp
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity)
-        moment_sum = float(np.sum(np.where(fx_valid, moment, 0.0) * cos_d))
+        moment_sum = 0.0
+        for mo, ok, c in zip(moment, fx_valid, cos_d):
+            moment_sum += (mo if ok else 0.0) * c
         # Aerodynamic drag is the one resistance whose rise with speed the band-pass does not remove
         # at the acceleration steps; take it out of the tyres' moment (at the mean loaded radius).
         drag = 0.5 * AIR_DENSITY * v.drag_area * self._vx * abs(self._vx)
-        moment_sum -= drag * (v.tyre_unloaded_radius - self.mass.mass * G / (4.0 * v.tyre_vertical_stiffness))
+        moment_sum -= drag * (r0 - m_hat * G / (4.0 * kz))    # m_hat: the mass has not moved yet
         self.mass.step(ax=ax_road, moment_total=moment_sum, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
-                       max_abs_slip=max(abs(v) for v in self._slip.tolist()),
+                       max_abs_slip=max(abs(x) for x in self._slip),
                        valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
         mass = self.mass.mass
 
         # 3. vertical forces
         fz = self.fz.step(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road, roll=roll,
                           roll_rate=roll_rate, pitch_accel=self.pitch.acceleration)
-        fz_ok = imu_ok and angles_ok and bool(np.isfinite(fz).all())
+        fz_l = fz.tolist()
+        fz_ok = imu_ok and angles_ok and all(map(isfinite, fz_l))
         if fz_ok:
             self._fz = fz
 
         # 6. slip ratio per wheel, 7. longitudinal velocity
-        slip, slip_std, slip_valid = self.slip.step(torque, omega, omega_dot, fz, ax_road,
-                                                    wheel_ok & fz_ok, dt)
-        vx, vx_ok, vxb, vxb_ok = self.velocity.step(omega, omega_dot, yaw_rate if gyro_ok else 0.0,
-                                                    np.array([d_fl, d_fr]), slip, slip_valid,
+        slip, slip_std, slip_valid = self.slip.step(t_l, w_l, omega_dot, fz_l, ax_road,
+                                                    [ok and fz_ok for ok in wheel_ok], dt)
+        slip_l, slip_valid_l = slip.tolist(), slip_valid.tolist()
+        vx, vx_ok, vxb, vxb_ok = self.velocity.step(w_l, omega_dot, yaw_rate if gyro_ok else 0.0,
+                                                    [d_fl, d_fr], slip_l, slip_valid_l,
                                                     wheel_ok, dt)
         if vx_ok:
             self._vx = vx
-        self._slip = np.where(slip_valid, slip, 0.0)
+        self._slip = [x if ok else 0.0 for x, ok in zip(slip_l, slip_valid_l)]
 
         # 4. lateral forces
         fy, fy_std, fy_valid = self.lateral.step(
-            ay=ay_road, yaw_rate=yaw_rate, vx=vx, delta=np.array([d_fl, d_fr, 0.0, 0.0]),
-            fx=fx_used, fz=fz, mass=mass,
+            ay=ay_road, yaw_rate=yaw_rate, vx=vx, delta=[d_fl, d_fr, 0.0, 0.0],
+            fx=fx_used, fz=fz_l, mass=mass,
             valid=imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid, dt=dt)
 
         self.steps += 1
-        nan4 = np.full(4, math.nan)
+        nan = math.nan
+        mass_std = self.mass.std
         return Estimates(
             t=s.t,
-            fx=np.where(fx_valid, fx, math.nan), fx_valid=fx_valid,
-            fy=np.where(fy_valid, fy, math.nan), fy_valid=np.asarray(fy_valid, bool), fy_std=fy_std,
-            fz=fz if fz_ok else nan4, fz_valid=np.full(4, fz_ok),
-            slip=np.where(slip_valid, slip, math.nan), slip_valid=np.asarray(slip_valid, bool),
-            slip_std=slip_std,
-            mass=mass, mass_valid=True, mass_std=self.mass.std, mass_converged=self.mass.converged,
-            vx=vx if vx_ok else math.nan, vx_valid=bool(vx_ok),
-            vx_baseline=vxb if vxb_ok else math.nan, vx_baseline_valid=bool(vxb_ok),
-            roll=roll if self.roll.valid else math.nan, roll_valid=self.roll.valid, roll_std=roll_std,
-            pitch=pitch if self.pitch.valid else math.nan, pitch_valid=self.pitch.valid,
+            fx=np.array([f if ok else nan for f, ok in zip(fx, fx_valid)]),
+            fx_valid=np.array(fx_valid, dtype=bool),
+            fy=np.array([f if ok else nan for f, ok in zip(fy.tolist(), fy_valid.tolist())]),
+            fy_valid=np.asarray(fy_valid, bool), fy_std=fy_std,
+            fz=fz if fz_ok else np.full(4, nan), fz_valid=np.full(4, fz_ok),
+            slip=np.array([x if ok else nan for x, ok in zip(slip_l, slip_valid_l)]),
+            slip_valid=np.asarray(slip_valid, bool), slip_std=slip_std,
+            mass=mass, mass_valid=True, mass_std=mass_std, mass_converged=self.mass.converged,
+            vx=vx if vx_ok else nan, vx_valid=bool(vx_ok),
+            vx_baseline=vxb if vxb_ok else nan, vx_baseline_valid=bool(vxb_ok),
+            roll=roll if roll_valid else nan, roll_valid=roll_valid, roll_std=roll_std,
+            pitch=pitch if pitch_valid else nan, pitch_valid=pitch_valid,
             pitch_std=pitch_std,
         )

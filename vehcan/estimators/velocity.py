@@ -70,6 +70,14 @@ class VelocityConfig:
         _check("VelocityConfig", "max_slip", self.max_slip, 0.01, 0.9)
 
 
+def _floats(values, kind: type, n: int) -> list:
+    """``values`` as a list of n Python floats (or bools): np.asarray(values, kind).reshape(n),
+    listed; a list of n is converted element by element (the same values, without the array)."""
+    if type(values) is list and len(values) == n:
+        return [kind(v) for v in values]
+    return np.asarray(values, kind).reshape(n).tolist()
+
+
 class _Hold:
     """Last good value of one estimate, with the time it has been held."""
 
@@ -129,7 +137,7 @@ class VelocityEstimator:
              omega_valid: np.ndarray, dt: float) -> tuple[float, bool, float, bool]:
         """One sample of both estimates.
 
-        omega (4,) rad/s; omega_dot (4,) rad/s^2 (model-based, from the force observer);
+        Arrays or lists. omega (4,) rad/s; omega_dot (4,) rad/s^2 (model-based, from the force observer);
         yaw_rate rad/s (+ left); delta_front (2,) rad road-wheel angles FL, FR (+ left);
         slip (4,) 1 and slip_valid (4,) bool from `SlipEstimator`; omega_valid (4,) bool; dt s.
 
@@ -139,12 +147,12 @@ class VelocityEstimator:
         c = self.config
         r = self.geometry.wheel_radius
         try:
-            w = np.asarray(omega, float).reshape(4).tolist()
-            wd = np.asarray(omega_dot, float).reshape(4).tolist()
-            lam = np.asarray(slip, float).reshape(4).tolist()
-            lam_ok = np.asarray(slip_valid, bool).reshape(4).tolist()
-            w_ok = np.asarray(omega_valid, bool).reshape(4).tolist()
-            delta = np.asarray(delta_front, float).reshape(2).tolist()
+            w = _floats(omega, float, 4)
+            wd = _floats(omega_dot, float, 4)
+            lam = _floats(slip, float, 4)
+            lam_ok = _floats(slip_valid, bool, 4)
+            w_ok = _floats(omega_valid, bool, 4)
+            delta = _floats(delta_front, float, 2)
             rz, dt = float(yaw_rate), float(dt)
         except (TypeError, ValueError):   # malformed input is bad data: hold both estimates
             w = wd = lam = [0.0] * 4

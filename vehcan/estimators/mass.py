@@ -119,6 +119,8 @@ class MassEstimator:
         self._standstill_s = 0.0
         self._fs = float(fs)
         self._prior = self.nominal
+        self._mass_key = math.nan
+        self._mass_value = self.nominal
         self._gate_alpha = 1.0 - math.exp(-2.0 * math.pi * config.gate_filter_hz / fs)
         self._yaw_lp = 0.0
         self._ay_lp = 0.0
@@ -141,8 +143,12 @@ class MassEstimator:
         c = self.config
         if self.updates < c.release_updates_s * self._fs:
             return self._prior
-        m = self._mass_of(self._rls.theta)
-        return min(max(m, self.nominal - c.max_less), self.nominal + c.max_extra)
+        theta = self._rls.theta
+        if theta != self._mass_key:            # read several times per step: invert once
+            m = self._mass_of(theta)
+            self._mass_value = min(max(m, self.nominal - c.max_less), self.nominal + c.max_extra)
+            self._mass_key = theta
+        return self._mass_value
 
     @property
     def std(self) -> float:

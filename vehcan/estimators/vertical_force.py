@@ -48,16 +48,16 @@ class VerticalForceEstimator:
         pitch_moment = v.pitch_inertia * pitch_accel
         fz_front = (mass * (v.cg_to_rear_axle * az - v.cg_height * ax_road) - pitch_moment) / length
         fz_rear = (mass * (v.cg_to_front_axle * az + v.cg_height * ax_road) + pitch_moment) / length
-        out = np.empty(4)
+        out = []
+        unsprung = 2.0 * v.unsprung_mass * ay_road * self.wheel_centre
         for j, (axle_load, track, h_rc) in enumerate(
                 ((fz_front, v.track_front, v.roll_centre_height_front),
                  (fz_rear, v.track_rear, v.roll_centre_height_rear))):
             elastic = self.k_roll[j] * roll + self.c_roll[j] * roll_rate
             geometric = h_rc * m_s * ay_road * self.share[j]
-            unsprung = 2.0 * v.unsprung_mass * ay_road * self.wheel_centre
             transfer = (elastic + geometric + unsprung) / track
-            out[2 * j] = max(0.5 * axle_load - transfer, 0.0)       # left
-            out[2 * j + 1] = max(0.5 * axle_load + transfer, 0.0)   # right
-        if not np.all(np.isfinite(out)):
-            out[:] = math.nan
-        return out
+            out.append(max(0.5 * axle_load - transfer, 0.0))        # left
+            out.append(max(0.5 * axle_load + transfer, 0.0))        # right
+        if not all(math.isfinite(x) for x in out):      # max(nan, 0.0) is nan: NaN inputs land here
+            return np.full(4, math.nan)
+        return np.array(out)

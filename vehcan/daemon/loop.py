@@ -18,6 +18,7 @@ from ..can.ingest import INPUTS, Ingest
 from ..can.publish import OUTPUTS, Publisher
 from ..estimators.strategy import Strategy
 from ..estimators.types import Estimates
+from .notify import Notifier
 
 log = logging.getLogger("vehcan")
 
@@ -80,7 +81,7 @@ class Service:
     sleeping); ``run`` loops it at 100 Hz until ``stop`` is called."""
 
     def __init__(self, bus, *, strategy: Strategy | None = None, codec: Codec | None = None,
-                 clock=time.monotonic, sleep=time.sleep) -> None:
+                 clock=time.monotonic, sleep=time.sleep, notifier: Notifier | None = None) -> None:
         self.bus = bus
         self.codec = codec or Codec()
         self.ingest = Ingest(self.codec)
@@ -98,6 +99,23 @@ class Service:
         self._log = RateLimitedLog(clock=clock)
         self._stop = False
         self.ticks = 0
+        self.notifier = notifier or Notifier()
+        self._last_watchdog = -math.inf
+        self._late_at_last_watchdog = 0
+
+    def healthy(self, now: float) -> bool:
+        """On time (no late tick since the last watchdog ping) and every input message alive."""
+        on_time = self.rate.late_ticks == self._late_at_last_watchdog
+        return on_time and all(self.ingest.inputs_ok(now).values())
+
+    def _watchdog(self, now: float) -> None:
+        period = self.notifier.watchdog_s
+        if period is None or now - self._last_watchdog < period:
+            return
+        if self.healthy(now):
+            self.notifier.notify("WATCHDOG=1")
+        self._last_watchdog = now
+        self._late_at_last_watchdog = self.rate.late_ticks
 
     def stop(self) -> None:
         self._stop = True
@@ -158,7 +176,13 @@ class Service:
 
     def run(self, max_ticks: int | None = None) -> None:
         log.info("vehcan running: %d input messages expected", len(INPUTS))
-        while not self._stop and (max_ticks is None or self.ticks < max_ticks):
-            self.rate.wait()
-            self.tick()
+        self.notifier.notify("READY=1")
+        try:
+            while not self._stop and (max_ticks is None or self.ticks < max_ticks):
+                self.rate.wait()
+                self.tick()
+                self._watchdog(self.clock())
+        finally:
+            self.notifier.notify("STOPPING=1")
+            self.notifier.close()
         log.info("vehcan stopped after %d ticks (%d late)", self.ticks, self.rate.late_ticks)

@@ -38,11 +38,16 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="the 100 Hz estimator service on a CAN bus",
                          description="Run the estimator service: decode the sensor frames, estimate, "
                          "publish estimates and status every 10 ms. SIGINT / SIGTERM stop it cleanly.")
-    run.add_argument("--interface", "-i", default="socketcan",
-                     help="python-can interface: socketcan, udp_multicast or virtual (default socketcan)")
-    run.add_argument("--channel", "-c", help="channel (default: vcan0, 239.74.163.2, vehcan)")
+    run.add_argument("--interface", "-i",
+                     help="python-can interface: socketcan, udp_multicast or virtual "
+                     "(default: the config's [service], socketcan)")
+    run.add_argument("--channel", "-c", help="channel (default: the config's [service], vcan0)")
     run.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
     run.add_argument("--max-seconds", type=float, help="stop after this long (tests, benchmarks)")
+    chk = sub.add_parser("check-config", help="validate a configuration file without starting",
+                         description="Load and check a vehcan configuration (vehicle, sensors, service, "
+                         "tuning): an unknown key, a missing value or a value out of range is named.")
+    chk.add_argument("file", type=Path, metavar="FILE")
     demo = sub.add_parser("demo", help="zero-setup demo: plant and vehcan on an in-process virtual bus",
                           description="Run the sim-ECU and the vehcan service on python-can's "
                           "in-process virtual bus (no root, no vcan) for one manoeuvre in real time, "
@@ -63,8 +68,11 @@ def _cmd_run(args) -> None:
     from .estimators.strategy import Strategy
 
     logging.basicConfig(level=logging.INFO, format="vehcan: %(levelname)s %(message)s")
-    strategy = Strategy(load_config(args.config) if args.config else None)
-    bus = open_bus(args.interface, args.channel)
+    config = load_config(args.config) if args.config else load_config()
+    strategy = Strategy(config)
+    interface = args.interface or config.service.interface
+    channel = args.channel or (config.service.channel if not args.interface else None)
+    bus = open_bus(interface, channel)
     service = Service(bus, strategy=strategy)
 
     def _stop(signum, frame):
@@ -95,6 +103,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"-> {args.out}")
         elif args.command == "run":
             _cmd_run(args)
+        elif args.command == "check-config":
+            from .config import load_config
+
+            cfg = load_config(args.file)
+            v, s = cfg.vehicle, cfg.service
+            print(f"{args.file}: OK — vehicle {v.mass_nominal:.0f} kg nominal, wheelbase "
+                  f"{v.wheelbase:.3f} m; bus {s.interface} {s.channel}; "
+                  f"tuning overrides: {', '.join(cfg.tuning) or 'none'}")
         elif args.command == "demo":
             # The demo needs the plant. vehcan itself never depends on it: the demo lives on the
             # test-bench side (sim_ecu.demo) and is looked up only when asked for.

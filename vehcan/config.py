@@ -120,10 +120,30 @@ class SensorConfig:
     torque_var: float = 4.0           # (N m)^2
 
 
+_INTERFACES = ("socketcan", "udp_multicast", "virtual")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ServiceConfig:
+    """How the daemon runs: which bus, which DBC, where it keeps state."""
+
+    interface: str = "socketcan"          # socketcan | udp_multicast | virtual
+    channel: str = "vcan0"                # vcan0 / can0, a multicast group, or a virtual name
+    dbc: str = ""                         # path of the DBC; "" = the one shipped with vehcan
+    state_directory: str = "/var/lib/vehcan"   # persisted state (systemd StateDirectory)
+
+    def __post_init__(self) -> None:
+        if self.interface not in _INTERFACES:
+            raise ConfigError(f"[service] interface = {self.interface!r}; allowed: {', '.join(_INTERFACES)}")
+        if not self.channel:
+            raise ConfigError("[service] channel must not be empty")
+
+
 @dataclass(frozen=True, kw_only=True)
 class EstimatorConfig:
     vehicle: VehicleConfig
     sensors: SensorConfig = SensorConfig()
+    service: ServiceConfig = ServiceConfig()
     tuning: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def tuning_for(self, module: str, cls):
@@ -179,8 +199,9 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
     for section in raw:
-        if section not in ("vehicle", "sensors", "tuning"):
-            raise ConfigError(f"{path}: unknown section [{section}] (allowed: vehicle, sensors, tuning)")
+        if section not in ("vehicle", "sensors", "tuning", "service"):
+            raise ConfigError(f"{path}: unknown section [{section}] "
+                              "(allowed: vehicle, sensors, service, tuning)")
     if "vehicle" not in raw:
         raise ConfigError(f"{path}: section [vehicle] is missing")
     vehicle = _build(VehicleConfig, raw["vehicle"], "vehicle", path)
@@ -190,4 +211,25 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
         raise ConfigError(f"{path}: [tuning] must hold one table per module, e.g. [tuning.mass]")
     if vehicle.wheel_radius_loaded > vehicle.wheel_radius_dynamic * 1.05:
         raise ConfigError(f"{path}: wheel_radius_loaded exceeds wheel_radius_dynamic")
-    return EstimatorConfig(vehicle=vehicle, sensors=sensors, tuning=tuning)
+    service_raw = raw.get("service", {})
+    allowed = {f.name for f in fields(ServiceConfig)}
+    for key, value in service_raw.items():
+        if key not in allowed:
+            raise ConfigError(f"{path}: [service] unknown key {key!r} (allowed: {', '.join(sorted(allowed))})")
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: [service] {key} must be a string, not {value!r}")
+    try:
+        service = ServiceConfig(**service_raw)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    # Tuning sections are checked here too, so that a misspelt tuning key fails at load time.
+    from .estimators.strategy import TUNING_SECTIONS
+
+    for module in tuning:
+        if module not in TUNING_SECTIONS:
+            raise ConfigError(f"{path}: unknown section [tuning.{module}] "
+                              f"(allowed: {', '.join(sorted(TUNING_SECTIONS))})")
+    config = EstimatorConfig(vehicle=vehicle, sensors=sensors, service=service, tuning=tuning)
+    for module, cls in TUNING_SECTIONS.items():
+        config.tuning_for(module, cls)
+    return config

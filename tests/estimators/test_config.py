@@ -49,3 +49,27 @@ def test_tuning_overrides_are_checked(tmp_path):
     path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mass]\nhighpas_hz = 0.25\n")
     with pytest.raises(ConfigError, match="highpas_hz"):
         load_config(path).tuning_for("mass", MassConfig)
+
+
+def test_check_config_cli_names_a_misspelt_key(tmp_path):
+    import subprocess
+    import sys
+
+    good = subprocess.run([sys.executable, "-m", "vehcan.cli", "check-config", str(DEFAULT_CONFIG)],
+                          capture_output=True, text=True, timeout=60)
+    assert good.returncode == 0 and "OK" in good.stdout
+    bad_file = _variant(tmp_path, 'interface = "socketcan"', 'interfce = "socketcan"')
+    bad = subprocess.run([sys.executable, "-m", "vehcan.cli", "check-config", str(bad_file)],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode != 0
+    assert "interfce" in bad.stderr and "Traceback" not in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_service_and_tuning_sections_are_checked(tmp_path):
+    with pytest.raises(ConfigError, match="interface"):
+        load_config(_variant(tmp_path, 'interface = "socketcan"', 'interface = "ethercat"'))
+    path = tmp_path / "t.toml"
+    path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mas]\nhighpass_hz = 0.3\n")
+    with pytest.raises(ConfigError, match=r"tuning\.mas"):
+        load_config(path)

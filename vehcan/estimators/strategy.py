@@ -27,6 +27,11 @@ from .velocity import VelocityConfig, VelocityEstimator, VelocityGeometry
 from .vertical_force import VerticalForceEstimator
 
 G = 9.81
+
+#: [tuning.<module>] sections of the configuration and the dataclass each one overrides.
+TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": AngleObserverConfig,
+                   "mass": MassConfig, "slip": SlipConfig, "velocity": VelocityConfig,
+                   "lateral_force": LateralForceConfig}
 AIR_DENSITY = 1.2   # kg/m^3, ISO standard atmosphere near sea level
 
 

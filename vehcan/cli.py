@@ -72,8 +72,11 @@ def _cmd_run(args) -> None:
     strategy = Strategy(config)
     interface = args.interface or config.service.interface
     channel = args.channel or (config.service.channel if not args.interface else None)
+    from .can.codec import DEFAULT_DBC, Codec
+
+    codec = Codec(config.service.dbc or DEFAULT_DBC)
     bus = open_bus(interface, channel)
-    service = Service(bus, strategy=strategy)
+    service = Service(bus, strategy=strategy, codec=codec)
 
     def _stop(signum, frame):
         service.stop()

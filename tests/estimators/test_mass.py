@@ -64,3 +64,21 @@ def test_invalid_or_nan_input_does_not_move_the_estimate():
 def test_config_checked():
     with pytest.raises(VehcanError):
         MassConfig(highpass_hz=2.0, lowpass_hz=1.0)
+
+
+def test_closed_form_butterworth_equals_scipy():
+    from scipy import signal
+
+    from vehcan.filters.iir import SosFilter, butter2
+
+    for kind, f in (("highpass", 0.3), ("lowpass", 1.5), ("lowpass", 20.0)):
+        ref = signal.butter(2, f, kind, fs=100.0, output="sos")[0]
+        np.testing.assert_allclose(butter2(kind, f, 100.0), ref, rtol=1e-12, atol=1e-15)
+    filt = SosFilter.design(fs=100.0, highpass_hz=0.3, lowpass_hz=1.5)
+    sos = signal.butter(2, 0.3, "highpass", fs=100.0, output="sos")
+    sos = np.vstack([sos, signal.butter(2, 1.5, "lowpass", fs=100.0, output="sos")])
+    x = np.random.default_rng(0).normal(size=300) + 5.0
+    filt.reset(x[0])
+    ours = np.array([filt.step(v) for v in x])
+    ref, _ = signal.sosfilt(sos, x, zi=signal.sosfilt_zi(sos) * x[0])
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-12)

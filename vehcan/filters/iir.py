@@ -4,7 +4,24 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
+
+
+def butter2(kind: str, cutoff_hz: float, fs: float) -> tuple[float, float, float, float, float, float]:
+    """Second-order Butterworth section (b0, b1, b2, 1, a1, a2), bilinear transform with the cutoff
+    pre-warped: the coefficients of scipy.signal.butter(2, cutoff_hz, kind, fs=fs) (tested), in
+    closed form so that the estimator does not import scipy.signal (~0.9 s)."""
+    if not 0.0 < cutoff_hz < 0.5 * fs:
+        raise ValueError(f"cutoff {cutoff_hz} Hz must lie in (0, {0.5 * fs}) Hz")
+    k = math.tan(math.pi * cutoff_hz / fs)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+    a1 = 2.0 * (k * k - 1.0) * norm
+    a2 = (1.0 - math.sqrt(2.0) * k + k * k) * norm
+    if kind == "lowpass":
+        b0 = k * k * norm
+        return b0, 2.0 * b0, b0, 1.0, a1, a2
+    if kind == "highpass":
+        return norm, -2.0 * norm, norm, 1.0, a1, a2
+    raise ValueError(f"kind {kind!r}: lowpass or highpass")
 
 
 class SosFilter:
@@ -12,27 +29,34 @@ class SosFilter:
 
     def __init__(self, sos: np.ndarray) -> None:
         self.sos = np.asarray(sos, float).reshape(-1, 6)
-        self.z = np.zeros((self.sos.shape[0], 2))
+        self._sections = [tuple(float(v) for v in row) for row in self.sos]
+        self.z = [[0.0, 0.0] for _ in self._sections]
 
     @classmethod
     def design(cls, *, fs: float, highpass_hz: float | None = None, lowpass_hz: float | None = None,
                order: int = 2) -> "SosFilter":
-        """Butterworth high-pass and/or low-pass at sampling rate ``fs`` (bilinear transform)."""
-        parts = []
+        """Butterworth high-pass and/or low-pass (second order each) at sampling rate ``fs``."""
+        if order != 2:
+            raise ValueError("only second-order sections are designed here")
+        rows = []
         if highpass_hz is not None:
-            parts.append(signal.butter(order, highpass_hz, "highpass", fs=fs, output="sos"))
+            rows.append(butter2("highpass", highpass_hz, fs))
         if lowpass_hz is not None:
-            parts.append(signal.butter(order, lowpass_hz, "lowpass", fs=fs, output="sos"))
-        return cls(np.vstack(parts))
+            rows.append(butter2("lowpass", lowpass_hz, fs))
+        return cls(np.array(rows))
 
     def reset(self, x0: float = 0.0) -> None:
-        """Reset to the steady state of a constant input ``x0`` (0: at rest)."""
-        self.z[:] = signal.sosfilt_zi(self.sos) * x0 if x0 else 0.0
+        """Reset to the steady state of a constant input ``x0`` (0: at rest), section by section
+        (what scipy.signal.sosfilt_zi(sos) * x0 gives)."""
+        x = x0
+        for z, (b0, b1, b2, _, a1, a2) in zip(self.z, self._sections):
+            y = x * (b0 + b1 + b2) / (1.0 + a1 + a2)        # the section's DC output
+            z[1] = b2 * x - a2 * y
+            z[0] = b1 * x - a1 * y + z[1]
+            x = y
 
     def step(self, x: float) -> float:
-        for k in range(self.sos.shape[0]):
-            b0, b1, b2, _, a1, a2 = self.sos[k]
-            z = self.z[k]
+        for z, (b0, b1, b2, _, a1, a2) in zip(self.z, self._sections):
             y = b0 * x + z[0]
             z[0] = b1 * x - a1 * y + z[1]
             z[1] = b2 * x - a2 * y

@@ -502,40 +502,23 @@ class LateralForceEstimator:
                  [p03, p13, p23, p33, p34], [p04, p14, p24, p34, p44]]
             if not (all(map(isfinite, x)) and all(isfinite(v) for row in p for v in row)):
                 raise ValueError("non-finite prediction")
-            # 4. Update: sigma points redrawn from the prediction; z = [a_y, r];
-            #    S = sum W (h - z^)(h - z^)' + R, K = P_xz S^-1, x+ = x- + K (z - z^), P+ = P- - K S K'.
-            chol = _cholesky(p, scale)
-            if chol is None:
-                raise ValueError("predicted covariance not positive definite")
-            sig = self._sigmas(x, chol)
-            z0 = [(cf * fyf + cr * fyr + fy0) / mass for _, fyf, fyr, _, _ in sig]   # `_hx`
-            zp0 = zp1 = 0.0
-            for w, y, pt in zip(wm, z0, sig):
-                zp0 += w * y
-                zp1 += w * pt[0]
-            s00 = s01 = s11 = 0.0
-            c00 = c01 = c10 = c11 = c20 = c21 = c30 = c31 = c40 = c41 = 0.0   # P_xz
-            for w, y, (r, fyf, fyr, c_f, c_r) in zip(wc, z0, sig):
-                dz0, dz1 = y - zp0, r - zp1
-                e0, e1 = w * dz0, w * dz1
-                s00 += dz0 * e0
-                s01 += dz0 * e1
-                s11 += dz1 * e1
-                d = r - m_r
-                c00 += d * e0
-                c01 += d * e1
-                d = fyf - m_f
-                c10 += d * e0
-                c11 += d * e1
-                d = fyr - m_h
-                c20 += d * e0
-                c21 += d * e1
-                d = c_f - m_cf
-                c30 += d * e0
-                c31 += d * e1
-                d = c_r - m_cr
-                c40 += d * e0
-                c41 += d * e1
+            # 4. Update, z = [a_y, r]. The measurement model is linear in the state
+            #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented
+            #    transform of the redrawn sigma points is exact and equals its closed form:
+            #    z^ = H x-, S = H P- H' + R, P_xz = P- H'; then K = P_xz S^-1, x+ = x- + K (z - z^),
+            #    P+ = P- - K S K'. (Checked against filterpy's sigma-point update in the tests.)
+            hf, hr = cf / mass, cr / mass
+            zp0 = hf * x[1] + hr * x[2] + fy0 / mass
+            zp1 = x[0]
+            p0, p1, p2, p3, p4 = p
+            s00 = hf * hf * p1[1] + 2.0 * hf * hr * p1[2] + hr * hr * p2[2]
+            s01 = hf * p1[0] + hr * p2[0]
+            s11 = p0[0]
+            c00, c01 = hf * p0[1] + hr * p0[2], p0[0]
+            c10, c11 = hf * p1[1] + hr * p1[2], p1[0]
+            c20, c21 = hf * p2[1] + hr * p2[2], p2[0]
+            c30, c31 = hf * p3[1] + hr * p3[2], p3[0]
+            c40, c41 = hf * p4[1] + hr * p4[2], p4[0]
             s00 += self._r_acc
             s11 += self._r_gyro
             det = s00 * s11 - s01 * s01

@@ -49,15 +49,14 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer) -> dict
     m = get_manoeuvre(name)
     probe = open_bus(interface, channel)
     recorder = Recorder(log_writer=writer)
-    env = dict(os.environ)
     vehcan = subprocess.Popen([sys.executable, "-m", "vehcan.cli", "run", "--interface", interface,
                                "--channel", channel, "--max-seconds", str(m.duration + 3.0)],
-                              env=env, stderr=subprocess.PIPE, text=True)
+                              stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(1.5)                      # the daemon is up (imports, bus) before the plant plays
         plant = subprocess.Popen([sys.executable, "-m", "sim_ecu", "run", "--manoeuvre", name,
                                   "--seed", str(seed), "--interface", interface, "--channel", channel],
-                                 env=env, stderr=subprocess.PIPE, text=True)
+                                 stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + m.duration + 15.0
         while time.monotonic() < deadline:
             msg = probe.recv(timeout=0.05)

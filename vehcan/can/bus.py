@@ -39,10 +39,7 @@ def open_bus(interface: str, channel: str | None = None):
             raise BusError(f"socketcan: {why}; use --interface virtual, or udp_multicast inside a "
                            "network namespace")
     try:
-        if interface == "udp_multicast":
-            bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
-        else:
-            bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
     except (OSError, can.CanError, ValueError) as exc:
         raise BusError(f"cannot open {interface} channel {channel}: {exc}") from None
     _enlarge_receive_buffer(bus)

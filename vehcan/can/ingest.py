@@ -132,6 +132,3 @@ class Ingest:
             steer_wheel_angle=steer["SteeringWheelAngle"] if steer else math.nan,
             accel=accel, gyro=gyro, torque_valid=np.full(4, tq is not None), omega_valid=omega_valid,
             steer_valid=steer is not None, accel_valid=acc is not None, gyro_valid=rates is not None)
-
-    def counter_of_index(self, index: int) -> int:
-        return (self._last_counter - (self._index - index)) & 0x0F if self._last_counter is not None else 0

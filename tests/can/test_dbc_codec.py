@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vehcan.can.codec import DEFAULT_DBC, Codec, CodecError
-from vehcan.can.e2e import crc8_j1850, frame_crc
+from vehcan.can.e2e import crc8_j1850, frame_crc, protect
 from vehcan.can.health import TIMEOUT_PERIODS, MessageHealth
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -116,3 +116,31 @@ def test_health_counter_repeat_skip_and_timeout():
     h.reject("crc")
     h.reject("dlc")
     assert (h.crc_errors, h.dlc_errors) == (1, 1)
+
+
+def test_implausible_flags_out_of_range_and_not_available_codes():
+    spec = CODEC.by_name["ImuAccel"]
+    good = CODEC.encode("ImuAccel", {"AccelX": -0.005, "AccelY": 0.0, "AccelZ": 9.81}, 1)
+    assert CODEC.implausible(spec, good, CODEC.decode(spec, good)) == ""      # -1 LSB is a real value
+    # AccelX at its most negative raw code (-40.96 m/s^2): outside the DBC range of +-40
+    raw = int.from_bytes(good, "little")
+    start = next(s for s in spec.layout if s[0] == "AccelX")[1]
+    raw = raw & ~(((1 << 14) - 1) << start) | (1 << 13) << start
+    bad = bytes(protect(bytearray(raw.to_bytes(8, "little")), spec.data_id, 1))
+    assert CODEC.check(spec.frame_id, bad)[1] == ""
+    assert CODEC.implausible(spec, bad, CODEC.decode(spec, bad)) == "AccelX"
+    # every payload bit set: the sender's 'not available' fill
+    fill = bytes(protect(bytearray([0, 0xF1] + [0xFF] * 6), spec.data_id, 1))
+    assert CODEC.implausible(spec, fill, CODEC.decode(spec, fill)) == "all ones"
+
+
+def test_implausible_flags_unsigned_all_ones_field():
+    spec = CODEC.by_name["EstMassVelocity"]
+    values = {n: 0.0 for n in spec.signals}
+    values["Mass"] = 1500.0
+    data = CODEC.encode("EstMassVelocity", values, 2)
+    assert CODEC.implausible(spec, data, CODEC.decode(spec, data)) == ""
+    start, length = next((s[1], s[2]) for s in spec.layout if s[0] == "Mass")
+    raw = int.from_bytes(data, "little") | ((1 << length) - 1) << start
+    bad = bytes(protect(bytearray(raw.to_bytes(8, "little")), spec.data_id, 2))
+    assert CODEC.implausible(spec, bad, CODEC.decode(spec, bad)) == "Mass"

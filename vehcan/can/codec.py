@@ -7,6 +7,7 @@ units) and clips nothing silently: a value outside a signal's DBC range raises `
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,8 @@ class MessageSpec:
     signals: tuple[str, ...]          # payload signals (without _CRC / _Counter)
     ranges: dict                      # name -> (min, max) physical
     layout: tuple = ()                # (name, start bit, length, signed, scale, offset) per payload signal
+    limits: tuple = ()                # (name, physical min, max, raw 'not available' code or -1) per signal
+    payload_mask: int = 0             # every payload signal's bits set
 
 
 class Codec:
@@ -54,6 +57,8 @@ class Codec:
             payload = tuple(s.name for s in m.signals
                             if not s.name.endswith(("_CRC", "_Counter")))
             layout = []
+            limits = []
+            payload_mask = 0
             for s in m.signals:
                 if s.name in payload:
                     if s.byte_order != "little_endian":
@@ -61,11 +66,19 @@ class Codec:
                                          "decoder handles little-endian signals only")
                     layout.append((s.name, s.start, s.length, s.is_signed, float(s.scale),
                                    float(s.offset)))
+                    lo = -math.inf if s.minimum is None else float(s.minimum)
+                    hi = math.inf if s.maximum is None else float(s.maximum)
+                    # 'not available': all ones for an unsigned field; for a signed one all ones is
+                    # -1 LSB, a real value, so there the most negative code (checked via the range)
+                    na = -1 if s.is_signed else (1 << s.length) - 1
+                    limits.append((s.name, s.start, s.length, na, lo, hi))
+                    payload_mask |= ((1 << s.length) - 1) << s.start
             spec = MessageSpec(name=m.name, frame_id=m.frame_id, data_id=int(match.group(1), 16),
                                length=m.length, cycle_s=(m.cycle_time or 10) / 1000.0,
                                signals=payload,
                                ranges={s.name: (s.minimum, s.maximum) for s in m.signals},
-                               layout=tuple(layout))
+                               layout=tuple(layout), limits=tuple(limits),
+                               payload_mask=payload_mask)
             self.by_id[m.frame_id] = spec
             self.by_name[m.name] = spec
             self._msg[m.name] = m
@@ -109,6 +122,21 @@ class Codec:
                 v -= 1 << length
             out[name] = v * scale + offset
         return out
+
+    @staticmethod
+    def implausible(spec: MessageSpec, data: bytes, values: dict[str, float]) -> str:
+        """Why this frame's payload cannot be a measurement, or '' if it can: every payload bit
+        set (a sender's 'data not available' fill), an unsigned field of all ones (its 'not
+        available' code), or a physical value outside the signal's DBC range (NaN included).
+        Call after ``decode``; returns the offending signal's name."""
+        raw = int.from_bytes(data, "little")
+        if raw & spec.payload_mask == spec.payload_mask:
+            return "all ones"
+        for name, start, length, na, lo, hi in spec.limits:
+            v = values[name]
+            if not lo <= v <= hi or (na >= 0 and (raw >> start) & na == na):
+                return name
+        return ""
 
     @staticmethod
     def counter(data: bytes) -> int:

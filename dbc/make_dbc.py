@@ -106,7 +106,10 @@ MESSAGES = {
                       ("MaxLagMs", 8, False, 1.0, "ms", 0, 255,
                        "Largest tick lateness since the last status frame, saturating"),
                       ("DroppedFrames", 8, False, 1.0, "", 0, 255,
-                       "Input frames rejected (CRC, counter, DLC), wrapping count")]),
+                       "Input frames rejected (CRC, counter, DLC), wrapping count"),
+                      ("RxJunk", 1, False, 1.0, "", 0, 1,
+                       "1 = frames with unknown IDs or error frames arrived in the last 100 ms "
+                       "(counted and dropped before any decode)")]),
     # Truth frames of the sim-ECU (debug IDs, not part of a production bus)
     "TruthFx": (0x700, "SIM_ECU", "Plant truth: longitudinal tyre forces", 0x1700,
                 [_force("Fx", w) for w in _WHEELS]),

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import __version__
 from .errors import SimEcuError
+from .faults import HELP as FAULTS_HELP
 from .manoeuvres import PAPER_MANOEUVRES, get_manoeuvre, load_manoeuvres
 from .params import WHEELS
 from .sensors import SensorNoise
@@ -57,6 +58,27 @@ def _variance(text: str) -> float:
     if not (math.isfinite(value) and value >= 0):
         raise argparse.ArgumentTypeError(f"a variance must be finite and >= 0, not {value}")
     return value
+
+
+def _faults(text: str):
+    from .faults import FaultSpecError, parse_spec
+
+    try:
+        return parse_spec(text)
+    except FaultSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _check_faults_fit(command: str, faults, names: list[str]) -> None:
+    """A fault past the manoeuvre's end is a usage error (exit 2), like a bad SPEC."""
+    from .faults import FaultSpecError, check_fits
+
+    for name in names:
+        try:
+            check_fits(faults, get_manoeuvre(name).duration, name)
+        except FaultSpecError as exc:
+            sys.stderr.write(f"sim-ecu {command}: error: argument --faults: {exc}\n")
+            sys.exit(2)
 
 
 def _add_noise_options(parser: argparse.ArgumentParser) -> None:
@@ -112,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--channel", "-c", help="channel (default: vcan0, 239.74.163.2, vehcan)")
     run.add_argument("--loop", action="store_true", help="repeat the manoeuvre until stopped")
     run.add_argument("--no-truth", action="store_true", help="leave out the truth frames")
+    run.add_argument("--faults", type=_faults, default=(), metavar="SPEC", help=FAULTS_HELP)
 
     hil = sub.add_parser("hil", help="HIL on virtual CAN: sim-ECU and vehcan as separate processes",
                          description="Start the sim-ECU and the vehcan daemon as separate OS processes "
@@ -122,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument("--seed", type=_seed, default=0)
     hil.add_argument("--json", type=_out_path, required=True, metavar="FILE")
     hil.add_argument("--log", type=_out_path, metavar="FILE.log", help="candump -L log of all frames")
+    hil.add_argument("--faults", type=_faults, default=(), metavar="SPEC", help=FAULTS_HELP + " The JSON then gains per-fault "
+                     "detection / recovery times, daemon_alive and nonfinite_outputs.")
 
     rec = sub.add_parser("record", help="simulate a manoeuvre and write its bus traffic as a candump log",
                          description="Write the frames the sim-ECU would put on the bus (sensor "
@@ -223,12 +248,14 @@ def _cmd_run(args) -> None:
     from .player import Player
     from .simulate import simulate
 
+    _check_faults_fit("run", args.faults, [args.manoeuvre])
     result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
     try:
         bus = open_bus(args.interface, args.channel)
     except VehcanError as exc:
         raise SimEcuError(str(exc)) from None
-    player = Player(bus, result, loop=args.loop, truth=not args.no_truth)
+    player = Player(bus, result, loop=args.loop, truth=not args.no_truth, faults=args.faults,
+                    seed=args.seed)
     signal.signal(signal.SIGINT, lambda *_: player.stop())
     signal.signal(signal.SIGTERM, lambda *_: player.stop())
     try:
@@ -278,7 +305,9 @@ def main(argv: list[str] | None = None) -> int:
             _cmd_run(args)
         elif args.command == "hil":
             from .hil import main as hil_main
+            from .hil import manoeuvre_names
 
+            _check_faults_fit("hil", args.faults, manoeuvre_names(args.manoeuvre))
             hil_main(args)
         elif args.command == "record":
             from .ecu import write_log

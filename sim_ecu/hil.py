@@ -18,6 +18,7 @@ from pathlib import Path
 from vehcan.can.bus import open_bus, socketcan_available
 
 from .errors import SimEcuError
+from .faults import spec_text
 from .manoeuvres import PAPER_MANOEUVRES, get_manoeuvre
 from .recorder import Recorder
 
@@ -45,18 +46,35 @@ def _reexec_in_netns(argv: list[str]) -> int:
                            env=env)
 
 
-def _run_one(name: str, seed: int, interface: str, channel: str, writer) -> dict:
+#: After the plant stops, keep recording this long: the daemon must still be publishing (its
+#: status frames, all outputs invalid) for ``daemon_alive``; the estimates of the last samples
+#: arrive meanwhile.
+TAIL_S = 1.0
+#: ``daemon_alive`` needs at least this many status frames in the last TAIL_S (half the 100 Hz
+#: rate: a VM stall of a few hundred ms still passes, a stopped or hung loop does not).
+ALIVE_MIN_STATUS = 50
+
+
+def manoeuvre_names(manoeuvre: str) -> list[str]:
+    return list(PAPER_MANOEUVRES) if manoeuvre == "all" else [get_manoeuvre(manoeuvre).name]
+
+
+def _run_one(name: str, seed: int, interface: str, channel: str, writer, faults=()) -> dict:
     m = get_manoeuvre(name)
     probe = open_bus(interface, channel)
     recorder = Recorder(log_writer=writer)
+    # --max-seconds is only a backstop: this process stops the daemon with SIGTERM after the tail
     vehcan = subprocess.Popen([sys.executable, "-m", "vehcan.cli", "run", "--interface", interface,
-                               "--channel", channel, "--max-seconds", str(m.duration + 3.0)],
+                               "--channel", channel, "--max-seconds", str(m.duration + 60.0)],
                               stderr=subprocess.PIPE, text=True)
+    plant_cmd = [sys.executable, "-m", "sim_ecu", "run", "--manoeuvre", name, "--seed", str(seed),
+                 "--interface", interface, "--channel", channel]
+    if faults:
+        plant_cmd += ["--faults", spec_text(faults)]
+    alive = False
     try:
         time.sleep(1.5)                      # the daemon is up (imports, bus) before the plant plays
-        plant = subprocess.Popen([sys.executable, "-m", "sim_ecu", "run", "--manoeuvre", name,
-                                  "--seed", str(seed), "--interface", interface, "--channel", channel],
-                                 stderr=subprocess.PIPE, text=True)
+        plant = subprocess.Popen(plant_cmd, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + m.duration + 15.0
         while time.monotonic() < deadline:
             msg = probe.recv(timeout=0.05)
@@ -65,11 +83,13 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer) -> dict
             elif plant.poll() is not None and time.monotonic() > deadline - 13.0:
                 break
         plant.wait(timeout=10)
-        for _ in range(20000):
-            msg = probe.recv(timeout=0.2)
-            if msg is None:
-                break
-            recorder.on_message(msg)
+        tail_end = time.monotonic() + TAIL_S
+        while time.monotonic() < tail_end:
+            msg = probe.recv(timeout=0.05)
+            if msg is not None:
+                recorder.on_message(msg)
+        tail_start = time.time() - TAIL_S    # message timestamps are wall-clock seconds
+        alive = vehcan.poll() is None and recorder.status_frames_since(tail_start) >= ALIVE_MIN_STATUS
     finally:
         vehcan.terminate()
         try:
@@ -77,6 +97,11 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer) -> dict
         except subprocess.TimeoutExpired:
             vehcan.kill()
             err = ""
+        for _ in range(20000):               # what is still queued
+            msg = probe.recv(timeout=0.05)
+            if msg is None:
+                break
+            recorder.on_message(msg)
         probe.shutdown()
     row = recorder.score()
     if not row:
@@ -84,6 +109,10 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer) -> dict
     row["timing"].update({"frames_lost": recorder.frames_lost, "counter_jumps": recorder.counter_jumps,
                           "late_ticks": int(recorder.last_status.get("LateTicks", -1)),
                           "frames_recorded": recorder.frames})
+    if faults:
+        row["faults"] = recorder.score_faults(faults)
+        row["daemon_alive"] = alive
+        row["nonfinite_outputs"] = recorder.nonfinite_outputs
     return row
 
 
@@ -93,6 +122,8 @@ def main(args) -> None:
         argv = ["hil", "--manoeuvre", args.manoeuvre, "--seed", str(args.seed), "--json", str(args.json)]
         if args.log:
             argv += ["--log", str(args.log)]
+        if args.faults:
+            argv += ["--faults", spec_text(args.faults)]
         rc = _reexec_in_netns(argv)
         if rc != 0:
             raise SimEcuError(f"HIL inside the network namespace failed (exit {rc})")
@@ -100,16 +131,18 @@ def main(args) -> None:
     import can
 
     interface, channel = transport
-    names = list(PAPER_MANOEUVRES) if args.manoeuvre == "all" else [get_manoeuvre(args.manoeuvre).name]
+    names = manoeuvre_names(args.manoeuvre)
     writer = can.CanutilsLogWriter(str(args.log), channel="vcan0") if args.log else None
     doc = {"seeds": [args.seed], "transport": f"{interface} {channel}", "manoeuvres": {}}
     try:
         for i, name in enumerate(names, 1):
             sys.stderr.write(f"[{i}/{len(names)}] {name}: playing in real time over {interface}...\n")
-            doc["manoeuvres"][name] = _run_one(name, args.seed, interface, channel, writer)
+            doc["manoeuvres"][name] = _run_one(name, args.seed, interface, channel, writer, args.faults)
     finally:
         if writer is not None:
             writer.stop()
+    if args.faults:
+        _fault_summary(doc, args.faults)
     try:
         Path(args.json).write_text(json.dumps(doc, indent=2) + "\n")
     except OSError as exc:
@@ -121,3 +154,27 @@ def main(args) -> None:
               f"age p50 {t['p50']:.1f} p99 {t['p99']:.1f} max {t['max']:.1f} ms | "
               f"late ticks {row['timing']['late_ticks']}, frames lost {row['timing']['frames_lost']}, "
               f"CRC failures {row['timing']['crc_failures']}")
+    for f in doc.get("faults", []):
+        print(f"  {f['manoeuvre']} {f['name']:<30} detected {_opt(f['detected_ms'])} ms, recovered "
+              f"{_opt(f['recovered_ms'])} ms, outputs flagged {f['outputs_flagged']}, kept {f['outputs_kept']}")
+    if args.faults:
+        print(f"  daemon alive {doc['daemon_alive']}, non-finite outputs {doc['nonfinite_outputs']}")
+
+
+def _opt(x) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def _fault_summary(doc: dict, faults) -> None:
+    """Move the per-manoeuvre fault results to the top of the JSON (one list over all manoeuvres),
+    with daemon_alive (every run) and nonfinite_outputs (summed)."""
+    doc["fault_spec"] = spec_text(faults)
+    doc["faults"] = []
+    alive, nonfinite = True, 0
+    for name, row in doc["manoeuvres"].items():
+        doc["faults"] += [{"manoeuvre": name, **f} for f in row.pop("faults")]
+        alive = alive and row.pop("daemon_alive")
+        nonfinite += row.pop("nonfinite_outputs")
+        row["nrms_note"] = "NRMS includes the fault periods (invalid estimates count as 0)"
+    doc["daemon_alive"] = alive
+    doc["nonfinite_outputs"] = nonfinite

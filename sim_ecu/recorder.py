@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vehcan.can.codec import Codec
+from vehcan.degradation import BUS_CONDITIONS, OUTPUTS, TABLE
 
 from .params import WHEELS
 from .validate import nrms_percent
-
 
 _EST = ("EstFx", "EstFy", "EstFz", "EstMassVelocity")
 
@@ -44,6 +44,9 @@ class Recorder:
         self._last_scored = -1
         self._index_of_seq: dict[int, int] = {}
         self._seq_offset: int | None = None
+        # every vehcan frame (Est* and VehcanStatus) in arrival order: (arrival s, message, values)
+        self.output_log: list[tuple[float, str, dict]] = []
+        self.nonfinite_outputs = 0
 
     def on_message(self, msg) -> None:
         self.frames += 1
@@ -74,8 +77,11 @@ class Recorder:
             self._index_of_seq[idx & 0xFF] = idx
         elif name.startswith("Est"):
             self._est[name] = values
+            self.output_log.append((msg.timestamp, name, values))
+            self.nonfinite_outputs += _nonfinite(values)
         elif name == "VehcanStatus":
             self.last_status = values
+            self.output_log.append((msg.timestamp, name, values))
             # sent last in each tick: the tick's estimates are complete; SampleCounter names the
             # newest sensor sample they used
             idx = self._truth_index(int(values["SampleCounter"]), int(values["SampleSeq"]))
@@ -87,6 +93,14 @@ class Recorder:
                 merged.update(self._est[n])
             age = msg.timestamp - self.truth_time.get(idx, msg.timestamp)
             self.rows.append(_Row(index=idx, age_s=age, values=merged))
+
+    def status_frames_since(self, t_s: float) -> int:
+        """VehcanStatus frames that arrived at or after ``t_s`` (recorder clock, s)."""
+        return sum(1 for ts, name, _ in self.output_log if ts >= t_s and name == "VehcanStatus")
+
+    def score_faults(self, faults) -> list[dict]:
+        """Per-fault detection / recovery scores from what was recorded (see ``fault_scores``)."""
+        return fault_scores(faults, self.output_log, self.truth_time)
 
     def _truth_index(self, counter: int, seq: int) -> int | None:
         """The truth sample an estimate used. The first status aligns vehcan's sample sequence with
@@ -137,3 +151,128 @@ class Recorder:
                          "crc_failures": self.crc_failures,
                          "samples_scored": len(rows)}
         return out
+
+
+def _nonfinite(values: dict) -> int:
+    """Non-finite decoded values, plus each such value whose validity bit says valid. With the DBC's
+    integer signals a decode cannot yield NaN/inf, so this guards the decode chain (and a DBC with
+    float signals) rather than the daemon, which can only send integers."""
+    n = 0
+    for key, v in values.items():
+        if not math.isfinite(v):
+            n += 1
+            if values.get(f"{key}_Valid", 0) == 1:
+                n += 1
+    return n
+
+
+# -- fault scoring (sim-ecu hil --faults) -------------------------------------------------------
+#
+# All times are arrival times at the recorder (one clock for plant and vehcan frames). A fault's
+# start is the arrival of the truth frames of its first affected sample (they go out right after
+# that sample's sensor frames and are never faulted, so they mark the time even when the sensor
+# frame is dropped); its end is the same for the first sample after it (the first good frame).
+#
+# detected_ms   start -> the first VehcanStatus frame showing the fault: In_<target>_Ok = 0 for a
+#               message fault, every In_*_Ok = 0 for silence, RxJunk = 1 for junk; searched up to
+#               DETECT_GRACE_S after the fault's end; null if none.
+# outputs_flagged  every validity bit that vehcan.degradation says the fault invalidates
+#               (TABLE[target].invalid; all outputs for silence; none for junk) is 0 in every
+#               estimate frame that arrives after the detecting status frame and before the end.
+#               False if the fault was not detected before its end (no window to check).
+# outputs_kept  every bit of the 'kept' outputs that was 1 just before the start (the last frame of
+#               its message before it) is 1 in every estimate frame from start to end. Report only.
+# recovered_ms  end -> the first status frame with every In_*_Ok = 1, RxJunk = 0 and every
+#               Mod_*_Ok that was 1 before the fault 1 again, at which every validity bit that was
+#               1 before the fault is 1 again in the latest estimate frames; searched until the
+#               next fault starts (or the recording ends); null if never.
+
+DETECT_GRACE_S = 0.1
+_INPUTS = tuple(TABLE)
+
+
+def _degradation(f) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(bits the fault must clear, bits that should keep working) for fault ``f``."""
+    if f.kind == "silence":
+        return BUS_CONDITIONS["silence"][1], ()
+    if f.kind == "junk":
+        invalid = BUS_CONDITIONS["junk frames"][1]
+        return invalid, tuple(o for o in OUTPUTS if o not in invalid)
+    d = TABLE[f.target]
+    return d.invalid, d.kept
+
+
+def _shows(f, status: dict) -> bool:
+    if f.kind == "junk":
+        return status.get("RxJunk") == 1
+    if f.kind == "silence":
+        return all(status.get(f"In_{m}_Ok") == 0 for m in _INPUTS)
+    return status.get(f"In_{f.target}_Ok") == 0
+
+
+def _healthy(status: dict, mods_before: dict) -> bool:
+    return (all(status.get(f"In_{m}_Ok") == 1 for m in _INPUTS) and status.get("RxJunk", 0) == 0
+            and all(status.get(k) == 1 for k, v in mods_before.items() if v == 1))
+
+
+def _wall_time(truth_time: dict, k: int, period_s: float = 0.01) -> float:
+    """Arrival time of sample k's truth frames; a sample not recorded is placed by the nearest
+    recorded one and the 10 ms period."""
+    if k in truth_time:
+        return truth_time[k]
+    j = min(truth_time, key=lambda i: abs(i - k))
+    return truth_time[j] + (k - j) * period_s
+
+
+def _ms(dt_s: float) -> float:
+    return round(dt_s * 1000.0, 1)
+
+
+def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: dict) -> list[dict]:
+    """One dict per fault (definitions above). ``output_log``: vehcan's frames in arrival order as
+    (arrival s, message name, decoded values); ``truth_time``: sample index -> arrival s."""
+    if not truth_time:
+        return []
+    starts = [_wall_time(truth_time, f.first_sample) for f in faults]
+    ends = [_wall_time(truth_time, f.end_sample) for f in faults]
+    out = []
+    for i, f in enumerate(faults):
+        t0, t1 = starts[i], ends[i]
+        t_next = starts[i + 1] if i + 1 < len(faults) else math.inf
+        invalid, kept = _degradation(f)
+        bits_before: dict[str, float] = {}
+        mods_before: dict[str, float] = {}
+        t_detect = None
+        unflagged: set[str] = set()
+        not_kept: set[str] = set()
+        latest: dict[str, float] = {}
+        t_recovered = None
+        for ts, name, values in output_log:
+            is_status = name == "VehcanStatus"
+            if ts < t0:
+                if is_status:
+                    mods_before = {k: v for k, v in values.items() if k.startswith("Mod_")}
+                else:
+                    bits_before.update({k: v for k, v in values.items() if k.endswith("_Valid")})
+                continue
+            if ts >= t_next:
+                break
+            if not is_status:
+                latest.update(values)
+            if ts <= t1 + DETECT_GRACE_S and t_detect is None and is_status and _shows(f, values):
+                t_detect = ts
+            if not is_status and ts < t1:
+                if t_detect is not None and ts > t_detect:
+                    unflagged.update(b for b in invalid if values.get(b, 0) == 1)
+                not_kept.update(b for b in kept if bits_before.get(b) == 1 and values.get(b, 1) == 0)
+            if (is_status and ts >= t1 and t_recovered is None and _healthy(values, mods_before)
+                    and all(latest.get(b) == 1 for b, v in bits_before.items() if v == 1)):
+                t_recovered = ts
+        out.append({"name": f.name, "kind": f.kind, "target": f.target,
+                    "start_s": f.start_s, "end_s": f.end_s,
+                    "detected_ms": None if t_detect is None else _ms(t_detect - t0),
+                    "recovered_ms": None if t_recovered is None else _ms(t_recovered - t1),
+                    "outputs_flagged": t_detect is not None and t_detect < t1 and not unflagged,
+                    "outputs_kept": not not_kept,
+                    "unflagged": sorted(unflagged), "not_kept": sorted(not_kept)})
+    return out

@@ -263,7 +263,8 @@ def _cmd_run(args) -> None:
     finally:
         bus.shutdown()
     sys.stderr.write(f"sim-ecu: played {player.samples_played} samples, {player.sent} frames, "
-                     f"{player.send_failures} send failures\n")
+                     f"{player.send_failures} send failures"
+                     + (f", {player.faulted} frames faulted" if args.faults else "") + "\n")
 
 
 def _cmd_validate(args) -> None:

@@ -33,12 +33,17 @@ class Player:
     def stop(self) -> None:
         self._stop = True
 
+    @property
+    def faulted(self) -> int:
+        """Frames dropped, changed or added by the fault schedule so far."""
+        return 0 if self.injector is None else self.injector.injected
+
     def frames(self, k: int) -> list[tuple[int, bytes, bool]]:
         """What goes on the bus for sample k: (id, data, is_error_frame) in sending order."""
         frames = sample_frames(self.result, k, self.codec, truth=self.truth)
         if self.injector is None:
             return [(fid, data, False) for fid, data in frames]
-        return [tuple(f) for f in self.injector.apply(k, frames)]
+        return list(self.injector.apply(k, frames))
 
     def run(self) -> None:
         import can

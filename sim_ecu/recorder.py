@@ -180,6 +180,8 @@ def _nonfinite(values: dict) -> int:
 #               (TABLE[target].invalid; all outputs for silence; none for junk) is 0 in every
 #               estimate frame that arrives after the detecting status frame and before the end.
 #               False if the fault was not detected before its end (no window to check).
+#               Diagnostics: ``unflagged`` names the bits left at 1, ``unflagged_ms`` gives the
+#               first and last such frame (ms after the start).
 # outputs_kept  every bit of the 'kept' outputs that was 1 just before the start (the last frame of
 #               its message before it) is 1 in every estimate frame from start to end. Report only.
 # recovered_ms  end -> the first status frame with every In_*_Ok = 1, RxJunk = 0 and every
@@ -247,6 +249,7 @@ def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: 
         not_kept: set[str] = set()
         latest: dict[str, float] = {}
         t_recovered = None
+        unflagged_at: tuple[float, float] | None = None
         for ts, name, values in output_log:
             is_status = name == "VehcanStatus"
             if ts < t0:
@@ -263,7 +266,10 @@ def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: 
                 t_detect = ts
             if not is_status and ts < t1:
                 if t_detect is not None and ts > t_detect:
-                    unflagged.update(b for b in invalid if values.get(b, 0) == 1)
+                    left = [b for b in invalid if values.get(b, 0) == 1]
+                    if left:
+                        unflagged.update(left)
+                        unflagged_at = (unflagged_at or (ts, ts))[0], ts
                 not_kept.update(b for b in kept if bits_before.get(b) == 1 and values.get(b, 1) == 0)
             if (is_status and ts >= t1 and t_recovered is None and _healthy(values, mods_before)
                     and all(latest.get(b) == 1 for b, v in bits_before.items() if v == 1)):
@@ -274,5 +280,7 @@ def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: 
                     "recovered_ms": None if t_recovered is None else _ms(t_recovered - t1),
                     "outputs_flagged": t_detect is not None and t_detect < t1 and not unflagged,
                     "outputs_kept": not not_kept,
-                    "unflagged": sorted(unflagged), "not_kept": sorted(not_kept)})
+                    "unflagged": sorted(unflagged),
+                    "unflagged_ms": None if unflagged_at is None else [_ms(t - t0) for t in unflagged_at],
+                    "not_kept": sorted(not_kept)})
     return out

@@ -311,13 +311,14 @@ def test_scores_a_daemon_that_detects_flags_and_recovers():
     assert s["detected_ms"] == pytest.approx(24.1, abs=0.05)
     assert s["recovered_ms"] == pytest.approx(54.1, abs=0.05)
     assert s["outputs_flagged"] is True and s["outputs_kept"] is True
-    assert s["unflagged"] == [] and s["not_kept"] == []
+    assert s["unflagged"] == [] and s["unflagged_ms"] is None and s["not_kept"] == []
 
 
 def test_an_output_left_valid_is_named_and_fails_flagged():
     bits, status = _good_daemon(DROP, leave_valid=("Fy_FL_Valid",))
     (s,) = fault_scores((DROP,), *_recording(3.0, bits=bits, status=status))
     assert s["outputs_flagged"] is False and s["unflagged"] == ["Fy_FL_Valid"]
+    assert s["unflagged_ms"] == pytest.approx([34.0, 294.0], abs=0.05)   # ticks after detection
     assert s["detected_ms"] is not None
 
 

@@ -22,8 +22,9 @@ crc        the CRC byte is inverted (never a valid CRC)
 stuck      the alive counter freezes: the last frame sent before the fault is re-sent unchanged
            (same counter, same data); no frame is sent if the fault starts with the first sample
 dlc        the frame is truncated to 5 bytes
-range      every payload bit is set (the 'not available' fill: out of range / all ones raw);
-           counter and CRC stay valid, so only the plausibility check can catch it
+range      every payload signal at its largest raw code: all ones for an unsigned signal (its
+           'not available' code), 0b0111..1 for a signed one (above the DBC range of every
+           sensor signal); counter and CRC stay valid, so only the plausibility check catches it
 junk       in addition to the normal frames, 20 frames per 10 ms (2000 frames/s) with random
            11-bit IDs that are not in the DBC and random payloads, plus one error frame every
            100 ms (transports that cannot carry error frames drop them)
@@ -59,8 +60,8 @@ DLC_TRUNCATED = 5                     # bytes left of a truncated frame
 HELP = ("fault schedule: 'standard' (every kind once on a 15 s paper manoeuvre, from 5 s, 0.3 s each, "
         "1.2 s apart) or comma-separated KIND[:TARGET]@START_S+DURATION_S, e.g. "
         "'drop:ImuAccel@3.0+0.5,junk@7+0.2'. KIND: drop (frame not sent), crc (CRC byte corrupted), "
-        "stuck (alive counter frozen, data repeated), dlc (frame truncated), range (payload all ones: "
-        "out of range), junk (2000 frames/s of unknown IDs + error frames), silence (no sensor frame). "
+        "stuck (alive counter frozen, data repeated), dlc (frame truncated), range (every signal at its "
+        "largest raw code: out of range), junk (2000 frames/s of unknown IDs + error frames), silence (no sensor frame). "
         "TARGET: WheelSpeedsFront, WheelSpeedsRear, MotorTorques, ImuAccel, ImuRates or Steering; "
         "'bus' or nothing for junk and silence. Times in s of manoeuvre time. Truth frames are never "
         "faulted.")
@@ -177,12 +178,14 @@ class FaultInjector:
     per message for ``stuck``). ``seed`` makes the junk reproducible."""
 
     def __init__(self, faults: tuple[Fault, ...], frame_ids: dict[str, int], data_ids: dict[str, int],
-                 *, seed: int = 0) -> None:
+                 layouts: dict[str, tuple], *, seed: int = 0) -> None:
         """``frame_ids`` / ``data_ids``: message name -> CAN ID / E2E data ID, for every message of
-        the DBC (the junk IDs avoid all of them)."""
+        the DBC (the junk IDs avoid all of them); ``layouts``: message name -> its payload signals
+        as (name, start bit, length, signed, ...) tuples, little-endian (``MessageSpec.layout``)."""
         self.faults = tuple(faults)
         self._name_of = {fid: name for name, fid in frame_ids.items()}
         self._data_id = dict(data_ids)
+        self._max_code = {name: _max_raw_code(layout) for name, layout in layouts.items()}
         known = set(frame_ids.values())
         self._junk_ids = np.array([i for i in range(0x800) if i not in known], dtype=np.int64)
         self._rng = np.random.default_rng(seed)
@@ -194,7 +197,8 @@ class FaultInjector:
     @classmethod
     def from_codec(cls, faults: tuple[Fault, ...], codec, *, seed: int = 0) -> FaultInjector:
         return cls(faults, {n: s.frame_id for n, s in codec.by_name.items()},
-                   {n: s.data_id for n, s in codec.by_name.items()}, seed=seed)
+                   {n: s.data_id for n, s in codec.by_name.items()},
+                   {n: s.layout for n, s in codec.by_name.items()}, seed=seed)
 
     def apply(self, k: int, frames: list[tuple[int, bytes]]) -> list[BusFrame]:
         """Sample ``k``'s frames (id, 8 bytes) -> what goes on the bus for it. Frames that are not
@@ -228,10 +232,9 @@ class FaultInjector:
         if fault.kind == "dlc":
             return data[:DLC_TRUNCATED]
         if fault.kind == "range":
-            raw = bytearray(data)
-            raw[1] |= 0xF0                       # payload starts at bit 12
-            raw[2:8] = b"\xff" * 6
-            return bytes(protect(raw, self._data_id[name], data[1] & 0x0F))
+            mask, code = self._max_code[name]
+            raw = (int.from_bytes(data, "little") & ~mask) | code
+            return bytes(protect(bytearray(raw.to_bytes(8, "little")), self._data_id[name], data[1] & 0x0F))
         # stuck: freeze the last frame sent before this fault
         key = (fault, frame_id)
         if key not in self._frozen:
@@ -249,6 +252,16 @@ class FaultInjector:
         self._junk_periods += 1
         self.injected += len(out)
         return out
+
+
+def _max_raw_code(layout: tuple) -> tuple[int, int]:
+    """(bit mask of the payload signals, the payload with each signal at its largest raw code)."""
+    mask = code = 0
+    for _, start, length, signed, *_ in layout:
+        field = (1 << length) - 1
+        mask |= field << start
+        code |= (field >> 1 if signed else field) << start
+    return mask, code
 
 
 def spec_text(faults: tuple[Fault, ...]) -> str:

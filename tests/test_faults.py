@@ -390,3 +390,16 @@ def test_nonfinite_outputs_counts_nan_and_valid_nan_twice():
     assert _nonfinite({"Fx_FL": math.nan, "Fx_FL_Valid": 0.0}) == 1
     assert _nonfinite({"Fx_FL": math.inf, "Fx_FL_Valid": 1.0, "Mass": math.nan}) == 3
     assert Recorder().nonfinite_outputs == 0
+
+
+def test_hil_json_moves_fault_results_to_the_top_and_aggregates():
+    from sim_ecu.hil import _fault_summary
+
+    row = {"nrms_percent": {}, "faults": [{"name": "a"}], "daemon_alive": True, "nonfinite_outputs": 2}
+    row2 = {"nrms_percent": {}, "faults": [{"name": "b"}], "daemon_alive": False, "nonfinite_outputs": 1}
+    doc = {"manoeuvres": {"m1": row, "m2": row2}}
+    _fault_summary(doc, STANDARD)
+    assert doc["fault_spec"] == "standard"
+    assert doc["faults"] == [{"manoeuvre": "m1", "name": "a"}, {"manoeuvre": "m2", "name": "b"}]
+    assert doc["daemon_alive"] is False and doc["nonfinite_outputs"] == 3
+    assert set(row) == {"nrms_percent", "nrms_note"}

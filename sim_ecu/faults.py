@@ -60,8 +60,9 @@ DLC_TRUNCATED = 5                     # bytes left of a truncated frame
 HELP = ("fault schedule: 'standard' (every kind once on a 15 s paper manoeuvre, from 5 s, 0.3 s each, "
         "1.2 s apart) or comma-separated KIND[:TARGET]@START_S+DURATION_S, e.g. "
         "'drop:ImuAccel@3.0+0.5,junk@7+0.2'. KIND: drop (frame not sent), crc (CRC byte corrupted), "
-        "stuck (alive counter frozen, data repeated), dlc (frame truncated), range (every signal at its "
-        "largest raw code: out of range), junk (2000 frames/s of unknown IDs + error frames), silence (no sensor frame). "
+        "stuck (alive counter frozen, data repeated), dlc (frame truncated), range (every signal at "
+        "its largest raw code: out of range), junk (2000 frames/s of unknown IDs + error frames), "
+        "silence (no sensor frame). "
         "TARGET: WheelSpeedsFront, WheelSpeedsRear, MotorTorques, ImuAccel, ImuRates or Steering; "
         "'bus' or nothing for junk and silence. Times in s of manoeuvre time. Truth frames are never "
         "faulted.")

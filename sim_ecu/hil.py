@@ -50,7 +50,8 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer) -> dict
     probe = open_bus(interface, channel)
     recorder = Recorder(log_writer=writer)
     vehcan = subprocess.Popen([sys.executable, "-m", "vehcan.cli", "run", "--interface", interface,
-                               "--channel", channel, "--max-seconds", str(m.duration + 3.0)],
+                               "--channel", channel, "--max-seconds", str(m.duration + 3.0),
+                               "--state-dir", "none"],     # every run starts from the nominal mass
                               stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(1.5)                      # the daemon is up (imports, bus) before the plant plays

@@ -1,9 +1,9 @@
 """``vehcan``: the estimator service's command line.
 
+  vehcan run [--interface I --channel C] [--config FILE] [--state-dir DIR]   the 100 Hz daemon
   vehcan replay FILE.log --out FILE.csv [--config FILE]   run the strategy over a recorded bus log
-
-The 100 Hz daemon (``vehcan run``) and the zero-setup demo (``vehcan demo``) are still to come
-(issue 4).
+  vehcan check-config FILE                                 validate a configuration, do not start
+  vehcan demo [--manoeuvre NAME] [--out DIR]               zero-setup demo on an in-process bus
 """
 from __future__ import annotations
 
@@ -43,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "(default: the config's [service], socketcan)")
     run.add_argument("--channel", "-c", help="channel (default: the config's [service], vcan0)")
     run.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
+    run.add_argument("--state-dir", metavar="DIR",
+                     help="where the learned mass is kept across restarts (default: the config's "
+                     "[service] state_directory, /var/lib/vehcan); 'none' = do not persist")
     run.add_argument("--max-seconds", type=float, help="stop after this long (tests, benchmarks)")
     chk = sub.add_parser("check-config", help="validate a configuration file without starting",
                          description="Load and check a vehcan configuration (vehicle, sensors, service, "
@@ -74,9 +77,13 @@ def _cmd_run(args) -> None:
     channel = args.channel or (config.service.channel if not args.interface else None)
     from .can.codec import DEFAULT_DBC, Codec
 
+    from .daemon.state import StateStore, check_directory
+
     codec = Codec(config.service.dbc or DEFAULT_DBC)
+    state_dir = args.state_dir if args.state_dir is not None else config.service.state_directory
+    store = None if state_dir in ("", "none") else StateStore(check_directory(state_dir))
     bus = open_bus(interface, channel)
-    service = Service(bus, strategy=strategy, codec=codec)
+    service = Service(bus, strategy=strategy, codec=codec, state_store=store)
 
     def _stop(signum, frame):
         service.stop()

@@ -97,3 +97,14 @@ def _short(names: tuple[str, ...]) -> list[str]:
         groups.setdefault(kind, []).append(wheel)
     return [k if wheels == [""] else f"{k} {'/'.join(wheels) if len(wheels) < 4 else 'all'}"
             for k, wheels in groups.items()]
+
+
+def flags_of(e) -> dict[str, bool]:
+    """The published validity bits of one `Estimates`, by their DBC names."""
+    out = {}
+    for kind, arr in (("Fx", e.fx_valid), ("Fy", e.fy_valid), ("Fz", e.fz_valid), ("Slip", e.slip_valid)):
+        for w, ok in zip(WHEELS, arr.tolist()):
+            out[f"{kind}_{w}_Valid"] = bool(ok)
+    out.update(Roll_Valid=bool(e.roll_valid), Pitch_Valid=bool(e.pitch_valid), Vx_Valid=bool(e.vx_valid),
+               VxBaseline_Valid=bool(e.vx_baseline_valid), Mass_Valid=bool(e.mass_valid))
+    return out

@@ -54,8 +54,64 @@ def test_a_lost_or_corrupted_frame_flags_its_group_only(dlc):
     assert len(bad) == 1
     assert not bad[0].accel_valid and bad[0].gyro_valid and all(bad[0].omega_valid)
     assert ingest.stats.incomplete_samples == 1
-    # the counter jumped past the lost frame: unhealthy until two frames in sequence follow
-    assert healthy[9] and not healthy[11] and not healthy[12] and healthy[13]
+    # unhealthy at once, and until two frames in sequence follow the counter jump
+    assert healthy[9] and not healthy[10] and not healthy[11] and not healthy[12] and healthy[13]
+    # a recovering message's data is not used: sample 11 (first frame after the gap) lacks it
+    s11 = [s for s in samples if round(s.t, 2) == 0.11][0]
+    assert not s11.accel_valid and s11.gyro_valid
+
+
+def test_a_missing_frame_is_detected_when_its_sample_is_released(dlc):
+    ingest = Ingest(CODEC)
+    steer_id = CODEC.by_name["Steering"].frame_id
+    out = []
+    for k in range(12):
+        for frame_id, data in sample_frames(dlc, k, CODEC, truth=False):
+            if k == 5 and frame_id == steer_id:
+                continue                                   # dropped on the bus
+            out += ingest.feed(frame_id, data, k * 0.01)
+        if k == 7:                                         # sample 5 went out two periods later
+            assert not ingest.inputs_ok(k * 0.01)["Steering"]
+            assert ingest.health["Steering"].missed == 1
+    assert [round(s.t, 2) for s in out] == [round(0.01 * k, 2) for k in range(len(out))]
+    assert not out[5].steer_valid and out[5].accel_valid
+    assert ingest.inputs_ok(0.11)["Steering"]
+
+
+def test_a_frame_too_late_for_its_sample_is_dropped_not_replayed(dlc):
+    ingest = Ingest(CODEC)
+    steer_id = CODEC.by_name["Steering"].frame_id
+    held = None
+    out = []
+    for k in range(10):
+        for frame_id, data in sample_frames(dlc, k, CODEC, truth=False):
+            if k == 3 and frame_id == steer_id:
+                held = (frame_id, data)
+                continue
+            out += ingest.feed(frame_id, data, k * 0.01)
+        if k == 6:
+            out += ingest.feed(*held, 0.06)                # three periods late
+    assert ingest.stats.late == 1
+    assert [round(s.t, 2) for s in out] == [round(0.01 * k, 2) for k in range(len(out))]
+
+
+def test_implausible_values_and_junk_are_flagged(dlc):
+    from vehcan.can.e2e import protect
+    ingest = Ingest(CODEC)
+    acc = CODEC.by_name["ImuAccel"]
+    out = []
+    for k in range(8):
+        for frame_id, data in sample_frames(dlc, k, CODEC, truth=False):
+            if k == 4 and frame_id == acc.frame_id:        # sender's 'not available' fill
+                data = bytes(protect(bytearray([0, data[1] | 0xF0] + [0xFF] * 6), acc.data_id, data[1] & 0xF))
+            out += ingest.feed(frame_id, data, k * 0.01)
+    assert ingest.stats.implausible == 1 and ingest.health["ImuAccel"].range_errors == 1
+    assert not out[4].accel_valid
+    assert not ingest.junk_recent(0.08)
+    ingest.feed(0x5A5, bytes(8), 0.08)                     # not in the DBC
+    assert ingest.junk_recent(0.1) and not ingest.junk_recent(0.19)
+    ingest.feed(0, b"", 0.2, is_error=True)
+    assert ingest.junk_recent(0.2) and ingest.stats.error_frames == 1
 
 
 def test_published_frames_carry_values_and_validity():

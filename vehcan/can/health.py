@@ -1,7 +1,10 @@
-"""Per-message health as data (the opendbc CANParser model): timeout, counter, CRC, DLC.
+"""Per-message health as data (the opendbc CANParser model): timeout, counter, CRC, DLC, range.
 
 No exceptions: a bad frame is counted and dropped; ``ok`` says whether the message may be used.
-Time is passed in (seconds, any monotonic clock); nothing here reads a clock.
+A message turns unhealthy at once on any sign of trouble — a rejected frame (CRC, DLC, implausible
+value), a repeated or skipped counter, a sample released without it (``missed``) — and after
+``TIMEOUT_PERIODS`` without a frame; it is healthy again after ``GOOD_FRAMES_TO_RECOVER`` good
+frames in sequence. Time is passed in (seconds, any monotonic clock); nothing here reads a clock.
 """
 from __future__ import annotations
 
@@ -19,14 +22,25 @@ class MessageHealth:
     counter_errors: int = 0
     crc_errors: int = 0
     dlc_errors: int = 0
+    range_errors: int = 0
+    missed: int = 0
     frames: int = 0
     _good_run: int = field(default=GOOD_FRAMES_TO_RECOVER)
 
     def reject(self, reason: str) -> None:
+        """A frame dropped for ``reason`` ('crc', 'dlc' or 'range'): unhealthy until it recovers."""
         if reason == "crc":
             self.crc_errors += 1
         elif reason == "dlc":
             self.dlc_errors += 1
+        elif reason == "range":
+            self.range_errors += 1
+        self._good_run = 0
+
+    def miss(self) -> None:
+        """A sample was released without this message (its frame never came in time)."""
+        self.missed += 1
+        self._good_run = 0
 
     def accept(self, counter: int, t_s: float) -> bool:
         """A frame that passed DLC and CRC. Returns False for a repeated frame (not to be used)."""
@@ -45,6 +59,12 @@ class MessageHealth:
         self.last_counter = counter
         self.last_seen_s = t_s
         return True
+
+    @property
+    def usable(self) -> bool:
+        """Its latest data may be used: enough good frames in sequence since the last trouble
+        (the timeout is the caller's business: a frame in hand is not late)."""
+        return self.last_seen_s is not None and self._good_run >= GOOD_FRAMES_TO_RECOVER
 
     def ok(self, now_s: float) -> bool:
         if self.last_seen_s is None:

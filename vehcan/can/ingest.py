@@ -6,6 +6,11 @@ The sample time is reconstructed from the counters (+1 = one 10 ms period), not 
 times, so a stalled receiver still gives the estimator the true dt. A sample that stays
 incomplete (a frame lost or rejected) is released once a frame two periods newer arrives, with the
 missing signal groups flagged invalid.
+
+A frame is checked in this order, each step before any work on its content: error frame, unknown
+ID, DLC and CRC, alive counter, then (after decode) physical plausibility — a value outside its
+DBC range or a 'not available' code (`Codec.implausible`). A message whose health is not
+``usable`` (see `MessageHealth`) contributes nothing to a sample: its group is flagged invalid.
 """
 from __future__ import annotations
 
@@ -33,9 +38,11 @@ class _Pending:
 class IngestStats:
     frames: int = 0
     unknown_ids: int = 0
-    rejected: int = 0          # DLC or CRC
+    rejected: int = 0          # DLC, CRC or implausible value
+    implausible: int = 0
     repeated: int = 0
     incomplete_samples: int = 0
+    late: int = 0              # frames that arrived after their sample was released
     error_frames: int = 0
 
 
@@ -48,6 +55,8 @@ class Ingest:
         self._last_counter: int | None = None
         self._index = -1
         self.stats = IngestStats()
+        self.last_junk_s = -math.inf   # when the last unknown-ID or error frame arrived
+        self._released = -1            # index of the newest sample released
 
     def _index_of(self, counter: int) -> int:
         """Sample index for a counter value: the nearest index congruent to it mod 16."""
@@ -67,10 +76,13 @@ class Ingest:
         self.stats.frames += 1
         if is_error:
             self.stats.error_frames += 1
+            self.last_junk_s = t_s
             return []
         name = self._ids.get(frame_id)
         if name is None:
             self.stats.unknown_ids += 1
+            if frame_id not in self.codec.by_id:      # another ECU's known frame is not junk
+                self.last_junk_s = t_s
             return []
         spec, reason = self.codec.check(frame_id, bytes(data))
         health = self.health[name]
@@ -83,7 +95,15 @@ class Ingest:
             self.stats.repeated += 1
             return []
         values = self.codec.decode(spec, data)
+        if self.codec.implausible(spec, data, values):
+            health.reject("range")
+            self.stats.rejected += 1
+            self.stats.implausible += 1
+            return []
         index = self._index_of(counter)
+        if index <= self._released:
+            self.stats.late += 1           # its sample has gone out already (flagged incomplete)
+            return []
         pending = self._pending.get(index)
         if pending is None:
             pending = self._pending[index] = _Pending(counter=counter, index=index)
@@ -94,7 +114,13 @@ class Ingest:
             if len(p.values) == len(INPUTS) or idx <= self._index - 2:
                 if len(p.values) < len(INPUTS):
                     self.stats.incomplete_samples += 1
+                    for missing in INPUTS:
+                        if missing not in p.values:
+                            self.health[missing].miss()
+                for got in [n for n in p.values if not self.health[n].usable]:
+                    del p.values[got]             # recovering: not trusted yet
                 out.append(self._sample(p))
+                self._released = idx
                 del self._pending[idx]
             else:
                 break
@@ -106,6 +132,10 @@ class Ingest:
 
     def inputs_ok(self, now_s: float) -> dict[str, bool]:
         return {name: h.ok(now_s) for name, h in self.health.items()}
+
+    def junk_recent(self, now_s: float) -> bool:
+        """Unknown-ID or error frames arrived within the last 10 periods."""
+        return now_s - self.last_junk_s <= 10 * PERIOD_S
 
     @staticmethod
     def _sample(p: _Pending) -> SensorSample:

@@ -4,6 +4,12 @@ Each tick (deadline based, 10 ms): drain every received frame; feed them to inge
 decode), which releases complete sensor samples in order; step the strategy once per sample; publish
 the newest estimates and the status frame. A late tick is counted, never made up with a burst. With
 inputs silent for more than 10 periods the estimates go out with every validity bit cleared.
+
+A tick drains at most ``MAX_FRAMES_PER_TICK`` frames, so a flood of junk cannot hold the loop; the
+rest waits in the receive buffer. When the bus refuses frames (ENOBUFS, bus-off) the tick's
+remaining frames are dropped and sending pauses for 1, 2, 4 ... up to 64 ticks before the next try.
+The learned mass is saved to the state directory (see `state`) when it settles, every
+``SAVE_INTERVAL_S`` while it changes, and at shutdown; it is restored at start.
 """
 from __future__ import annotations
 
@@ -19,8 +25,13 @@ from ..can.publish import OUTPUTS, Publisher
 from ..estimators.strategy import Strategy
 from ..estimators.types import Estimates
 from .notify import Notifier
+from .state import MassState, StateStore
 
 log = logging.getLogger("vehcan")
+
+MAX_FRAMES_PER_TICK = 2000      # ~170 sample's worth of input frames
+MAX_BACKOFF_TICKS = 64
+SAVE_INTERVAL_S = 10.0          # s between saves while the learned mass moves
 
 _MODULES = (("LongForce", "fx_valid"), ("RollPitch", "roll_valid"), ("VertForce", "fz_valid"),
             ("LatForce", "fy_valid"), ("Mass", "mass_valid"), ("Slip", "slip_valid"),
@@ -81,7 +92,8 @@ class Service:
     sleeping); ``run`` loops it at 100 Hz until ``stop`` is called."""
 
     def __init__(self, bus, *, strategy: Strategy | None = None, codec: Codec | None = None,
-                 clock=time.monotonic, sleep=time.sleep, notifier: Notifier | None = None) -> None:
+                 clock=time.monotonic, sleep=time.sleep, notifier: Notifier | None = None,
+                 state_store: StateStore | None = None, wall_clock=time.time) -> None:
         self.bus = bus
         self.codec = codec or Codec()
         self.ingest = Ingest(self.codec)
@@ -96,12 +108,71 @@ class Service:
         self._last_sample_clock = -math.inf
         self._last_t = None
         self.send_failures = 0
+        self.internal_errors = 0
         self._log = RateLimitedLog(clock=clock)
         self._stop = False
         self.ticks = 0
         self.notifier = notifier or Notifier()
         self._last_watchdog = -math.inf
         self._late_at_last_watchdog = 0
+        self._backoff_ticks = 0            # ticks still to wait before sending again
+        self._backoff_next = 1
+        self.store = state_store
+        self.wall_clock = wall_clock
+        self._saved: dict | None = None
+        self._last_save = clock()
+        if state_store is not None:
+            self._restore()
+
+    # -- learned state -----------------------------------------------------------------------------
+    def _restore(self) -> None:
+        saved = self.store.load()
+        if saved is None:
+            return
+        mc = self.strategy.mass.config
+        why = saved.plausible(self.strategy.vehicle.mass_nominal, mc.max_extra, mc.max_less)
+        if why:
+            log.warning("ignoring saved state %s (%s): starting from the nominal mass", self.store.path, why)
+            return
+        age = self.wall_clock() - saved.saved_unix_s
+        new_journey = not 0.0 <= age <= mc.restart_standstill_s
+        self.strategy.restore_learned({"mass": saved.mass_kg, "std": saved.std_kg,
+                                       "frozen": saved.frozen}, new_journey=new_journey)
+        self._saved = self.strategy.learned_state()
+        log.info("restored mass %.0f kg (1-sigma %.0f kg%s) saved %.0f s ago%s", saved.mass_kg,
+                 saved.std_kg, ", settled" if saved.frozen else "", age,
+                 ": a new journey, re-estimating from it" if new_journey else "")
+
+    def save_state(self) -> bool:
+        """Persist the learned mass now (no-op without a state store)."""
+        if self.store is None:
+            return False
+        learned = self.strategy.learned_state()
+        state = MassState(mass_kg=float(learned["mass"]), std_kg=float(learned["std"]),
+                          frozen=bool(learned["frozen"]),
+                          mass_nominal_kg=float(self.strategy.vehicle.mass_nominal),
+                          saved_unix_s=float(self.wall_clock()))
+        self._last_save = self.clock()
+        if self.store.save(state):
+            self._saved = learned
+            return True
+        return False
+
+    def _maybe_save(self, now: float) -> None:
+        if self.store is None:
+            return
+        learned = self.strategy.learned_state()
+        last = self._saved
+        if last is None:
+            changed = learned["frozen"] or learned["std"] < self.strategy.mass.config.prior_std
+        else:
+            changed = (learned["frozen"] != last["frozen"] or abs(learned["mass"] - last["mass"]) > 0.5
+                       or abs(learned["std"] - last["std"]) > 0.1 * last["std"])
+        if not changed:
+            return
+        settled_now = learned["frozen"] and not (last or {}).get("frozen", False)
+        if settled_now or now - self._last_save >= SAVE_INTERVAL_S:
+            self.save_state()
 
     def healthy(self, now: float) -> bool:
         """On time (no late tick since the last watchdog ping) and every input message alive."""
@@ -123,31 +194,48 @@ class Service:
     def tick(self) -> TickResult:
         now = self.clock()
         n_in = samples = 0
-        while True:
+        while n_in < MAX_FRAMES_PER_TICK:
             msg = self.bus.recv(timeout=0.0)
             if msg is None:
                 break
             n_in += 1
             if msg.arbitration_id in self.own_ids and not msg.is_error_frame:
                 continue                                   # our own transmission echoed back
-            for sample in self.ingest.feed(msg.arbitration_id, bytes(msg.data), now,
-                                           is_error=msg.is_error_frame):
-                dt = 0.01 if self._last_t is None else sample.t - self._last_t
-                self._last_t = sample.t
-                self.latest = self.strategy.step(sample, dt)
-                self.latest_counter = round(sample.t / 0.01) & 0x0F
-                self.latest_seq = round(sample.t / 0.01)
-                self._last_sample_clock = now
-                samples += 1
+            try:
+                released = self.ingest.feed(msg.arbitration_id, bytes(msg.data), now,
+                                            is_error=msg.is_error_frame)
+                for sample in released:
+                    dt = 0.01 if self._last_t is None else sample.t - self._last_t
+                    self._last_t = sample.t
+                    self.latest = self.strategy.step(sample, dt)
+                    self.latest_counter = round(sample.t / 0.01) & 0x0F
+                    self.latest_seq = round(sample.t / 0.01)
+                    self._last_sample_clock = now
+                    samples += 1
+            except Exception:      # a bug must not stop the service: count, log, skip the frame
+                self.internal_errors += 1
+                self._log("internal", "internal error on frame 0x%X (skipped)",
+                          msg.arbitration_id, level=logging.ERROR)
+                log.debug("internal error", exc_info=True)
         estimates = self.latest
         if now - self._last_sample_clock > 10 * 0.01:
             estimates = Estimates()                         # silence: publish nothing as valid
             self._log("silence", "no complete sensor sample for more than 100 ms")
         frames = self.publisher.frames(estimates, self._status(now, estimates))
         sent = 0
-        for frame_id, data in frames:
-            if self._send(frame_id, data):
+        if self._backoff_ticks > 0:
+            self._backoff_ticks -= 1
+        else:
+            for frame_id, data in frames:
+                if not self._send(frame_id, data):
+                    # the bus refuses: drop this tick's rest, wait 1, 2, 4 ... ticks, then retry
+                    self._backoff_ticks = self._backoff_next
+                    self._backoff_next = min(2 * self._backoff_next, MAX_BACKOFF_TICKS)
+                    break
                 sent += 1
+            else:
+                self._backoff_next = 1
+        self._maybe_save(now)
         self.ticks += 1
         return TickResult(samples=samples, frames_in=n_in, frames_out=sent)
 
@@ -156,7 +244,8 @@ class Service:
                   "SampleSeq": float(self.latest_seq & 0xFF),
                   "LateTicks": float(self.rate.late_ticks % 256),
                   "MaxLagMs": float(min(255, round(self.rate.max_lag_s * 1000))),
-                  "DroppedFrames": float((self.ingest.stats.rejected + self.ingest.stats.repeated) % 256)}
+                  "DroppedFrames": float((self.ingest.stats.rejected + self.ingest.stats.repeated) % 256),
+                  "RxJunk": 1.0 if self.ingest.junk_recent(now) else 0.0}
         for name, ok in self.ingest.inputs_ok(now).items():
             status[f"In_{name}_Ok"] = 1.0 if ok else 0.0
         for module, attr in _MODULES:
@@ -184,5 +273,7 @@ class Service:
                 self._watchdog(self.clock())
         finally:
             self.notifier.notify("STOPPING=1")
+            self.save_state()
             self.notifier.close()
-        log.info("vehcan stopped after %d ticks (%d late)", self.ticks, self.rate.late_ticks)
+        log.info("vehcan stopped after %d ticks (%d late, %d send failures)", self.ticks,
+                 self.rate.late_ticks, self.send_failures)

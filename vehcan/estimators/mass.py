@@ -221,3 +221,28 @@ class MassEstimator:
                     and max(self._history) - min(self._history) < c.settle_fraction * self.mass):
                 self.frozen = True
         return self.mass
+
+    # -- persistence (the daemon saves this across restarts) -------------------------------------
+    def state(self) -> dict:
+        """The learned estimate: {'mass': kg, 'std': kg, 'frozen': bool}."""
+        return {"mass": self.mass, "std": self.std, "frozen": self.frozen}
+
+    def restore(self, state: dict, *, new_journey: bool) -> None:
+        """Continue from a saved ``state()``. Within a journey (a restart after a crash or an
+        update) the estimate and its confidence carry on, frozen if they were; after a longer gap
+        (``new_journey``: people and luggage may have changed) the saved mass becomes the prior of
+        a fresh estimation, as after a long standstill."""
+        c = self.config
+        m = min(max(float(state["mass"]), self.nominal - c.max_less), self.nominal + c.max_extra)
+        r_bar = self._radius(m)
+        std = c.prior_std if new_journey else max(float(state["std"]), 1e-3)
+        raw_std = std if new_journey else std / c.residual_inflation
+        self._prior = m
+        self._rls = ScalarRLS(theta0=self._k_of(m), p0=(raw_std * r_bar) ** 2, r=self._noise_var,
+                              forgetting=self._forgetting)
+        self._history.clear()
+        self._filtering = False
+        self._mass_key = math.nan
+        self.frozen = bool(state["frozen"]) and not new_journey
+        # a carried-on estimate is already released from the prior; a fresh one starts over
+        self.updates = 0 if new_journey else int(math.ceil(c.release_updates_s * self._fs))

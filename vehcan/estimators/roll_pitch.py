@@ -111,6 +111,15 @@ class AngleObserver:
         self.valid = False
         self.resets += 1
 
+    def restart(self, accel: float, rate: float) -> None:
+        """Re-initialise after a gap in the inputs: the quasi-static angle for the driving input
+        (gain * accel / stiffness) and the measured rate, with the initial covariance. The state
+        held over the gap is stale; this starts where the body most likely is."""
+        angle = self.gain * accel / self.stiffness if math.isfinite(accel) else 0.0
+        self.x = np.array([angle, rate if math.isfinite(rate) else 0.0])
+        self.P = np.diag([1e-4, 1e-3])
+        self.valid = False
+
     @property
     def acceleration(self) -> float:
         """Model angular acceleration at the current state and last input, rad/s^2."""

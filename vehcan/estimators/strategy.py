@@ -89,10 +89,15 @@ class Strategy:
         self._fz = np.array([v.cg_to_rear_axle, v.cg_to_rear_axle, v.cg_to_front_axle,
                              v.cg_to_front_axle]) * v.mass_nominal * G / (2 * v.wheelbase)
         self.steps = 0
+        self._roll_driven = self._pitch_driven = True     # the observers start at their priors
+        self._warm_roll, self._warm_pitch, self._warm_fy = _Warmup(), _Warmup(), _Warmup()
+        self._warm_fx = [_Warmup() for _ in range(4)]
+        self._warm_slip = [_Warmup() for _ in range(4)]
 
     def step(self, sample: SensorSample, dt: float) -> Estimates:
         # Per-wheel quantities are lists of four Python floats (numpy's per-call cost dominates at
-        # this size); the output arrays are built once at the end.
+        # this size); the output arrays are built once at the end. What is used when an input is
+        # missing follows vehcan.degradation.TABLE (the tests hold the two together).
         v = self.vehicle
         s = sample
         isfinite = math.isfinite
@@ -100,9 +105,10 @@ class Strategy:
         torque = np.asarray(s.torque, float)
         omega = np.asarray(s.omega, float)
         t_l, w_l = torque.tolist(), omega.tolist()
-        wheel_ok = [tv and wv and isfinite(t) and isfinite(w) for tv, wv, t, w in
-                    zip(np.asarray(s.torque_valid, bool).tolist(),
-                        np.asarray(s.omega_valid, bool).tolist(), t_l, w_l)]
+        omega_ok = [bool(ok) and isfinite(w) for ok, w in
+                    zip(np.asarray(s.omega_valid, bool).tolist(), w_l)]
+        wheel_ok = [bool(ok) and isfinite(t) and wo for ok, t, wo in
+                    zip(np.asarray(s.torque_valid, bool).tolist(), t_l, omega_ok)]
         accel = np.asarray(s.accel, float).tolist()
         gyro = np.asarray(s.gyro, float).tolist()
         imu_ok = bool(s.accel_valid and all(map(isfinite, accel)))
@@ -129,16 +135,27 @@ class Strategy:
         fx_used = [f if ok else 0.0 for f, ok in zip(fx, fx_valid)]
         omega_dot = [a if ok else 0.0 for a, ok in zip(self.fx.wheel_acceleration_list(), wheel_ok)]
 
-        # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate
+        # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate. Pitch is driven
+        # by the sum of the wheel forces, or by m a_x while a wheel's force is unknown. A plane
+        # whose driving input returns after a gap restarts from its quasi-static angle.
         m_hat = self.mass.mass
         self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
+        if imu_ok and not self._roll_driven:
+            self.roll.restart(ay_m, p_rate if gyro_ok else math.nan)
+        self._roll_driven = imu_ok
         roll, roll_rate, roll_std = self.roll.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
         fx_sum = 0.0
         for f, c in zip(fx_used, cos_d):
             fx_sum += f * c
-        pitch, _, pitch_std = self.pitch.step(fx_sum, q_rate, dt, accel_ok=all_fx_valid,
+        pitch_in, pitch_in_ok = (fx_sum, True) if all_fx_valid else (m_hat * ax_m, imu_ok)
+        if pitch_in_ok and not self._pitch_driven:
+            self.pitch.restart(pitch_in, q_rate if gyro_ok else math.nan)
+        self._pitch_driven = pitch_in_ok
+        pitch, _, pitch_std = self.pitch.step(pitch_in, q_rate, dt, accel_ok=pitch_in_ok,
                                               rate_ok=gyro_ok)
-        roll_valid, pitch_valid = self.roll.valid, self.pitch.valid
+        # without the rate gyro the angles run on the model alone: used inside, not published
+        roll_valid = self._warm_roll(self.roll.valid and gyro_ok)
+        pitch_valid = self._warm_pitch(self.pitch.valid and gyro_ok)
         angles_ok = roll_valid and pitch_valid
         # road-frame specific force: rotate the body-axis reading by roll, then pitch
         cr_, sr_ = math.cos(roll), math.sin(roll)
@@ -148,7 +165,8 @@ class Strategy:
         ax_road = cp_ * ax_m + sp_ * z_tmp
         az_road = -sp_ * ax_m + cp_ * z_tmp
 
-        # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity)
+        # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
+        # Any input missing: the estimate is held (and stays valid: it is learned, not measured).
         moment_sum = 0.0
         for mo, ok, c in zip(moment, fx_valid, cos_d):
             moment_sum += (mo if ok else 0.0) * c
@@ -170,13 +188,16 @@ class Strategy:
         if fz_ok:
             self._fz = fz
 
-        # 6. slip ratio per wheel, 7. longitudinal velocity
+        # 6. slip ratio per wheel, 7. longitudinal velocity. Without the steering angle the front
+        # wheels' heading is unknown: the speed comes from the rear wheels alone.
         slip, slip_std, slip_valid = self.slip.step(t_l, w_l, omega_dot, fz_l, ax_road,
                                                     [ok and fz_ok for ok in wheel_ok], dt)
-        slip_l, slip_valid_l = slip.tolist(), slip_valid.tolist()
+        slip_l = slip.tolist()
+        slip_valid_l = [self._warm_slip[i](ok) for i, ok in enumerate(slip_valid.tolist())]
+        speed_wheels = [ok and (steer_ok or i >= 2) for i, ok in enumerate(omega_ok)]
         vx, vx_ok, vxb, vxb_ok = self.velocity.step(w_l, omega_dot, yaw_rate if gyro_ok else 0.0,
                                                     [d_fl, d_fr], slip_l, slip_valid_l,
-                                                    wheel_ok, dt)
+                                                    speed_wheels, dt)
         if vx_ok:
             self._vx = vx
         self._slip = [x if ok else 0.0 for x, ok in zip(slip_l, slip_valid_l)]
@@ -186,19 +207,21 @@ class Strategy:
             ay=ay_road, yaw_rate=yaw_rate, vx=vx, delta=[d_fl, d_fr, 0.0, 0.0],
             fx=fx_used, fz=fz_l, mass=mass,
             valid=imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid, dt=dt)
+        fy_ok = self._warm_fy(bool(fy_valid.all()))
+        fx_out = [self._warm_fx[i](ok) for i, ok in enumerate(fx_valid)]
 
         self.steps += 1
         nan = math.nan
         mass_std = self.mass.std
         return Estimates(
             t=s.t,
-            fx=np.array([f if ok else nan for f, ok in zip(fx, fx_valid)]),
-            fx_valid=np.array(fx_valid, dtype=bool),
-            fy=np.array([f if ok else nan for f, ok in zip(fy.tolist(), fy_valid.tolist())]),
-            fy_valid=np.asarray(fy_valid, bool), fy_std=fy_std,
+            fx=np.array([f if ok else nan for f, ok in zip(fx, fx_out)]),
+            fx_valid=np.array(fx_out, dtype=bool),
+            fy=fy if fy_ok else np.full(4, nan),
+            fy_valid=np.full(4, fy_ok), fy_std=fy_std,
             fz=fz if fz_ok else np.full(4, nan), fz_valid=np.full(4, fz_ok),
             slip=np.array([x if ok else nan for x, ok in zip(slip_l, slip_valid_l)]),
-            slip_valid=np.asarray(slip_valid, bool), slip_std=slip_std,
+            slip_valid=np.array(slip_valid_l, dtype=bool), slip_std=slip_std,
             mass=mass, mass_valid=True, mass_std=mass_std, mass_converged=self.mass.converged,
             vx=vx if vx_ok else nan, vx_valid=bool(vx_ok),
             vx_baseline=vxb if vxb_ok else nan, vx_baseline_valid=bool(vxb_ok),
@@ -206,3 +229,29 @@ class Strategy:
             pitch=pitch if pitch_valid else nan, pitch_valid=pitch_valid,
             pitch_std=pitch_std,
         )
+
+    # -- persistence (the daemon saves and restores this) -----------------------------------------
+    def learned_state(self) -> dict:
+        """What this strategy has learned that outlives a restart: the mass (see MassEstimator)."""
+        return self.mass.state()
+
+    def restore_learned(self, state: dict, *, new_journey: bool) -> None:
+        self.mass.restore(state, new_journey=new_journey)
+
+
+class _Warmup:
+    """An output whose inputs were lost is trusted again only ``n`` samples after they return:
+    the filters restart from their held (stale) or quasi-static states and need a few of their
+    time constants to settle. The slowest of the restarted loops, the wheel-force observer at
+    20 Hz / zeta 1, settles (2 %) in about 4 / (zeta w_n) = 32 ms; 10 samples give three times that.
+    At start-up the flag is not delayed: every filter starts from its prior as it always did."""
+
+    __slots__ = ("n", "run")
+
+    def __init__(self, n: int = 10) -> None:
+        self.n = n
+        self.run = n
+
+    def __call__(self, ok: bool) -> bool:
+        self.run = self.run + 1 if ok else 0
+        return ok and self.run >= self.n

@@ -1,0 +1,105 @@
+"""The strategy against the degradation table (vehcan/degradation.py), one lost input at a time,
+on a closed-loop double lane change: what must go invalid does, what must keep working does (and
+stays accurate), and everything is valid again soon after the input returns."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sim_ecu.params import WHEELS
+from vehcan.degradation import OUTPUTS, TABLE, flags_of
+from vehcan.estimators.strategy import Strategy
+from vehcan.estimators.types import SensorSample
+
+LOST = (700, 760)          # samples: 7.0-7.6 s, in the middle of the lane change
+
+
+def _samples(result):
+    c = result.columns
+    torque = np.column_stack([c[f"T_m_{w}"] for w in WHEELS])
+    omega = np.column_stack([c[f"omega_m_{w}"] for w in WHEELS])
+    accel = np.column_stack([c["ax_m"], c["ay_m"], c["az_m"]])
+    gyro = np.column_stack([c["wx_m"], c["wy_m"], c["wz_m"]])
+    for k in range(result.n):
+        yield SensorSample(t=float(c["t"][k]), torque=torque[k], omega=omega[k],
+                           steer_wheel_angle=float(c["delta_sw_m"][k]), accel=accel[k], gyro=gyro[k])
+
+
+def _without(sample: SensorSample, message: str) -> SensorSample:
+    """The sample as ingest releases it while ``message`` is lost: its signals invalid (and NaN)."""
+    nan2, nan3 = np.full(2, np.nan), np.full(3, np.nan)
+    if message == "WheelSpeedsFront":
+        return dataclasses.replace(sample, omega=np.r_[nan2, sample.omega[2:]],
+                                   omega_valid=np.array([False, False, True, True]))
+    if message == "WheelSpeedsRear":
+        return dataclasses.replace(sample, omega=np.r_[sample.omega[:2], nan2],
+                                   omega_valid=np.array([True, True, False, False]))
+    if message == "MotorTorques":
+        return dataclasses.replace(sample, torque=np.full(4, np.nan), torque_valid=np.zeros(4, bool))
+    if message == "ImuAccel":
+        return dataclasses.replace(sample, accel=nan3, accel_valid=False)
+    if message == "ImuRates":
+        return dataclasses.replace(sample, gyro=nan3, gyro_valid=False)
+    if message == "Steering":
+        return dataclasses.replace(sample, steer_wheel_angle=np.nan, steer_valid=False)
+    raise AssertionError(message)
+
+
+@pytest.fixture(scope="module")
+def dlc(run_manoeuvre):
+    return run_manoeuvre("dlc-dry", 0)
+
+
+@pytest.fixture(scope="module")
+def nominal(dlc):
+    strategy = Strategy()
+    return [strategy.step(s, 0.01) for s in _samples(dlc)]
+
+
+@pytest.mark.parametrize("message", list(TABLE))
+def test_losing_an_input_degrades_as_the_table_says(dlc, nominal, message):
+    row = TABLE[message]
+    strategy = Strategy()
+    run = []
+    for k, s in enumerate(_samples(dlc)):
+        run.append(strategy.step(_without(s, message) if LOST[0] <= k < LOST[1] else s, 0.01))
+    before = flags_of(nominal[LOST[0] - 1])
+    assert all(before.values()), "every output is valid in the nominal run before the loss"
+    for k in range(LOST[0], LOST[1]):
+        flags = flags_of(run[k])
+        assert not any(flags[o] for o in row.invalid), (k, [o for o in row.invalid if flags[o]])
+        assert all(flags[o] for o in row.kept), (k, [o for o in row.kept if not flags[o]])
+        e = run[k]
+        for name in ("fx", "fy", "fz", "slip"):          # an invalid value never looks like one
+            values, valid = getattr(e, name), getattr(e, f"{name}_valid")
+            assert np.all(np.isnan(values[~valid])) and np.all(np.isfinite(values[valid]))
+    # what keeps working stays close to the nominal run
+    c = dlc.columns
+    gap = slice(LOST[0], LOST[1])
+    u = c["u"][gap]
+    vx = np.array([e.vx for e in run[gap]])
+    vxb = np.array([e.vx_baseline for e in run[gap]])
+    assert np.max(np.abs(vx - u)) < 0.25 and np.max(np.abs(vxb - u)) < 0.4
+    if "Fz_FL_Valid" in row.kept:
+        fz = np.array([e.fz for e in run[gap]])
+        fz_true = np.column_stack([c[f"Fz_{w}"][gap] for w in WHEELS])
+        assert np.max(np.abs(fz - fz_true)) < 0.1 * np.max(fz_true)
+    assert run[LOST[1] + 50].mass == pytest.approx(nominal[LOST[1] + 50].mass, rel=2e-3)
+    # recovery: every output valid again within 0.5 s of the input's return, and for good
+    back = next(k for k in range(LOST[1], len(run)) if all(flags_of(run[k]).values()))
+    assert back - LOST[1] <= 50, back - LOST[1]
+    assert all(all(flags_of(e).values()) for e in run[back:back + 200])
+    # ... and as accurate as without the loss, 1-3 s later (RMS error against the plant)
+    late = slice(LOST[1] + 100, LOST[1] + 300)
+    for name, label in (("fx", "Fx"), ("fy", "Fy"), ("fz", "Fz")):
+        true = np.column_stack([c[f"{label}_{w}"][late] for w in WHEELS])
+        err = np.sqrt(np.mean((np.array([getattr(e, name) for e in run[late]]) - true) ** 2))
+        ref = np.sqrt(np.mean((np.array([getattr(e, name) for e in nominal[late]]) - true) ** 2))
+        assert err < 1.25 * ref + 20.0, (label, err, ref)
+
+
+def test_the_table_names_only_published_outputs():
+    for row in TABLE.values():
+        assert set(row.invalid) <= set(OUTPUTS) and row.fallback

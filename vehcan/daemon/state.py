@@ -1,0 +1,128 @@
+"""What the daemon learns and must not forget across a restart: the vehicle-mass estimate.
+
+One small JSON file in the state directory (systemd's ``StateDirectory=``), written atomically:
+a temporary file in the same directory, ``fsync``, ``rename`` over the old file, ``fsync`` of the
+directory. A crash (SIGKILL, power loss) at any point leaves either the old file or the new one,
+never a torn one. A file that is missing, unreadable, of another format version, for another
+vehicle (a different nominal mass in the config) or holding implausible numbers is ignored with a
+warning, and the estimator starts from the nominal mass.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from ..errors import VehcanError
+
+log = logging.getLogger("vehcan")
+
+FORMAT = 1
+FILE_NAME = "mass.json"
+
+
+@dataclass(frozen=True, kw_only=True)
+class MassState:
+    """The learned mass and its confidence, as persisted."""
+
+    mass_kg: float             # kg, the estimate
+    std_kg: float              # kg, its 1-sigma (inflated for coloured residuals)
+    frozen: bool               # the estimate had settled for the journey
+    mass_nominal_kg: float     # kg, the config's nominal mass it was learned against
+    saved_unix_s: float        # s since the epoch, wall clock at save time
+
+    def plausible(self, mass_nominal_kg: float, max_extra_kg: float, max_less_kg: float) -> str:
+        """'' if this state may be used for a vehicle of ``mass_nominal_kg``, else why not."""
+        values = (self.mass_kg, self.std_kg, self.mass_nominal_kg, self.saved_unix_s)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            return "non-finite or non-numeric values"
+        if abs(self.mass_nominal_kg - mass_nominal_kg) > 0.5:
+            return (f"learned for a nominal mass of {self.mass_nominal_kg:.0f} kg, the config says "
+                    f"{mass_nominal_kg:.0f} kg")
+        if not mass_nominal_kg - max_less_kg <= self.mass_kg <= mass_nominal_kg + max_extra_kg:
+            return f"mass {self.mass_kg:.0f} kg outside the estimator's range"
+        if not 0.0 < self.std_kg < 1e4:
+            return f"std {self.std_kg!r} kg implausible"
+        return ""
+
+
+class StateStore:
+    """Load and save `MassState` in ``directory`` (created if missing)."""
+
+    def __init__(self, directory: Path | str) -> None:
+        self.directory = Path(directory)
+        self.path = self.directory / FILE_NAME
+        self.saves = 0
+        self.failures = 0
+
+    def load(self) -> MassState | None:
+        """The saved state, or None (missing or unusable: logged, never raised)."""
+        try:
+            text = self.path.read_text()
+        except FileNotFoundError:
+            log.info("no saved state in %s: starting from the nominal mass", self.path)
+            return None
+        except OSError as exc:
+            log.warning("cannot read %s (%s): starting from the nominal mass", self.path, exc.strerror)
+            return None
+        try:
+            data = json.loads(text)
+            if not isinstance(data, dict) or data.get("format") != FORMAT:
+                raise ValueError(f"not a format-{FORMAT} vehcan state file")
+            state = MassState(**{k: data[k] for k in MassState.__dataclass_fields__})
+            if not isinstance(state.frozen, bool):
+                raise ValueError("'frozen' is not a boolean")
+        except (ValueError, KeyError, TypeError) as exc:
+            log.warning("ignoring corrupt state file %s (%s): starting from the nominal mass",
+                        self.path, exc)
+            return None
+        return state
+
+    def save(self, state: MassState) -> bool:
+        """Atomic replace; returns False (logged) if the disk refuses, never raises."""
+        payload = json.dumps({"format": FORMAT, **asdict(state)}, indent=1) + "\n"
+        tmp = None
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=".mass.", suffix=".tmp", dir=self.directory)
+            with os.fdopen(fd, "w") as fh:
+                fh.write(payload)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, self.path)
+            tmp = None
+            dir_fd = os.open(self.directory, os.O_RDONLY)
+            try:
+                os.fsync(dir_fd)
+            finally:
+                os.close(dir_fd)
+        except OSError as exc:
+            self.failures += 1
+            log.warning("cannot save state to %s (%s)", self.path, exc.strerror or exc)
+            return False
+        finally:
+            if tmp is not None:
+                try:
+                    os.unlink(tmp)
+                except OSError:
+                    pass
+        self.saves += 1
+        return True
+
+
+def check_directory(directory: Path | str) -> Path:
+    """Start-up check: the state directory exists or can be created, and is writable."""
+    path = Path(directory)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise VehcanError(f"state directory {path}: cannot create it ({exc.strerror}); set "
+                          "[service] state_directory to a writable place") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise VehcanError(f"state directory {path} is not writable; set [service] state_directory "
+                          "to a writable place (systemd: StateDirectory=vehcan)")
+    return path

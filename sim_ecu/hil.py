@@ -65,7 +65,8 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer, faults=
     recorder = Recorder(log_writer=writer)
     # --max-seconds is only a backstop: this process stops the daemon with SIGTERM after the tail
     vehcan = subprocess.Popen([sys.executable, "-m", "vehcan.cli", "run", "--interface", interface,
-                               "--channel", channel, "--max-seconds", str(m.duration + 60.0)],
+                               "--channel", channel, "--max-seconds", str(m.duration + 60.0),
+                               "--state-dir", "none"],     # every run starts from the nominal mass
                               stderr=subprocess.PIPE, text=True)
     plant_cmd = [sys.executable, "-m", "sim_ecu", "run", "--manoeuvre", name, "--seed", str(seed),
                  "--interface", interface, "--channel", channel]

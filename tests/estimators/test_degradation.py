@@ -103,3 +103,12 @@ def test_losing_an_input_degrades_as_the_table_says(dlc, nominal, message):
 def test_the_table_names_only_published_outputs():
     for row in TABLE.values():
         assert set(row.invalid) <= set(OUTPUTS) and row.fallback
+
+
+def test_the_readme_shows_the_table_as_it_is():
+    from pathlib import Path
+
+    from vehcan.degradation import markdown
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    assert markdown() in readme, "README's degradation table is stale: paste vehcan.degradation.markdown()"

@@ -73,3 +73,21 @@ def test_service_and_tuning_sections_are_checked(tmp_path):
     path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mas]\nhighpass_hz = 0.3\n")
     with pytest.raises(ConfigError, match=r"tuning\.mas"):
         load_config(path)
+
+
+def test_the_shipped_config_lists_every_tuning_key_with_its_default():
+    """config/vehicle_midsize.toml is the fully commented example: each module's tuning keys are
+    listed (commented out) with their current defaults."""
+    import dataclasses
+    import re
+
+    from vehcan.estimators.strategy import TUNING_SECTIONS
+
+    text = DEFAULT_CONFIG.read_text()
+    for module, cls in TUNING_SECTIONS.items():
+        assert f"# [tuning.{module}]" in text, module
+        block = text.split(f"# [tuning.{module}]", 1)[1].split("# [tuning.", 1)[0]
+        for f in dataclasses.fields(cls):
+            m = re.search(rf"^# {f.name} = (\S+)", block, re.M)
+            assert m, f"[tuning.{module}] {f.name} is not listed in {DEFAULT_CONFIG.name}"
+            assert float(m.group(1)) == pytest.approx(float(f.default)), (module, f.name)

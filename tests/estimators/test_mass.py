@@ -4,45 +4,74 @@ import math
 import numpy as np
 import pytest
 
-from vehcan.filters.iir import FohSecondOrder
-
 from vehcan.errors import VehcanError
 from vehcan.estimators.mass import MassConfig, MassEstimator
+from vehcan.filters.iir import FohSecondOrder
+
+R0, CZ, G = 0.3135, 209651.5, 9.81
+LF, LR, H = 1.1642, 1.3758, 0.665          # m: CG to front / rear axle, CG height
+ACCEL_SD = math.sqrt(0.0003475)
 
 
-R0, CZ = 0.3135, 209651.5
-
-
-def _estimator(nominal=1720.0):
+def _estimator(nominal=1720.0, **cfg):
     return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=20.0, force_damping=1.0,
-                         accel_var=0.0003475, unloaded_radius=R0, tyre_vertical_stiffness=CZ)
+                         accel_var=0.0003475, unloaded_radius=R0, tyre_vertical_stiffness=CZ,
+                         config=MassConfig(**cfg))
 
 
-def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0):
-    """Longitudinal excitation; the force arrives through the force observer's lag (20 Hz)."""
+def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0, front_share=0.5,
+           loads_known=True, steer_until=-1.0, speed=10.0):
+    """Longitudinal excitation. The force is split front_share / (1 - front_share) between the
+    axles, the loads follow the quasi-static transfer, each wheel's moment is F_i times its loaded
+    radius and arrives through the force observer's lag (20 Hz)."""
     rng = np.random.default_rng(seed)
-    observer_lag = FohSecondOrder(fs=100.0, natural_hz=20.0, damping=1.0)
+    lags = [FohSecondOrder(fs=100.0, natural_hz=20.0, damping=1.0) for _ in range(4)]
+    length = LF + LR
     for k in range(int(seconds * 100)):
         t = k * 0.01
-        a = 2.0 + 1.5 * math.sin(2 * math.pi * 0.7 * t) + 0.8 * math.sin(2 * math.pi * 1.1 * t)
-        force = true_mass * a + resist + 50.0 * t          # drag / grade: slow, removed by the high-pass
-        radius = R0 - true_mass * 9.81 / (4 * CZ)          # mean loaded radius at the true mass
-        est.step(ax=a + rng.normal(0, 0.0186), moment_total=observer_lag.step(force * radius), speed=10.0,
-                 ay=ay, yaw_rate=0.0,
-                 steer=0.0, max_abs_slip=0.01, valid=True)
+        a = 2.0 + 1.5 * math.sin(2 * math.pi * 0.3 * t) + 0.8 * math.sin(2 * math.pi * 0.7 * t)
+        force = true_mass * a + resist + 50.0 * t          # resistances / grade: slow, high-passed
+        f_front, f_rear = 0.5 * front_share * force, 0.5 * (1.0 - front_share) * force
+        fz_front = true_mass * (G * LR - H * a) / (2 * length)
+        fz_rear = true_mass * (G * LF + H * a) / (2 * length)
+        loads = [fz_front, fz_front, fz_rear, fz_rear]
+        forces = [f_front, f_front, f_rear, f_rear]
+        moments = [lag.step(f * (R0 - fz / CZ)) for lag, f, fz in zip(lags, forces, loads)]
+        est.step(ax=a + rng.normal(0, ACCEL_SD), moments=moments,
+                 loads=loads if loads_known else [math.nan] * 4, speed=speed, ay=ay, yaw_rate=0.0,
+                 steer=0.05 if t < steer_until else 0.0, max_abs_slip=0.01, valid=True)
     return est
 
 
 def test_recovers_a_known_mass_when_excited_longitudinally():
     est = _drive(_estimator(), 1920.0)
-    assert est.mass == pytest.approx(1920.0, rel=0.005)
+    assert est.mass == pytest.approx(1920.0, rel=0.002)
     assert est.converged and est.updates > 300
+
+
+def test_unequal_force_shares_are_corrected_through_the_loads():
+    # 80 % of the force on the (more loaded) front axle: the moment sum then understates k a
+    # by ~0.8 % unless the per-wheel radii are accounted for
+    corrected = _drive(_estimator(), 1920.0, front_share=0.8)
+    assert corrected.mass == pytest.approx(1920.0, rel=0.002)
+    uncorrected = _drive(_estimator(), 1920.0, front_share=0.8, loads_known=False)
+    assert abs(uncorrected.mass / 1920.0 - 1.0) > 0.004
 
 
 def test_frozen_while_cornering():
     est = _drive(_estimator(), 1920.0, ay=3.0)
     assert est.updates == 0
     assert est.mass == 1720.0 and not est.converged
+
+
+def test_no_update_while_steering_and_learning_once_straight():
+    est = _estimator()
+    updates = []
+    _drive(est, 1920.0, seconds=4.0, steer_until=4.0)
+    updates.append(est.updates)
+    _drive(est, 1920.0, seconds=8.0)
+    assert updates[0] == 0 and est.updates > 300
+    assert est.mass == pytest.approx(1920.0, rel=0.003)
 
 
 def test_saturates_at_nominal_plus_700():
@@ -54,16 +83,59 @@ def test_invalid_or_nan_input_does_not_move_the_estimate():
     est = _drive(_estimator(), 1900.0)
     before = est.mass
     for _ in range(100):
-        est.step(ax=math.nan, moment_total=1500.0, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
-                 max_abs_slip=0.0, valid=True)
-        est.step(ax=1.0, moment_total=9e9, speed=10.0, ay=0.0, yaw_rate=0.0, steer=0.0,
-                 max_abs_slip=0.0, valid=False)
+        est.step(ax=math.nan, moments=[400.0] * 4, loads=[4000.0] * 4, speed=10.0, ay=0.0,
+                 yaw_rate=0.0, steer=0.0, max_abs_slip=0.0, valid=True)
+        est.step(ax=1.0, moments=[9e9] * 4, loads=[4000.0] * 4, speed=10.0, ay=0.0, yaw_rate=0.0,
+                 steer=0.0, max_abs_slip=0.0, valid=False)
     assert est.mass == before
+
+
+def test_published_std_matches_the_spread_over_noise_seeds():
+    """The coloured-noise std (no model-error floor) against 30 noise realisations."""
+    errors, stds = [], []
+    for seed in range(30):
+        est = _drive(_estimator(model_error=1e-9), 1920.0, seed=seed, seconds=6.0)
+        errors.append(est.mass - 1920.0)
+        stds.append(est.std)
+    spread = float(np.std(errors))
+    assert 0.6 < spread / float(np.mean(stds)) < 1.5
+    # the white-residual RLS covariance would claim several times less
+    est = _drive(_estimator(), 1920.0, seconds=6.0)
+    white = math.sqrt(est._rls.P) / (R0 - 2 * G / (4 * CZ) * est.mass)
+    assert white < 0.5 * spread
+
+
+def test_new_journey_after_a_long_standstill_keeps_the_estimate_as_prior():
+    est = _drive(_estimator(), 1900.0)
+    learned = est.mass
+    for _ in range(3100):
+        est.step(ax=0.0, moments=[0.0] * 4, loads=[4700.0] * 4, speed=0.0, ay=0.0, yaw_rate=0.0,
+                 steer=0.0, max_abs_slip=0.0, valid=True)
+    assert est.updates == 0 and est.mass == pytest.approx(learned)
+    assert est.std == est.config.prior_std
+
+
+def test_state_round_trip_and_bad_state_rejected():
+    est = _drive(_estimator(), 1900.0)
+    state = est.state()
+    assert all(isinstance(v, float) for v in state.values())
+    again = _estimator()
+    again.restore(state)
+    assert again.mass == est.mass and again.std == pytest.approx(est.std)
+    assert again.updates == est.updates
+    _drive(again, 1900.0, seconds=4.0)              # keeps learning from there
+    assert again.updates > est.updates and again.mass == pytest.approx(1900.0, rel=0.003)
+    with pytest.raises(VehcanError):
+        again.restore({"theta": 1.0})
+    with pytest.raises(VehcanError):
+        again.restore({**state, "p": -1.0})
 
 
 def test_config_checked():
     with pytest.raises(VehcanError):
         MassConfig(highpass_hz=2.0, lowpass_hz=1.0)
+    with pytest.raises(VehcanError):
+        MassConfig(baseline_s=0.0)
 
 
 def test_closed_form_butterworth_equals_scipy():

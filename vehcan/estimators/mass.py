@@ -2,51 +2,81 @@
 
 At increasing frequency the car's longitudinal motion is dominated by inertia (paper eq. 1):
     m * delta_a_x = delta_F_x
-so the measured acceleration and the sum of the estimated tyre forces are passed through the *same*
-band-pass (the high-pass removes drag, rolling resistance, grade and accelerometer bias; the
-low-pass removes noise) and a scalar RLS fits m to the filtered pair.
+so the measured acceleration and the tyre forces are passed through the *same* band-pass (the
+high-pass removes rolling resistance, grade and accelerometer bias; the low-pass removes noise and
+the pitch and suspension dynamics that the rigid-body balance leaves out) and a scalar RLS fits m
+to the filtered pair while a supervisor says the motion is predominantly longitudinal.
 
-The regression uses the wheels' summed tyre moment (what the force observers measure directly,
-sum F_x,i R_l,i) instead of the force: with the loaded radius R_l = R0 - F_z / C_z the force needs
-the loads and so the mass being estimated, a loop that biases the estimate while it is far off.
-Summed over the wheels the load transfer cancels, so  sum M = m a R_bar(m),  R_bar(m) = R0 - m g /
-(4 C_z): the RLS estimates k = m R_bar(m) with no mass in its inputs, and m follows from a
-quadratic. Rolling resistance adds a constant moment, removed by the high-pass; aerodynamic drag,
-whose rise with speed the high-pass does not remove at the acceleration steps (~0.3 % per step),
-is taken out of the moment by the strategy from the spec-sheet Cd*A.
+What is regressed (each choice removes a bias measured on the plant, see the tests):
+* The wheels' tyre moments (what the force observers measure directly, F_x,i R_l,i) rather than
+  forces: the force needs the loaded radius R_l,i = R0 - F_z,i / C_z, i.e. the loads and so the
+  mass being estimated. With R_bar(m) = R0 - m g / (4 C_z) the RLS estimates k = m R_bar(m), mass
+  free, and m follows from a quadratic.
+* The moment sum equals k a only if every wheel carries the same share of the force. It does not
+  under braking (brake balance towards the loaded front) or with one driven axle: with
+  x_i = (F_z,i - m g / 4) / (C_z R_bar), sum M_i = k a - sum_i M_i x_i / (1 - x_i). The loads
+  come from the vertical-force module (quasi-static transfer plus the pitch-inertia term); as they
+  scale with the mass estimate, the correction's first order is free of it. It goes on the
+  acceleration side. Without it the plant's braking phases gave -0.4 % (4 m/s^2) to -1 % (6 m/s^2);
+  with quasi-static loads alone, -0.1 %.
+* Aerodynamic drag, whose rise with speed the high-pass does not remove at acceleration steps, is
+  taken out of the moment from the spec-sheet Cd*A.
+* The accelerometer reads a_x - g sin(theta): the strategy corrects it with the pitch observer
+  (nose up by ~1.5 deg at 4 m/s^2, i.e. 6 % of a_x; the observer's arm follows the mass estimate);
+  the force observer lags the true force (second order at its bandwidth), so the acceleration gets
+  the same lag, run continuously so that both signals share their whole history.
 
-Signal details that decide the last per cent:
-* the accelerometer reads a_x - g sin(theta): body pitch (nose up by ~1 deg at 4 m/s^2) would bias
-  m by ~5 %, so a_x is corrected with the pitch observer's angle;
-* the force observer lags the true force (2nd order at its natural frequency); the acceleration
-  gets the same 2nd-order low-pass so that the two filtered signals stay in phase;
-* a supervisor updates the RLS only when the motion is predominantly longitudinal: speed above a
-  few m/s, small lateral acceleration, steering and yaw rate, no wheel slipping hard, all inputs
-  valid, and enough excitation in the band. Otherwise the estimate is frozen.
-The estimate is saturated at nominal + 700 kg as in the paper (and nominal - 300 kg below).
+Supervisor. The band-pass is (re)started whenever the longitudinal force balance holds again:
+wheels straight (no F_y sin(delta) term) for ``start_delay_s``, all inputs valid, speed above
+``start_speed``; it starts from the mean of the next ``baseline_s``. A sample updates the RLS
+only when, in addition, the lateral motion has decayed (small a_y and yaw rate), no wheel slips
+hard and the band-passed acceleration carries information. Restarting at every straight-line
+phase lets the filter see the steps that start a phase (the brake onset after a corner) without
+carrying the cornering phase's data into the regression.
 
-As the paper proposes (after Rezaeian et al.), estimation runs only until the estimate has settled:
-once its 1-sigma is below ``converged_std`` and it moved less than ``settle_fraction`` over the last
-``settle_s``, it is frozen for the rest of the journey; braking and cornering data (less clean:
-brake balance, slip limiting, load transfer) then cannot pull it. A standstill longer than
-``restart_standstill_s`` (people and luggage may have changed) starts a new estimation from the
-frozen value with a fresh prior.
+Memory. The mass does not change while driving, so the RLS does not forget: every longitudinal
+event of the journey adds its information (the end of the acceleration and the braking carry
+several times the information of the first seconds, and the per-event biases average). A
+standstill longer than ``restart_standstill_s`` (people and luggage may have changed) starts a new
+estimation from the last value with a fresh prior. The estimate is saturated at nominal + 700 kg
+as in the paper (and nominal - 300 kg below).
+
+Confidence. The band-passed accelerometer noise is coloured (correlated over ~1 / bandwidth), so
+the RLS covariance, which assumes white residuals, understates the error several times. The
+published 1-sigma is the exact noise-induced variance of the least-squares estimate for the
+actual regressor sequence and the band-pass's noise autocorrelation (computed recursively from
+the filter's state-space form), plus a floor for the per-event model error (pitch-observer and
+observer-lag transients, measured on the plant at 0.1-0.5 % per event).
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..errors import VehcanError
 from ..filters.iir import FohSecondOrder, SosFilter
-from ..filters.rls import ScalarRLS
+from ..filters.rls import ColouredNoiseSum, ScalarRLS
 
 
 @dataclass(frozen=True, kw_only=True)
 class MassConfig:
-    highpass_hz: float = 0.3        # Hz: above the drag / grade / bias content (< 0.05 Hz)
-    lowpass_hz: float = 1.5         # Hz: below the pitch resonance (~1.5-2 Hz) and the noise
-    min_speed: float = 2.0          # m/s
+    # Hz: the high-pass only has to remove what varies slowly: rolling resistance (constant), grade
+    # (changes over ~100 m, i.e. > 10 s at these speeds), accelerometer bias (drifts over minutes);
+    # drag is modelled. 0.1 Hz (time constant 1.6 s) keeps ~1.5 s of an acceleration step's new
+    # level, three times the old 0.3 Hz: the noise variance and the relative weight of the pitch
+    # transient at the step both fall with that length.
+    highpass_hz: float = 0.1
+    # Hz: well below the body's pitch resonance (~1.5-2 Hz), where the 1-DOF pitch observer and the
+    # rigid-body balance are least right; an acceleration step's information lies below 1 Hz.
+    lowpass_hz: float = 1.0
+    min_speed: float = 2.0          # m/s, no update below
+    start_speed: float = 2.0        # m/s, the band-pass (re)starts only above
+    # s the straight-line conditions must hold before the band-pass restarts: the observer's lag
+    # (2 zeta / w_n = 16 ms at 20 Hz) carries the steering phase's F_y sin(delta) into the first
+    # samples after the wheels are straight; 0.1 s is six of those time constants.
+    start_delay_s: float = 0.1
+    baseline_s: float = 0.2         # s averaged for the band-pass's starting point (see step)
     max_lateral_accel: float = 0.5  # m/s^2
     max_yaw_rate: float = 0.05      # rad/s
     max_steer: float = 0.01         # rad, road-wheel
@@ -55,76 +85,73 @@ class MassConfig:
     gate_filter_hz: float = 1.0     # Hz: low-pass on yaw rate and a_y before the gates; the gyro's
                                     # 0.1 rad/s noise would otherwise trip a 0.05 rad/s gate at random
     prior_std: float = 400.0        # kg, 1-sigma of the nominal mass as a prior
-    # s, RLS forgetting time constant (lambda = 1 - 1/(fs memory)). The regression's inputs depend
-    # on the estimate itself (loaded radius from the vertical loads, roll gain), so data taken while
-    # the estimate was far off is biased; forgetting over ~the high-pass time constant (1/(2 pi
-    # 0.3 Hz) = 0.5 s, x2) lets each acceleration event count whole while early data fades.
-    memory_s: float = 1.0
+    memory_s: float = math.inf      # s of updates, RLS forgetting time constant; inf: none
     max_extra: float = 700.0        # kg above nominal (the paper's saturation)
     max_less: float = 300.0         # kg below nominal
-    converged_std: float = 10.0     # kg, estimate's 1-sigma below which it counts as converged
-    settle_s: float = 1.0           # s: converged and moved < settle_fraction over this long -> freeze
-    settle_fraction: float = 0.002  # 1
-    min_updates_s: float = 2.0      # s of updates before a freeze is allowed
+    converged_std: float = 10.0     # kg, 1-sigma below which the estimate counts as converged
     release_updates_s: float = 0.25  # s of updates before the estimate replaces the prior: the
                                      # first few samples of an event swing the RLS, and the swing
                                      # would feed back through the vertical loads and radii
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
-    residual_inflation: float = 3.0  # the band-passed residuals are coloured: inflate the RLS sigma
+    model_error: float = 0.002      # 1, relative error per independent event not due to noise
 
     def __post_init__(self) -> None:
         if not (0.01 <= self.highpass_hz < self.lowpass_hz <= 10.0):
             raise VehcanError("mass filter needs 0.01 <= highpass_hz < lowpass_hz <= 10 Hz")
-        for name in ("min_speed", "max_lateral_accel", "max_yaw_rate", "max_steer", "max_slip",
-                     "min_excitation", "prior_std", "max_extra", "max_less", "converged_std",
-                     "residual_inflation", "settle_s", "settle_fraction", "restart_standstill_s",
-                     "gate_filter_hz", "memory_s", "min_updates_s", "release_updates_s"):
+        for name in ("min_speed", "start_speed", "start_delay_s", "baseline_s", "max_lateral_accel",
+                     "max_yaw_rate", "max_steer", "max_slip", "min_excitation", "prior_std",
+                     "max_extra", "max_less", "converged_std", "restart_standstill_s",
+                     "gate_filter_hz", "memory_s", "release_updates_s", "model_error"):
             if not getattr(self, name) > 0:
                 raise VehcanError(f"mass config {name} must be positive")
 
 
 class MassEstimator:
-    """Parameters: ``unloaded_radius`` m and ``tyre_vertical_stiffness`` N/m give the mean loaded
-    radius R_bar(m); ``force_bandwidth_hz`` / ``force_damping`` are the force observer's, whose lag
-    the acceleration is given too; ``accel_var`` (m/s^2)^2 sets the RLS's residual variance."""
+    """Mass from the longitudinal force balance; usable as soon as constructed.
+
+    Parameters: ``unloaded_radius`` m and ``tyre_vertical_stiffness`` N/m give the loaded radii;
+    ``drag_area`` m^2 (Cd*A, 0 if unknown) and ``air_density`` kg/m^3 the drag;
+    ``force_bandwidth_hz`` / ``force_damping`` are the force observer's, whose lag the
+    acceleration is given too; ``accel_var`` (m/s^2)^2 is the accelerometer's white-noise variance.
+    """
 
     def __init__(self, *, mass_nominal: float, fs: float, force_bandwidth_hz: float,
                  force_damping: float, accel_var: float, unloaded_radius: float,
-                 tyre_vertical_stiffness: float, gravity: float = 9.81,
-                 config: MassConfig = MassConfig()) -> None:
-        if not (mass_nominal > 0 and fs > 0 and unloaded_radius > 0 and tyre_vertical_stiffness > 0):
-            raise VehcanError("mass estimator needs positive mass_nominal, fs, unloaded_radius and "
-                              "tyre_vertical_stiffness")
-        self.config = config
+                 tyre_vertical_stiffness: float, drag_area: float = 0.0, air_density: float = 1.2,
+                 gravity: float = 9.81, config: MassConfig = MassConfig()) -> None:
+        if not (mass_nominal > 0 and fs > 0 and unloaded_radius > 0 and tyre_vertical_stiffness > 0
+                and accel_var > 0 and drag_area >= 0 and air_density > 0):
+            raise VehcanError("mass estimator needs positive mass_nominal, fs, accel_var, radius, "
+                              "tyre stiffness and air density, and drag_area >= 0")
+        self.config = c = config
         self.nominal = float(mass_nominal)
+        self._fs = float(fs)
         self._r0 = float(unloaded_radius)
-        self._c = gravity / (4.0 * tyre_vertical_stiffness)    # m of radius lost per kg
-        band = dict(fs=fs, highpass_hz=config.highpass_hz, lowpass_hz=config.lowpass_hz)
+        self._c = gravity / (4.0 * tyre_vertical_stiffness)    # m of mean radius lost per kg
+        self._cz = float(tyre_vertical_stiffness)
+        r_bar = self._radius(self.nominal)
+        self._r_bar0 = r_bar                                   # drag's lever arm (mass-free)
+        self._quarter_g = 0.25 * gravity
+        self._half_rho_cda = 0.5 * air_density * drag_area
+        band = {"fs": fs, "highpass_hz": c.highpass_hz, "lowpass_hz": c.lowpass_hz}
         self._f_acc = SosFilter.design(**band)
         self._f_force = SosFilter.design(**band)
         self._lag = FohSecondOrder(fs=fs, natural_hz=force_bandwidth_hz, damping=force_damping)
-        # Residual variance of one update, in N^2: accelerometer noise through the band-pass
-        # (noise bandwidth ~ lowpass / (fs / 2) of the white variance) times m^2.
-        r_bar = self._radius(self.nominal)
-        noise_var = accel_var * (config.lowpass_hz / (0.5 * fs)) * (self.nominal * r_bar) ** 2
-        self._forgetting = 1.0 - 1.0 / (fs * config.memory_s)
-        self._rls = ScalarRLS(theta0=self._k_of(self.nominal), p0=(config.prior_std * r_bar) ** 2,
-                              r=noise_var, forgetting=self._forgetting)
-        self._noise_var = noise_var
-        self.enabled = False
-        self.updates = 0
-        self.frozen = False
-        self._filtering = False
-        self._history: list[float] = []
-        self._standstill_s = 0.0
-        self._fs = float(fs)
-        self._prior = self.nominal
-        self._mass_key = math.nan
-        self._mass_value = self.nominal
-        self._gate_alpha = 1.0 - math.exp(-2.0 * math.pi * config.gate_filter_hz / fs)
+        self._lag_started = False
+        # RLS residual variance of one update, N^2 m^2: the accelerometer noise through the
+        # band-pass (its noise-power fraction) times k^2. Only the ratio to the prior matters.
+        self._noise_var = accel_var * (c.lowpass_hz / (0.5 * fs)) * (self.nominal * r_bar) ** 2
+        self._accel_var = float(accel_var)
+        self._forgetting = 1.0 if math.isinf(c.memory_s) else 1.0 - 1.0 / (fs * c.memory_s)
+        self._noise = ColouredNoiseSum(self._f_acc)
+        self._gate_alpha = 1.0 - math.exp(-2.0 * math.pi * c.gate_filter_hz / fs)
+        self._new_journey(self.nominal)
         self._yaw_lp = 0.0
         self._ay_lp = 0.0
+        self._standstill_s = 0.0
+        self.enabled = False
 
+    # ---- the mass <-> k = m R_bar(m) map ------------------------------------------------------
     def _radius(self, mass: float) -> float:
         return self._r0 - self._c * mass
 
@@ -138,8 +165,24 @@ class MassEstimator:
             return self._r0 / (2.0 * self._c)
         return (self._r0 - math.sqrt(disc)) / (2.0 * self._c)
 
+    def _new_journey(self, prior: float) -> None:
+        c = self.config
+        self._prior = float(prior)
+        r_bar = self._radius(self._prior)
+        self._rls = ScalarRLS(theta0=self._k_of(self._prior), p0=(c.prior_std * r_bar) ** 2,
+                              r=self._noise_var, forgetting=self._forgetting)
+        self.updates = 0
+        self._armed = False
+        self._straight_s = 0.0
+        self._base_n, self._base_acc, self._base_moment = 0, 0.0, 0.0
+        self._noise.clear()
+        self._mass_key = math.nan
+        self._mass_value = self._prior
+
+    # ---- outputs ------------------------------------------------------------------------------
     @property
     def mass(self) -> float:
+        """kg, the prior until ``release_updates_s`` of updates, saturated."""
         c = self.config
         if self.updates < c.release_updates_s * self._fs:
             return self._prior
@@ -152,33 +195,53 @@ class MassEstimator:
 
     @property
     def std(self) -> float:
-        return math.sqrt(self._rls.P) / self._radius(self.mass) * self.config.residual_inflation
+        """kg, 1-sigma: coloured accelerometer noise through the actual regression (exact to first
+        order) with the prior's share, and the per-event model-error floor."""
+        c = self.config
+        if self.updates < c.release_updates_s * self._fs:
+            return c.prior_std
+        k = self._rls.theta
+        denom = self._noise_var / self._rls.P              # r / P0 + sum(phi^2)
+        prior_w = self._noise_var / self._rls.p0
+        var_k = (k * k * self._accel_var * self._noise.quadratic + prior_w**2 * self._rls.p0) / denom**2
+        slope = self._r0 - 2.0 * self._c * self.mass       # dk/dm, m
+        noise_std = math.sqrt(max(var_k, 0.0)) / slope
+        return math.hypot(noise_std, c.model_error * self.mass)
 
     @property
     def converged(self) -> bool:
         return self.std < self.config.converged_std
 
-    def _restart(self) -> None:
-        """A new journey: keep the estimate as the prior, forget the filters and the freeze."""
-        self._prior = self.mass
-        r_bar = self._radius(self._prior)
-        self._rls = ScalarRLS(theta0=self._k_of(self._prior), p0=(self.config.prior_std * r_bar) ** 2,
-                              r=self._noise_var, forgetting=self._forgetting)
-        self.updates = 0
-        self.frozen = False
-        self._filtering = False
-        self._history.clear()
+    def _share_correction(self, moments: Sequence[float], loads: Sequence[float]) -> float:
+        """m/s^2 to take off the acceleration so that sum M_i = k (a - correction) holds when the
+        wheels carry unequal shares of the force. With R_i = R_bar (1 - x_i),
+        x_i = (F_z,i - m g / 4) / (C_z R_bar) and F_i = M_i / R_i, sum F_i = m a gives
+        sum M_i = k a - sum M_i x_i / (1 - x_i). The loads come from the vertical-force module
+        (which scales them with the mass estimate), so x_i / k is free of the mass to first order:
+        the estimate only enters the higher orders and R_bar (a loop gain of < 1e-3)."""
+        mass = self.mass
+        r_bar = self._radius(mass)
+        mean_load = self._quarter_g * mass
+        total = 0.0
+        for moment, load in zip(moments, loads):
+            x = (load - mean_load) / (self._cz * r_bar)
+            total += moment * x / (1.0 - x)
+        return total / (mass * r_bar)
 
-    def step(self, *, ax: float, moment_total: float, speed: float, ay: float, yaw_rate: float,
-             steer: float, max_abs_slip: float, valid: bool) -> float:
-        """ax: road-frame longitudinal acceleration (pitch-corrected), m/s^2; moment_total: sum of
-        the wheels' tyre moments about their centres, projected on the car's x axis, N m; the rest
-        feed the supervisor. Returns the mass, kg."""
+    # ---- one sample ---------------------------------------------------------------------------
+    def step(self, *, ax: float, moments: Sequence[float], loads: Sequence[float], speed: float,
+             ay: float, yaw_rate: float, steer: float, max_abs_slip: float, valid: bool) -> float:
+        """One sample. ax: road-frame longitudinal acceleration (pitch-corrected), m/s^2;
+        moments: (4,) N m, FL FR RL RR, each wheel's tyre moment about its centre projected on
+        the car's x axis; loads: (4,) N, the wheels' vertical forces (the latest estimate; a
+        non-finite value drops the unequal-share correction); speed m/s; ay m/s^2 and yaw_rate rad/s (road frame), steer rad
+        (road-wheel), max_abs_slip (1) and valid feed the supervisor. Returns the mass, kg."""
         c = self.config
+        self.enabled = False
         if math.isfinite(speed) and abs(speed) < c.min_speed:
             self._standstill_s += 1.0 / self._fs
-            if self.frozen and self._standstill_s > c.restart_standstill_s:
-                self._restart()
+            if self._standstill_s > c.restart_standstill_s and self.updates:
+                self._new_journey(self.mass)
         else:
             self._standstill_s = 0.0
         if math.isfinite(yaw_rate) and math.isfinite(ay):
@@ -186,38 +249,78 @@ class MassEstimator:
             self._ay_lp += self._gate_alpha * (ay - self._ay_lp)
         else:
             self._yaw_lp = self._ay_lp = math.inf     # unknown lateral state: no update
-        if self.frozen:
-            self.enabled = False
+        m_fl, m_fr, m_rl, m_rr = moments
+        moment_total = m_fl + m_fr + m_rl + m_rr
+        if not (valid and math.isfinite(ax) and math.isfinite(moment_total)
+                and math.isfinite(speed) and math.isfinite(steer)):
+            self._armed = False
+            self._straight_s = 0.0
             return self.mass
-        if not (valid and math.isfinite(ax) and math.isfinite(moment_total)):
-            self.enabled = False
-            return self.mass
-        if not self._filtering:
-            # Start the band-pass only once the car rolls properly, on the steady state of the first
-            # values: the launch (wheel spin-up, carcass build-up, rolling resistance setting in)
-            # and constant offsets then leave no transient in the filtered pair.
-            if speed <= c.min_speed:
-                self.enabled = False
-                return self.mass
+        # the observer's lag, on the acceleration's whole history
+        if not self._lag_started:
             self._lag.reset(ax)
-            self._f_acc.reset(ax)
-            self._f_force.reset(moment_total)
-            self._filtering = True
-        da = self._f_acc.step(self._lag.step(ax))
-        df = self._f_force.step(moment_total)
-        self.enabled = (speed > c.min_speed and abs(self._ay_lp) < c.max_lateral_accel
-                        and abs(self._yaw_lp) < c.max_yaw_rate and abs(steer) < c.max_steer
-                        and max_abs_slip < c.max_slip and abs(da) > c.min_excitation)
-        if self.enabled:
+            self._lag_started = True
+        ax_lag = self._lag.step(ax)
+        if not (speed > c.start_speed and abs(steer) < c.max_steer):
+            self._armed = False                       # the longitudinal balance does not hold
+            self._straight_s = 0.0
+            return self.mass
+        self._straight_s += 1.0 / self._fs
+        if self._straight_s < c.start_delay_s:
+            self._base_n, self._base_acc, self._base_moment = 0, 0.0, 0.0
+            return self.mass
+        accel = ax_lag
+        if all(math.isfinite(f) for f in loads):
+            accel -= self._share_correction(moments, loads)
+        moment = moment_total - self._half_rho_cda * speed * abs(speed) * self._r_bar0
+        if not self._armed:
+            # A new straight-line phase: both filters start on the steady state of the mean of
+            # the first baseline_s (one sample would put its noise, 0.3 % of a 4 m/s^2 step, into
+            # the step's baseline); a constant offset between the signals (the resistances) then
+            # leaves no transient, and the same mean of both keeps them consistent.
+            self._base_n += 1
+            self._base_acc += accel
+            self._base_moment += moment
+            if self._base_n < c.baseline_s * self._fs:
+                return self.mass
+            self._f_acc.reset(self._base_acc / self._base_n)
+            self._f_force.reset(self._base_moment / self._base_n)
+            self._noise.restart()
+            self._armed = True
+        da = self._f_acc.step(accel)
+        df = self._f_force.step(moment)
+        if (speed > c.min_speed and abs(self._ay_lp) < c.max_lateral_accel
+                and abs(self._yaw_lp) < c.max_yaw_rate and max_abs_slip < c.max_slip
+                and abs(da) > c.min_excitation):
+            self.enabled = True
             self._rls.update(df, da)
+            self._noise.step(da)
             self.updates += 1
-        # Settled = the estimate moved little over the last settle_s, after at least min_updates_s
-        # worth of updates in all (one acceleration event alone is not enough evidence).
-        self._history.append(self.mass)
-        window = int(round(c.settle_s * self._fs))
-        if len(self._history) > window:
-            del self._history[0]
-            if (self.converged and self.updates >= c.min_updates_s * self._fs
-                    and max(self._history) - min(self._history) < c.settle_fraction * self.mass):
-                self.frozen = True
+        else:
+            self._noise.step(0.0)
         return self.mass
+
+    # ---- persistence --------------------------------------------------------------------------
+    _STATE_KEYS = ("prior_kg", "theta", "p", "updates", "noise_quadratic")
+
+    def state(self) -> dict[str, float]:
+        """The learned state as plain floats (e.g. to survive a daemon restart)."""
+        return {"prior_kg": self._prior, "theta": self._rls.theta, "p": self._rls.P,
+                "updates": float(self.updates), "noise_quadratic": self._noise.quadratic}
+
+    def restore(self, state: dict[str, float]) -> None:
+        """Continue from ``state()``'s output; the band-pass restarts at the next straight phase."""
+        try:
+            vals = {k: float(state[k]) for k in self._STATE_KEYS}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise VehcanError(f"mass state needs numeric {', '.join(self._STATE_KEYS)}: {exc}") from None
+        c = self.config
+        if not (all(math.isfinite(v) for v in vals.values()) and vals["p"] > 0
+                and vals["updates"] >= 0 and vals["noise_quadratic"] >= 0
+                and self.nominal - c.max_less <= vals["prior_kg"] <= self.nominal + c.max_extra):
+            raise VehcanError(f"mass state out of range: {vals}")
+        self._new_journey(vals["prior_kg"])
+        self._rls.theta = vals["theta"]
+        self._rls.P = vals["p"]
+        self.updates = int(vals["updates"])
+        self._noise.quadratic = vals["noise_quadratic"]

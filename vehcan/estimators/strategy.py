@@ -66,7 +66,8 @@ class Strategy:
                                   force_bandwidth_hz=fx_cfg.natural_frequency_hz,
                                   force_damping=fx_cfg.damping_ratio, accel_var=s.accel_var,
                                   unloaded_radius=v.tyre_unloaded_radius,
-                                  tyre_vertical_stiffness=v.tyre_vertical_stiffness, gravity=G,
+                                  tyre_vertical_stiffness=v.tyre_vertical_stiffness,
+                                  drag_area=v.drag_area, air_density=AIR_DENSITY, gravity=G,
                                   config=cfg.tuning_for("mass", MassConfig))
         self.fz = VerticalForceEstimator(v)
         self.slip = SlipEstimator(wheel_radius=v.wheel_radius_dynamic, wheel_inertia=v.wheel_inertia,
@@ -149,14 +150,9 @@ class Strategy:
         az_road = -sp_ * ax_m + cp_ * z_tmp
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity)
-        moment_sum = 0.0
-        for mo, ok, c in zip(moment, fx_valid, cos_d):
-            moment_sum += (mo if ok else 0.0) * c
-        # Aerodynamic drag is the one resistance whose rise with speed the band-pass does not remove
-        # at the acceleration steps; take it out of the tyres' moment (at the mean loaded radius).
-        drag = 0.5 * AIR_DENSITY * v.drag_area * self._vx * abs(self._vx)
-        moment_sum -= drag * (r0 - m_hat * G / (4.0 * kz))    # m_hat: the mass has not moved yet
-        self.mass.step(ax=ax_road, moment_total=moment_sum, speed=self._vx, ay=ay_road,
+        self.mass.step(ax=ax_road, moments=[(mo if ok else 0.0) * c for mo, ok, c in
+                                            zip(moment, fx_valid, cos_d)],
+                       loads=fz_prev, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                        max_abs_slip=max(abs(x) for x in self._slip),
                        valid=imu_ok and angles_ok and steer_ok and all_fx_valid)

@@ -133,6 +133,9 @@ class Strategy:
         # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate
         m_hat = self.mass.mass
         self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
+        # pitch arm per newton of tyre force: the whole car's CG height, the payload at the sprung CG
+        self.pitch.gain = -(v.sprung_cg_height - 4.0 * v.unsprung_mass
+                            * (v.sprung_cg_height - v.wheel_radius_loaded) / m_hat)
         roll, roll_rate, roll_std = self.roll.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
         fx_sum = 0.0
         for f, c in zip(fx_used, cos_d):

@@ -54,3 +54,27 @@ def test_coloured_noise_quadratic_matches_monte_carlo():
     assert noise_sum.quadratic == pytest.approx(empirical, rel=0.1)
     # white-noise bookkeeping (rho0 * sum phi^2) is far off: the point of the class
     assert noise_sum.rho0 * float(phi @ phi) < 0.5 * empirical
+
+
+def test_restart_from_a_noisy_mean_adds_its_error():
+    """A filter restarted on the mean of N noisy samples: the mean's error shows in the output."""
+    from scipy import signal
+
+    filt = _band()
+    sos = np.vstack(filt.sos)
+    n_base, n, runs = 20, 500, 3000
+    rng = np.random.default_rng(4)
+    w = rng.normal(size=(runs, n_base + n))
+    zi = signal.sosfilt_zi(sos)[:, None, :] * w[:, :n_base].mean(axis=1)[None, :, None]
+    out, _ = signal.sosfilt(sos, w[:, n_base:], axis=1, zi=zi)
+    step = signal.sosfilt(sos, (np.arange(n) > 40).astype(float))
+    phi = np.where(np.abs(step) > 0.05, step, 0.0)
+    empirical = np.var(out @ phi)
+    with_reset = ColouredNoiseSum(filt)
+    with_reset.restart(n_base)
+    stationary_only = ColouredNoiseSum(filt)
+    for v in phi:
+        with_reset.step(float(v))
+        stationary_only.step(float(v))
+    assert with_reset.quadratic == pytest.approx(empirical, rel=0.1)
+    assert stationary_only.quadratic < 0.8 * empirical

@@ -43,10 +43,11 @@ as in the paper (and nominal - 300 kg below).
 
 Confidence. The band-passed accelerometer noise is coloured (correlated over ~1 / bandwidth), so
 the RLS covariance, which assumes white residuals, understates the error several times. The
-published 1-sigma is the exact noise-induced variance of the least-squares estimate for the
-actual regressor sequence and the band-pass's noise autocorrelation (computed recursively from
-the filter's state-space form), plus a floor for the per-event model error (pitch-observer and
-observer-lag transients, measured on the plant at 0.1-0.5 % per event).
+published 1-sigma is the noise-induced variance of the least-squares estimate for the actual
+regressor sequence, the band-pass's noise autocorrelation and each restart's noisy starting point
+(computed recursively from the filter's state-space form; within 10-20 % of the spread over
+noise seeds on the plant), combined with a model-error floor: the rms of the zero-noise error at
+the end of ten plant runs (payload 0-600 kg, mu 0.4-1) was 0.08 %.
 """
 from __future__ import annotations
 
@@ -93,7 +94,7 @@ class MassConfig:
                                      # first few samples of an event swing the RLS, and the swing
                                      # would feed back through the vertical loads and radii
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
-    model_error: float = 0.002      # 1, relative error per independent event not due to noise
+    model_error: float = 0.001      # 1, relative 1-sigma of the errors that are not noise (docstring)
 
     def __post_init__(self) -> None:
         if not (0.01 <= self.highpass_hz < self.lowpass_hz <= 10.0):
@@ -178,6 +179,8 @@ class MassEstimator:
         self._noise.clear()
         self._mass_key = math.nan
         self._mass_value = self._prior
+        self._std_key: tuple[float, float, float] | None = None
+        self._std_value = c.prior_std
 
     # ---- outputs ------------------------------------------------------------------------------
     @property
@@ -200,13 +203,18 @@ class MassEstimator:
         c = self.config
         if self.updates < c.release_updates_s * self._fs:
             return c.prior_std
-        k = self._rls.theta
-        denom = self._noise_var / self._rls.P              # r / P0 + sum(phi^2)
-        prior_w = self._noise_var / self._rls.p0
-        var_k = (k * k * self._accel_var * self._noise.quadratic + prior_w**2 * self._rls.p0) / denom**2
-        slope = self._r0 - 2.0 * self._c * self.mass       # dk/dm, m
-        noise_std = math.sqrt(max(var_k, 0.0)) / slope
-        return math.hypot(noise_std, c.model_error * self.mass)
+        quadratic = self._noise.quadratic
+        key = (self._rls.theta, self._rls.P, quadratic)
+        if key != self._std_key:               # read every step, changes only with an update
+            k = self._rls.theta
+            denom = self._noise_var / self._rls.P              # r / P0 + sum(phi^2)
+            prior_w = self._noise_var / self._rls.p0
+            var_k = (k * k * self._accel_var * quadratic + prior_w**2 * self._rls.p0) / denom**2
+            slope = self._r0 - 2.0 * self._c * self.mass       # dk/dm, m
+            noise_std = math.sqrt(max(var_k, 0.0)) / slope
+            self._std_value = math.hypot(noise_std, c.model_error * self.mass)
+            self._std_key = key
+        return self._std_value
 
     @property
     def converged(self) -> bool:
@@ -285,7 +293,7 @@ class MassEstimator:
                 return self.mass
             self._f_acc.reset(self._base_acc / self._base_n)
             self._f_force.reset(self._base_moment / self._base_n)
-            self._noise.restart()
+            self._noise.restart(self._base_n)
             self._armed = True
         da = self._f_acc.step(accel)
         df = self._f_force.step(moment)
@@ -323,4 +331,4 @@ class MassEstimator:
         self._rls.theta = vals["theta"]
         self._rls.P = vals["p"]
         self.updates = int(vals["updates"])
-        self._noise.quadratic = vals["noise_quadratic"]
+        self._noise.restore(vals["noise_quadratic"])

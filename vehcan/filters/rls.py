@@ -70,38 +70,89 @@ def state_space(filt) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
 class ColouredNoiseSum:
     """Variance of sum_i phi_i n_i, where n is unit-variance white noise passed through ``filt``
     and phi the sequence given to ``step`` (0 for samples that do not enter the sum):
-    ``quadratic`` = sum_ij phi_i phi_j rho(i - j), rho the filtered noise's autocorrelation.
+    ``quadratic`` = sum_ij phi_i phi_j E[n_i n_j].
 
-    With the filter in state-space form (A, B, C, D) and P its stationary state covariance
-    (P = A P A' + B B'), rho(0) = C P C' + D^2 and rho(l) = C A^(l-1) u for l >= 1, u = A P C' + B D,
-    so the cross term sum_{i<n} phi_i rho(n - i) = C s_n with s_n = A s_(n-1) + u phi_(n-1): exact,
-    O(n^2) per sample in the filter order n, no history kept.
+    Stationary noise (the filter has run for ever): with the filter in state-space form
+    (A, B, C, D) and P its stationary state covariance (P = A P A' + B B'), E[n_i n_j] = rho(i - j),
+    rho(0) = C P C' + D^2 and rho(l) = C A^(l-1) u for l >= 1, u = A P C' + B D, so the cross term
+    sum_{i<n} phi_i rho(n - i) = C s_n with s_n = A s_(n-1) + u phi_(n-1): exact, O(n^2) per
+    sample in the filter order n, no history kept.
+
+    After ``restart(N)`` (the filter was reset on the steady state of the mean of N noisy samples)
+    the noise before the restart is gone from the state, i.e. C A^i P A^j' C' leaves E[n_i n_j],
+    and the mean's error e (variance 1 / N) enters as e C A^i z_1 (z_1: the steady state of a
+    unit input). With v = sum_i phi_i C A^i that is -v P v' + (v z_1)^2 / N for the segment.
     """
 
     def __init__(self, filt) -> None:
         a, b, c, d = state_space(filt)
         n = len(b)
         cov = np.linalg.solve(np.eye(n * n) - np.kron(a, a), np.outer(b, b).ravel()).reshape(n, n)
-        cov = 0.5 * (cov + cov.T)
+        self._cov = (0.5 * (cov + cov.T)).tolist()
         self.rho0 = float(c @ cov @ c + d * d)
         self._u = (a @ cov @ c + b * d).tolist()
         self._a = a.tolist()
+        self._at = a.T.tolist()
         self._c = c.tolist()
-        self.quadratic = 0.0
-        self._s = [0.0] * n
+        probe = copy.deepcopy(filt)
+        probe.reset(1.0)
+        self._z1 = [v for row in probe.z for v in row]
+        self.clear()
+
+    @property
+    def quadratic(self) -> float:
+        if self._cached is None:
+            self._cached = self._stationary + self._closed + self._segment()
+        return self._cached
+
+    def _segment(self) -> float:
+        """The open segment's restart terms."""
+        if not self._fresh:
+            return 0.0
+        v = self._v
+        vpv = sum(vi * sum(pij * vj for pij, vj in zip(row, v)) for vi, row in zip(v, self._cov))
+        mean_err = sum(vi * zi for vi, zi in zip(v, self._z1)) ** 2 / self._baseline_n \
+            if self._baseline_n else 0.0
+        return mean_err - vpv
 
     def clear(self) -> None:
-        """Forget everything (a new estimation)."""
-        self.quadratic = 0.0
-        self.restart()
+        """Forget everything (a new estimation; the noise counts as stationary until a restart)."""
+        self._stationary = 0.0
+        self._closed = 0.0
+        self._fresh = False
+        self._baseline_n = 0
+        self._s = [0.0] * len(self._c)
+        self._v = [0.0] * len(self._c)
+        self._ca = list(self._c)
+        self._cached: float | None = None
 
-    def restart(self) -> None:
-        """The filter was restarted: later noise is uncorrelated with earlier noise."""
+    def restore(self, quadratic: float) -> None:
+        """Start from a saved ``quadratic`` (the filter itself restarts before it is used)."""
+        self.clear()
+        self._stationary = float(quadratic)
+        self._cached = None
+
+    def restart(self, baseline_samples: int = 0) -> None:
+        """The filter was restarted from the steady state of the mean of ``baseline_samples``
+        noisy samples (0: of a noise-free value)."""
+        self._closed += self._segment()
+        self._fresh = True
+        self._baseline_n = int(baseline_samples)
         self._s = [0.0] * len(self._s)
+        self._v = [0.0] * len(self._v)
+        self._ca = list(self._c)
+        self._cached = None
 
     def step(self, phi: float) -> None:
+        if phi:
+            self._cached = None
         s = self._s
         cross = sum(ci * si for ci, si in zip(self._c, s))
-        self.quadratic += phi * (self.rho0 * phi + 2.0 * cross)
+        self._stationary += phi * (self.rho0 * phi + 2.0 * cross)
         self._s = [sum(aij * sj for aij, sj in zip(row, s)) + ui * phi
                    for row, ui in zip(self._a, self._u)]
+        if self._fresh:
+            ca = self._ca                       # C A^i, i samples after the restart
+            if phi:
+                self._v = [vi + phi * ci for vi, ci in zip(self._v, ca)]
+            self._ca = [sum(ci * aij for ci, aij in zip(ca, col)) for col in self._at]

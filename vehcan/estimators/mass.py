@@ -45,9 +45,9 @@ Confidence. The band-passed accelerometer noise is coloured (correlated over ~1 
 the RLS covariance, which assumes white residuals, understates the error several times. The
 published 1-sigma is the noise-induced variance of the least-squares estimate for the actual
 regressor sequence, the band-pass's noise autocorrelation and each restart's noisy starting point
-(computed recursively from the filter's state-space form; within 10-20 % of the spread over
-noise seeds on the plant), combined with a model-error floor: the rms of the zero-noise error at
-the end of ten plant runs (payload 0-600 kg, mu 0.4-1) was 0.08 %.
+(computed recursively from the filter's state-space form; on the paper's three manoeuvres it came
+out 9-17 % below the spread over 20 noise seeds), combined with a model-error floor: the rms of the
+zero-noise error at the end of ten plant runs (payload 0-600 kg, mu 0.4-1) was 0.08 %.
 """
 from __future__ import annotations
 

@@ -27,24 +27,41 @@ ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = Strategy().vehicle.mass_nominal
 
 
-def _state(mass=1802.0, std=4.0, frozen=True, saved=None) -> MassState:
-    return MassState(mass_kg=mass, std_kg=std, frozen=frozen, mass_nominal_kg=NOMINAL,
-                     saved_unix_s=time.time() if saved is None else saved)
+@pytest.fixture(scope="module")
+def learned(run_manoeuvre):
+    """A strategy's learned state after 8 s of the dry slalom (the mass has converged)."""
+    from tests.estimators.test_degradation import _samples
+
+    strategy = Strategy()
+    for k, sample in enumerate(_samples(run_manoeuvre("slalom-dry", 0))):
+        strategy.step(sample, 0.01)
+        if k == 800:
+            break
+    state = strategy.learned_state()
+    assert state["converged"]
+    return state
 
 
-def test_save_load_round_trip_leaves_no_temp_files(tmp_path):
+def _state(learned, saved=None, **changes) -> MassState:
+    values = dict(mass_kg=learned["mass"], std_kg=learned["std"], estimator=learned["estimator"],
+                  mass_nominal_kg=NOMINAL, saved_unix_s=time.time() if saved is None else saved)
+    values.update(changes)
+    return MassState(**values)
+
+
+def test_save_load_round_trip_leaves_no_temp_files(tmp_path, learned):
     store = StateStore(tmp_path / "state")
     assert store.load() is None                         # missing: nominal, no error
-    assert store.save(_state(mass=1790.5))
-    assert store.load() == _state(mass=1790.5, saved=store.load().saved_unix_s)
-    assert store.save(_state(mass=1801.0)) and store.load().mass_kg == 1801.0
+    assert store.save(_state(learned, mass_kg=1790.5))
+    assert store.load() == _state(learned, mass_kg=1790.5, saved=store.load().saved_unix_s)
+    assert store.save(_state(learned, mass_kg=1801.0)) and store.load().mass_kg == 1801.0
     assert sorted(p.name for p in (tmp_path / "state").iterdir()) == [FILE_NAME]
 
 
 @pytest.mark.parametrize("content", ["", "{", "[]", '{"format": 99}', '{"format": 1, "mass_kg": 1}',
-                                     '{"format": 1, "mass_kg": "x", "std_kg": 1, "frozen": true, '
+                                     '{"format": 1, "mass_kg": "x", "std_kg": 1, "estimator": {}, '
                                      '"mass_nominal_kg": 1720, "saved_unix_s": 0}',
-                                     '{"format": 1, "mass_kg": 1800, "std_kg": 1, "frozen": 1, '
+                                     '{"format": 1, "mass_kg": 1800, "std_kg": 1, "estimator": [1], '
                                      '"mass_nominal_kg": 1720, "saved_unix_s": 0}'])
 def test_a_corrupt_file_is_ignored_with_a_warning(tmp_path, caplog, content):
     (tmp_path / FILE_NAME).write_text(content)
@@ -56,13 +73,26 @@ def test_a_corrupt_file_is_ignored_with_a_warning(tmp_path, caplog, content):
         assert "corrupt" in caplog.text
 
 
-def test_implausible_states_are_refused():
-    assert _state().plausible(NOMINAL, 700.0, 300.0) == ""
-    assert "nominal" in MassState(mass_kg=1800.0, std_kg=4.0, frozen=True, mass_nominal_kg=1500.0,
-                                  saved_unix_s=0.0).plausible(NOMINAL, 700.0, 300.0)
-    assert "range" in _state(mass=NOMINAL + 900).plausible(NOMINAL, 700.0, 300.0)
-    assert _state(mass=float("nan")).plausible(NOMINAL, 700.0, 300.0)
-    assert _state(std=-1.0).plausible(NOMINAL, 700.0, 300.0)
+def test_implausible_states_are_refused(learned):
+    assert _state(learned).plausible(NOMINAL, 700.0, 300.0) == ""
+    assert "nominal" in _state(learned, mass_nominal_kg=1500.0).plausible(NOMINAL, 700.0, 300.0)
+    assert "range" in _state(learned, mass_kg=NOMINAL + 900).plausible(NOMINAL, 700.0, 300.0)
+    assert _state(learned, mass_kg=float("nan")).plausible(NOMINAL, 700.0, 300.0)
+    assert _state(learned, std_kg=-1.0).plausible(NOMINAL, 700.0, 300.0)
+    bad = dict(learned["estimator"], theta=float("inf"))
+    assert "finite" in _state(learned, estimator=bad).plausible(NOMINAL, 700.0, 300.0)
+
+
+def test_a_state_the_estimator_rejects_falls_back_to_nominal(tmp_path, learned, caplog):
+    bad = dict(learned["estimator"], prior_kg=NOMINAL + 5000.0)      # finite, but out of range
+    StateStore(tmp_path).save(_state(learned, estimator=bad))
+    with caplog.at_level(logging.WARNING, logger="vehcan"):
+        service, bus = _service(tmp_path)
+    try:
+        assert "ignoring saved state" in caplog.text
+        assert service.strategy.learned_state()["mass"] == pytest.approx(NOMINAL)
+    finally:
+        bus.shutdown()
 
 
 def test_unwritable_state_directory_is_a_startup_error(tmp_path):
@@ -77,31 +107,32 @@ def _service(tmp_path, wall_clock=time.time) -> tuple[Service, can.BusABC]:
     return Service(bus, state_store=StateStore(tmp_path), wall_clock=wall_clock), bus
 
 
-def test_a_restart_within_the_journey_carries_the_settled_mass_on(tmp_path):
-    StateStore(tmp_path).save(_state(mass=1811.0, std=3.5, frozen=True))
+def test_a_restart_within_the_journey_carries_the_learned_mass_on(tmp_path, learned):
+    StateStore(tmp_path).save(_state(learned))
     service, bus = _service(tmp_path)
     try:
-        learned = service.strategy.learned_state()
-        assert learned["mass"] == pytest.approx(1811.0) and learned["frozen"]
-        assert learned["std"] == pytest.approx(3.5, rel=1e-6)
+        now = service.strategy.learned_state()
+        assert now["mass"] == pytest.approx(learned["mass"], abs=1e-9)
+        assert now["std"] == pytest.approx(learned["std"], rel=1e-9) and now["converged"]
+        assert now["estimator"] == pytest.approx(learned["estimator"])
     finally:
         bus.shutdown()
 
 
-def test_after_a_long_gap_the_saved_mass_is_only_the_prior(tmp_path):
-    StateStore(tmp_path).save(_state(mass=1811.0, frozen=True, saved=time.time() - 3600.0))
+def test_after_a_long_gap_the_saved_mass_is_only_the_prior(tmp_path, learned):
+    StateStore(tmp_path).save(_state(learned, saved=time.time() - 3600.0))
     service, bus = _service(tmp_path)
     try:
-        learned = service.strategy.learned_state()
-        assert learned["mass"] == pytest.approx(1811.0) and not learned["frozen"]
-        assert learned["std"] > 100.0                   # a fresh estimation starts from it
+        now = service.strategy.learned_state()
+        assert now["mass"] == pytest.approx(learned["mass"], abs=1e-6)
+        assert not now["converged"] and now["std"] > 100.0   # a fresh estimation starts from it
     finally:
         bus.shutdown()
 
 
-def test_the_service_saves_once_the_mass_settles(tmp_path, run_manoeuvre):
-    """A closed-loop dry slalom through the real tick: the file appears when the mass settles and
-    holds the estimate the strategy publishes."""
+def test_the_service_saves_once_the_mass_converges(tmp_path, run_manoeuvre):
+    """A closed-loop dry slalom through the real tick: the file appears when the mass converges
+    and holds the estimate the strategy publishes."""
     result = run_manoeuvre("slalom-dry", 0)
     codec = Codec()
     plant = can.Bus(interface="virtual", channel="state-save", receive_own_messages=False)
@@ -109,18 +140,20 @@ def test_the_service_saves_once_the_mass_settles(tmp_path, run_manoeuvre):
     try:
         clock = [100.0]
         service = Service(dut, codec=codec, clock=lambda: clock[0], state_store=StateStore(tmp_path))
-        settled_at = None
-        for k in range(800):
+        converged_at = None
+        for k in range(400):
             for frame_id, data in sample_frames(result, k, codec, truth=False):
                 plant.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
             clock[0] += 0.01
             service.tick()
-            if settled_at is None and service.strategy.mass.frozen:
-                settled_at = k
-        assert settled_at is not None, "the mass settles within 8 s of the slalom"
-        saved = StateStore(tmp_path).load()
-        assert saved is not None and saved.frozen
-        assert saved.mass_kg == pytest.approx(service.strategy.mass.mass, abs=0.01)
+            if converged_at is None and service.strategy.mass.converged:
+                converged_at = k
+                saved = StateStore(tmp_path).load()
+                assert saved is not None, "saved on convergence"
+                assert saved.mass_kg == pytest.approx(service.strategy.mass.mass, abs=1e-9)
+        assert converged_at is not None, "the mass converges within 4 s of the slalom"
+        assert service.save_state()
+        assert StateStore(tmp_path).load().mass_kg == pytest.approx(service.strategy.mass.mass)
     finally:
         plant.shutdown()
         dut.shutdown()
@@ -132,7 +165,8 @@ _WRITER = textwrap.dedent("""
     store = StateStore(sys.argv[1])
     print("ready", flush=True)
     for k in itertools.count():
-        store.save(MassState(mass_kg=1500.0 + k % 1000, std_kg=1.0 + k % 7, frozen=bool(k % 2),
+        store.save(MassState(mass_kg=1500.0 + k % 1000, std_kg=1.0 + k % 7,
+                             estimator={"prior_kg": 1720.0, "theta": float(k)},
                              mass_nominal_kg=1720.0, saved_unix_s=time.time()))
 """)
 

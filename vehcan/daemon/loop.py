@@ -8,7 +8,7 @@ inputs silent for more than 10 periods the estimates go out with every validity 
 A tick drains at most ``MAX_FRAMES_PER_TICK`` frames, so a flood of junk cannot hold the loop; the
 rest waits in the receive buffer. When the bus refuses frames (ENOBUFS, bus-off) the tick's
 remaining frames are dropped and sending pauses for 1, 2, 4 ... up to 64 ticks before the next try.
-The learned mass is saved to the state directory (see `state`) when it settles, every
+The learned mass is saved to the state directory (see `state`) when it converges, every
 ``SAVE_INTERVAL_S`` while it changes, and at shutdown; it is restored at start.
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ from ..can.codec import Codec
 from ..can.ingest import INPUTS, Ingest
 from ..can.publish import OUTPUTS, Publisher
 from ..estimators.strategy import Strategy
+from ..errors import VehcanError
 from ..estimators.types import Estimates
 from .notify import Notifier
 from .state import MassState, StateStore
@@ -136,12 +137,15 @@ class Service:
             return
         age = self.wall_clock() - saved.saved_unix_s
         new_journey = not 0.0 <= age <= mc.restart_standstill_s
-        self.strategy.restore_learned({"mass": saved.mass_kg, "std": saved.std_kg,
-                                       "frozen": saved.frozen}, new_journey=new_journey)
+        try:
+            self.strategy.restore_learned(saved.estimator, new_journey=new_journey)
+        except VehcanError as exc:
+            # (restore checks everything before it changes anything: the estimator is untouched)
+            log.warning("ignoring saved state %s (%s): starting from the nominal mass", self.store.path, exc)
+            return
         self._saved = self.strategy.learned_state()
-        log.info("restored mass %.0f kg (1-sigma %.0f kg%s) saved %.0f s ago%s", saved.mass_kg,
-                 saved.std_kg, ", settled" if saved.frozen else "", age,
-                 ": a new journey, re-estimating from it" if new_journey else "")
+        log.info("restored mass %.0f kg (1-sigma %.0f kg) saved %.0f s ago%s", saved.mass_kg,
+                 saved.std_kg, age, ": a new journey, re-estimating from it" if new_journey else "")
 
     def save_state(self) -> bool:
         """Persist the learned mass now (no-op without a state store)."""
@@ -149,7 +153,7 @@ class Service:
             return False
         learned = self.strategy.learned_state()
         state = MassState(mass_kg=float(learned["mass"]), std_kg=float(learned["std"]),
-                          frozen=bool(learned["frozen"]),
+                          estimator=learned["estimator"],
                           mass_nominal_kg=float(self.strategy.vehicle.mass_nominal),
                           saved_unix_s=float(self.wall_clock()))
         self._last_save = self.clock()
@@ -161,17 +165,18 @@ class Service:
     def _maybe_save(self, now: float) -> None:
         if self.store is None:
             return
-        learned = self.strategy.learned_state()
+        mass = self.strategy.mass
+        m, std, converged = mass.mass, mass.std, mass.converged
         last = self._saved
         if last is None:
-            changed = learned["frozen"] or learned["std"] < self.strategy.mass.config.prior_std
+            changed = converged or std < mass.config.prior_std
         else:
-            changed = (learned["frozen"] != last["frozen"] or abs(learned["mass"] - last["mass"]) > 0.5
-                       or abs(learned["std"] - last["std"]) > 0.1 * last["std"])
+            changed = (converged != last["converged"] or abs(m - last["mass"]) > 0.5
+                       or abs(std - last["std"]) > 0.1 * last["std"])
         if not changed:
             return
-        settled_now = learned["frozen"] and not (last or {}).get("frozen", False)
-        if settled_now or now - self._last_save >= SAVE_INTERVAL_S:
+        converged_now = converged and not (last or {}).get("converged", False)
+        if converged_now or now - self._last_save >= SAVE_INTERVAL_S:
             self.save_state()
 
     def healthy(self, now: float) -> bool:

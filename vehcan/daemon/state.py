@@ -29,9 +29,9 @@ FILE_NAME = "mass.json"
 class MassState:
     """The learned mass and its confidence, as persisted."""
 
-    mass_kg: float             # kg, the estimate
-    std_kg: float              # kg, its 1-sigma (inflated for coloured residuals)
-    frozen: bool               # the estimate had settled for the journey
+    mass_kg: float             # kg, the estimate (for people and the plausibility check)
+    std_kg: float              # kg, its 1-sigma
+    estimator: dict            # MassEstimator.state(): what it needs to carry on (plain floats)
     mass_nominal_kg: float     # kg, the config's nominal mass it was learned against
     saved_unix_s: float        # s since the epoch, wall clock at save time
 
@@ -47,6 +47,10 @@ class MassState:
             return f"mass {self.mass_kg:.0f} kg outside the estimator's range"
         if not 0.0 < self.std_kg < 1e4:
             return f"std {self.std_kg!r} kg implausible"
+        if not (isinstance(self.estimator, dict) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in self.estimator.values())):
+            return "estimator state is not a table of finite numbers"
         return ""
 
 
@@ -74,8 +78,6 @@ class StateStore:
             if not isinstance(data, dict) or data.get("format") != FORMAT:
                 raise ValueError(f"not a format-{FORMAT} vehcan state file")
             state = MassState(**{k: data[k] for k in MassState.__dataclass_fields__})
-            if not isinstance(state.frozen, bool):
-                raise ValueError("'frozen' is not a boolean")
         except (ValueError, KeyError, TypeError) as exc:
             log.warning("ignoring corrupt state file %s (%s): starting from the nominal mass",
                         self.path, exc)

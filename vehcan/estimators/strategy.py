@@ -66,7 +66,8 @@ class Strategy:
                                   force_bandwidth_hz=fx_cfg.natural_frequency_hz,
                                   force_damping=fx_cfg.damping_ratio, accel_var=s.accel_var,
                                   unloaded_radius=v.tyre_unloaded_radius,
-                                  tyre_vertical_stiffness=v.tyre_vertical_stiffness, gravity=G,
+                                  tyre_vertical_stiffness=v.tyre_vertical_stiffness,
+                                  drag_area=v.drag_area, air_density=AIR_DENSITY, gravity=G,
                                   config=cfg.tuning_for("mass", MassConfig))
         self.fz = VerticalForceEstimator(v)
         self.slip = SlipEstimator(wheel_radius=v.wheel_radius_dynamic, wheel_inertia=v.wheel_inertia,
@@ -140,6 +141,9 @@ class Strategy:
         # whose driving input returns after a gap restarts from its quasi-static angle.
         m_hat = self.mass.mass
         self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
+        # pitch arm per newton of tyre force: the whole car's CG height, the payload at the sprung CG
+        self.pitch.gain = -(v.sprung_cg_height - 4.0 * v.unsprung_mass
+                            * (v.sprung_cg_height - v.wheel_radius_loaded) / m_hat)
         if imu_ok and not self._roll_driven:
             self.roll.restart(ay_m, p_rate if gyro_ok else math.nan)
         self._roll_driven = imu_ok
@@ -167,14 +171,9 @@ class Strategy:
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
         # Any input missing: the estimate is held (and stays valid: it is learned, not measured).
-        moment_sum = 0.0
-        for mo, ok, c in zip(moment, fx_valid, cos_d):
-            moment_sum += (mo if ok else 0.0) * c
-        # Aerodynamic drag is the one resistance whose rise with speed the band-pass does not remove
-        # at the acceleration steps; take it out of the tyres' moment (at the mean loaded radius).
-        drag = 0.5 * AIR_DENSITY * v.drag_area * self._vx * abs(self._vx)
-        moment_sum -= drag * (r0 - m_hat * G / (4.0 * kz))    # m_hat: the mass has not moved yet
-        self.mass.step(ax=ax_road, moment_total=moment_sum, speed=self._vx, ay=ay_road,
+        self.mass.step(ax=ax_road, moments=[(mo if ok else 0.0) * c for mo, ok, c in
+                                            zip(moment, fx_valid, cos_d)],
+                       loads=fz_prev, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                        max_abs_slip=max(abs(x) for x in self._slip),
                        valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
@@ -232,11 +231,14 @@ class Strategy:
 
     # -- persistence (the daemon saves and restores this) -----------------------------------------
     def learned_state(self) -> dict:
-        """What this strategy has learned that outlives a restart: the mass (see MassEstimator)."""
-        return self.mass.state()
+        """What this strategy has learned that outlives a restart: the mass estimate, kg, its
+        1-sigma, kg, whether it counts as converged, and the estimator's own state to restore."""
+        return {"mass": self.mass.mass, "std": self.mass.std, "converged": self.mass.converged,
+                "estimator": self.mass.state()}
 
-    def restore_learned(self, state: dict, *, new_journey: bool) -> None:
-        self.mass.restore(state, new_journey=new_journey)
+    def restore_learned(self, estimator: dict, *, new_journey: bool) -> None:
+        """Continue from ``learned_state()['estimator']``; raises VehcanError if it is unusable."""
+        self.mass.restore(estimator, new_journey=new_journey)
 
 
 class _Warmup:

@@ -13,6 +13,13 @@ from vehcan.daemon.loop import Service
 CODEC = Codec()
 
 
+@pytest.fixture
+def refusing():
+    bus = RefusingBus()
+    yield bus
+    bus.shutdown()
+
+
 class RefusingBus(can.BusABC):
     """A bus whose sends fail while ``refuse`` is set (ENOBUFS / bus-off)."""
 
@@ -33,8 +40,8 @@ class RefusingBus(can.BusABC):
         return (self.inbox.pop(0) if self.inbox else None), False
 
 
-def test_send_failures_back_off_exponentially_and_recover():
-    bus = RefusingBus()
+def test_send_failures_back_off_exponentially_and_recover(refusing):
+    bus = refusing
     clock = [0.0]
     service = Service(bus, clock=lambda: clock[0])
     attempts_at = []
@@ -59,8 +66,8 @@ def test_send_failures_back_off_exponentially_and_recover():
     assert len(bus.sent) == n + 7, "and every frame of a tick goes out again"
 
 
-def test_a_flood_is_drained_in_bounded_chunks():
-    bus = RefusingBus()
+def test_a_flood_is_drained_in_bounded_chunks(refusing):
+    bus = refusing
     bus.refuse = False
     bus.inbox = [can.Message(arbitration_id=0x5A5, data=bytes(8), is_extended_id=False)
                  for _ in range(loop.MAX_FRAMES_PER_TICK + 500)]
@@ -80,9 +87,9 @@ def _last_frame(service, name):
     return dict(frames)[CODEC.by_name[name].frame_id]
 
 
-def test_internal_errors_are_contained_and_counted(run_manoeuvre):
+def test_internal_errors_are_contained_and_counted(refusing, run_manoeuvre):
     result = run_manoeuvre("dlc-dry", 0)
-    bus = RefusingBus()
+    bus = refusing
     bus.refuse = False
     clock = [0.0]
     service = Service(bus, clock=lambda: clock[0])
@@ -101,9 +108,9 @@ def test_internal_errors_are_contained_and_counted(run_manoeuvre):
 
 
 @pytest.mark.parametrize("silent_ticks, valid", [(5, True), (12, False)])
-def test_bus_silence_invalidates_every_output(run_manoeuvre, silent_ticks, valid):
+def test_bus_silence_invalidates_every_output(refusing, run_manoeuvre, silent_ticks, valid):
     result = run_manoeuvre("dlc-dry", 0)
-    bus = RefusingBus()
+    bus = refusing
     bus.refuse = False
     clock = [0.0]
     service = Service(bus, clock=lambda: clock[0])

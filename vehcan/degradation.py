@@ -99,6 +99,35 @@ def _short(names: tuple[str, ...]) -> list[str]:
             for k, wheels in groups.items()]
 
 
+_FIELDS = {"Fx": "fx", "Fy": "fy", "Fz": "fz", "Slip": "slip"}
+_SCALARS = {"Roll_Valid": "roll", "Pitch_Valid": "pitch", "Vx_Valid": "vx",
+            "VxBaseline_Valid": "vx_baseline", "Mass_Valid": "mass"}
+
+
+def mask(e, lost: list[str]):
+    """A copy of the `Estimates` ``e`` with every output that depends on one of the ``lost``
+    input messages flagged invalid (and its value NaN), per `TABLE`."""
+    import dataclasses
+
+    import numpy as np
+
+    names = set()
+    for message in lost:
+        names.update(TABLE[message].invalid)
+    changes: dict = {}
+    for kind, field in _FIELDS.items():
+        drop = np.array([f"{kind}_{w}_Valid" in names for w in WHEELS])
+        if drop.any():
+            valid = getattr(e, f"{field}_valid") & ~drop
+            changes[f"{field}_valid"] = valid
+            changes[field] = np.where(valid, getattr(e, field), np.nan)
+    for bit, field in _SCALARS.items():
+        if bit in names:
+            changes[f"{field}_valid"] = False
+            changes[field] = float("nan")
+    return dataclasses.replace(e, **changes)
+
+
 def flags_of(e) -> dict[str, bool]:
     """The published validity bits of one `Estimates`, by their DBC names."""
     out = {}

@@ -152,3 +152,18 @@ def test_replay_of_a_recorded_log_matches_the_offline_run(dlc, tmp_path):
     vx = np.array([float(r["Vx"]) for r in rows])
     assert nrms_percent(c["u"], vx) < nrms_percent(c["u"], offline.vx) + 0.1
     assert abs(float(rows[-1]["mass"]) - offline.mass[-1]) < 0.01 * offline.mass[-1]
+
+
+@pytest.mark.parametrize("gap", [3, 8, 15, 16, 17, 30, 45])
+def test_sample_numbering_survives_a_silent_gap(dlc, gap):
+    """The 4-bit counter alone cannot tell a gap of 30 periods from one of 14; the bus
+    timestamps can. Receive time (t_s) is the stalled receiver's: all frames in one tick."""
+    ingest = Ingest(CODEC)
+    out = []
+    ks = [k for k in range(gap + 40) if not 20 <= k < 20 + gap]
+    for k in ks:
+        for frame_id, data in sample_frames(dlc, k, CODEC, truth=False):
+            out += ingest.feed(frame_id, data, 100.0 + 0.05 * (k // 5), stamp_s=1e9 + 0.01 * k + 3e-4)
+    assert [round(s.t, 2) for s in out] == [round(0.01 * k, 2) for k in ks]
+    # after the gap every message needs two frames in sequence before it is trusted again
+    assert [k for k, s in zip(ks, out) if not s.accel_valid] == [20 + gap, 21 + gap]

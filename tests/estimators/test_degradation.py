@@ -112,3 +112,35 @@ def test_the_readme_shows_the_table_as_it_is():
 
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     assert markdown() in readme, "README's degradation table is stale: paste vehcan.degradation.markdown()"
+
+
+def test_a_silent_gap_restarts_every_module_cleanly(dlc, nominal):
+    """No sample at all for 0.3 s (a silent bus), then the data comes back with dt = 0.31 s:
+    nothing published as valid is off, and everything is valid and accurate again soon."""
+    strategy = Strategy()
+    c = dlc.columns
+    run = {}
+    last_t = None
+    for k, s in enumerate(_samples(dlc)):
+        if LOST[0] <= k < LOST[0] + 30:
+            continue
+        run[k] = strategy.step(s, 0.01 if last_t is None else s.t - last_t)
+        last_t = s.t
+    after = [k for k in sorted(run) if k >= LOST[0] + 30]
+    nominal_err = {label: max(np.max(np.abs(getattr(nominal[k], name) - np.array(
+        [c[f"{label}_{w}"][k] for w in WHEELS]))) for k in after) for name, label in (("fx", "Fx"), ("fz", "Fz"))}
+    for k in after:
+        e = run[k]
+        if e.vx_valid:
+            assert abs(e.vx - c["u"][k]) < 0.25, (k, e.vx, c["u"][k])
+        if e.vx_baseline_valid:
+            assert abs(e.vx_baseline - c["u"][k]) < 0.4, k
+        for name, label in (("fx", "Fx"), ("fz", "Fz")):
+            true = np.array([c[f"{label}_{w}"][k] for w in WHEELS])
+            valid = getattr(e, f"{name}_valid")
+            err = np.abs(getattr(e, name)[valid] - true[valid])
+            assert np.all(err < 1.5 * nominal_err[label] + 50.0), (k, label, err, nominal_err[label])
+        assert abs(e.mass - nominal[k].mass) < 0.002 * nominal[k].mass
+    back = next(k for k in after if all(flags_of(run[k]).values()))
+    assert back - after[0] <= 50
+    assert all(all(flags_of(run[k]).values()) for k in after if back <= k < back + 200)

@@ -67,13 +67,6 @@ def test_every_fault_is_on_the_bus_and_detected_and_the_daemon_survives(hil_run)
     assert "nrms_note" in row and row["nrms_percent"]["Vx"] < 100.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "daemon side (vehcan), seen on main 6cdcc3f and 09ac1fe: after a rejected frame (crc/stuck/"
-    "dlc/range) In_<msg>_Ok goes 0 at once but the next tick(s) may still publish the previous "
-    "sample's estimates with their validity bits set (depends on the tick phase); and after "
-    "silence@12.5 Vx restarts from the speed held at 12.5 s (+1.3 m/s), slip follows (about -0.1, "
-    "truth -0.02), both published valid, until slip goes invalid at 14.03 s for good, so junk@14 "
-    "never recovers. Remove this mark when the daemon passes."))
 def test_outputs_are_flagged_and_recover_within_1_s(hil_run):
     doc, _ = hil_run
     problems = [_describe(f) for f in doc["faults"]

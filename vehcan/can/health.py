@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-TIMEOUT_PERIODS = 10        # a message not seen for 10 periods has timed out
+TIMEOUT_PERIODS = 9         # a message not seen for 9 periods has timed out (detected by the
+                            # next tick: within ~100 ms of its first missing frame)
 GOOD_FRAMES_TO_RECOVER = 2  # after a counter error, this many in-sequence frames clear it
 
 
@@ -26,6 +27,7 @@ class MessageHealth:
     missed: int = 0
     frames: int = 0
     _good_run: int = field(default=GOOD_FRAMES_TO_RECOVER)
+    _last_stamp: float = 0.0
 
     def reject(self, reason: str) -> None:
         """A frame dropped for ``reason`` ('crc', 'dlc' or 'range'): unhealthy until it recovers."""
@@ -42,11 +44,20 @@ class MessageHealth:
         self.missed += 1
         self._good_run = 0
 
-    def accept(self, counter: int, t_s: float) -> bool:
-        """A frame that passed DLC and CRC. Returns False for a repeated frame (not to be used)."""
+    def accept(self, counter: int, t_s: float, stamp_s: float | None = None) -> bool:
+        """A frame that passed DLC and CRC. Returns False for a repeated frame (not to be used).
+        ``stamp_s``, the frame's bus timestamp, tells a counter that wrapped over a long gap (16
+        frames lost: a skip) from a repeat (the same value again one period later)."""
         self.frames += 1
+        stamp = t_s if stamp_s is None else stamp_s
+        last_stamp, self._last_stamp = self._last_stamp, stamp
         if self.last_counter is not None:
             step = (counter - self.last_counter) & 0x0F
+            # the step the timestamps say it is, among step, step + 16, ... (whole wraps lost);
+            # time since the last frame received at all, so that a stuck counter stays a repeat
+            elapsed = (stamp - last_stamp) / self.period_s
+            if elapsed == elapsed and elapsed > step + 8:      # (not NaN)
+                step += 16 * round((elapsed - step) / 16.0)
             if step == 0:                       # repeated: stale data, do not use, no timeout reset
                 self.counter_errors += 1
                 self._good_run = 0

@@ -53,26 +53,42 @@ class Ingest:
         self._ids = {self.codec.by_name[name].frame_id: name for name in INPUTS}
         self._pending: dict[int, _Pending] = {}
         self._last_counter: int | None = None
+        self._last_stamp = 0.0
         self._index = -1
         self.stats = IngestStats()
         self.last_junk_s = -math.inf   # when the last unknown-ID or error frame arrived
         self._released = -1            # index of the newest sample released
 
-    def _index_of(self, counter: int) -> int:
-        """Sample index for a counter value: the nearest index congruent to it mod 16."""
+    def _index_of(self, counter: int, stamp_s: float) -> int:
+        """Sample index for a counter value. The counter gives the step mod 16; the frame's bus
+        timestamp says which of ..., step - 16, step, step + 16, ... it is: the one nearest to the
+        time elapsed since the newest sample began, in periods. So a gap of any length (a silent
+        bus) keeps the numbering, and an older sample's frame arriving late (elapsed ~ 0, step
+        ~ 15) is placed before the newest. With no usable timestamps (elapsed 0) this is the
+        nearest index congruent to the counter."""
         if self._last_counter is None:
             self._last_counter = counter
+            self._last_stamp = stamp_s
             self._index = 0
             return 0
         step = (counter - self._last_counter) & 0x0F
-        if step >= 8:             # an older sample's frame arriving late
-            return self._index - (16 - step)
+        elapsed = (stamp_s - self._last_stamp) / PERIOD_S
+        if not math.isfinite(elapsed):
+            elapsed = 0.0
+        delta = step + 16 * round((elapsed - step) / 16.0)
+        if delta <= 0:
+            return self._index + delta      # this sample or an older one
         self._last_counter = counter
-        self._index += step
+        self._last_stamp = stamp_s
+        self._index += delta
         return self._index
 
-    def feed(self, frame_id: int, data: bytes, t_s: float, *, is_error: bool = False) -> list[SensorSample]:
-        """One received frame; returns the samples completed by it (oldest first)."""
+    def feed(self, frame_id: int, data: bytes, t_s: float, *, is_error: bool = False,
+             stamp_s: float | None = None) -> list[SensorSample]:
+        """One received frame; returns the samples completed by it (oldest first). ``t_s``: the
+        receiver's monotonic time (health timeouts); ``stamp_s``: the frame's bus timestamp (any
+        clock; driver or kernel receive time, which a stalled receiver does not distort), used
+        only to number samples across gaps. Defaults to ``t_s``."""
         self.stats.frames += 1
         if is_error:
             self.stats.error_frames += 1
@@ -91,7 +107,8 @@ class Ingest:
             self.stats.rejected += 1
             return []
         counter = self.codec.counter(data)
-        if not health.accept(counter, t_s):
+        stamp = t_s if stamp_s is None else stamp_s
+        if not health.accept(counter, t_s, stamp):
             self.stats.repeated += 1
             return []
         values = self.codec.decode(spec, data)
@@ -100,7 +117,7 @@ class Ingest:
             self.stats.rejected += 1
             self.stats.implausible += 1
             return []
-        index = self._index_of(counter)
+        index = self._index_of(counter, stamp)
         if index <= self._released:
             self.stats.late += 1           # its sample has gone out already (flagged incomplete)
             return []

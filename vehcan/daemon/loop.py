@@ -20,9 +20,11 @@ from dataclasses import dataclass
 
 from ..can.bus import SendError, send_frame
 from ..can.codec import Codec
+from ..can.health import TIMEOUT_PERIODS
 from ..can.ingest import INPUTS, Ingest
 from ..can.publish import OUTPUTS, Publisher
 from ..estimators.strategy import Strategy
+from ..degradation import mask
 from ..errors import VehcanError
 from ..estimators.types import Estimates
 from .notify import Notifier
@@ -208,7 +210,7 @@ class Service:
                 continue                                   # our own transmission echoed back
             try:
                 released = self.ingest.feed(msg.arbitration_id, bytes(msg.data), now,
-                                            is_error=msg.is_error_frame)
+                                            is_error=msg.is_error_frame, stamp_s=msg.timestamp)
                 for sample in released:
                     dt = 0.01 if self._last_t is None else sample.t - self._last_t
                     self._last_t = sample.t
@@ -223,10 +225,15 @@ class Service:
                           msg.arbitration_id, level=logging.ERROR)
                 log.debug("internal error", exc_info=True)
         estimates = self.latest
-        if now - self._last_sample_clock > 10 * 0.01:
+        inputs_ok = self.ingest.inputs_ok(now)
+        if now - self._last_sample_clock > TIMEOUT_PERIODS * 0.01:
             estimates = Estimates()                         # silence: publish nothing as valid
-            self._log("silence", "no complete sensor sample for more than 100 ms")
-        frames = self.publisher.frames(estimates, self._status(now, estimates))
+            self._log("silence", "no complete sensor sample for %d periods", TIMEOUT_PERIODS)
+        elif not all(inputs_ok.values()):
+            # An input in trouble is known before the sample that lacks it is released: what
+            # depends on it goes out flagged from this tick on (the degradation table).
+            estimates = mask(estimates, [name for name, ok in inputs_ok.items() if not ok])
+        frames = self.publisher.frames(estimates, self._status(now, estimates, inputs_ok))
         sent = 0
         if self._backoff_ticks > 0:
             self._backoff_ticks -= 1
@@ -244,14 +251,14 @@ class Service:
         self.ticks += 1
         return TickResult(samples=samples, frames_in=n_in, frames_out=sent)
 
-    def _status(self, now: float, e: Estimates) -> dict[str, float]:
+    def _status(self, now: float, e: Estimates, inputs_ok: dict[str, bool] | None = None) -> dict[str, float]:
         status = {"SampleCounter": float(self.latest_counter),
                   "SampleSeq": float(self.latest_seq & 0xFF),
                   "LateTicks": float(self.rate.late_ticks % 256),
                   "MaxLagMs": float(min(255, round(self.rate.max_lag_s * 1000))),
                   "DroppedFrames": float((self.ingest.stats.rejected + self.ingest.stats.repeated) % 256),
                   "RxJunk": 1.0 if self.ingest.junk_recent(now) else 0.0}
-        for name, ok in self.ingest.inputs_ok(now).items():
+        for name, ok in (inputs_ok if inputs_ok is not None else self.ingest.inputs_ok(now)).items():
             status[f"In_{name}_Ok"] = 1.0 if ok else 0.0
         for module, attr in _MODULES:
             flag = getattr(e, attr)

@@ -33,6 +33,13 @@ TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": Angl
                    "mass": MassConfig, "slip": SlipConfig, "velocity": VelocityConfig,
                    "lateral_force": LateralForceConfig}
 AIR_DENSITY = 1.2   # kg/m^3, ISO standard atmosphere near sea level
+PERIOD_S = 0.01     # s, the sample period
+GAP_S = 0.055       # s: a longer step means more than four samples never arrived (silent bus)
+_NOTHING = SensorSample(t=math.nan, torque=np.full(4, math.nan), omega=np.full(4, math.nan),
+                        steer_wheel_angle=math.nan, accel=np.full(3, math.nan),
+                        gyro=np.full(3, math.nan), torque_valid=np.zeros(4, bool),
+                        omega_valid=np.zeros(4, bool), steer_valid=False, accel_valid=False,
+                        gyro_valid=False)
 
 
 class Strategy:
@@ -91,11 +98,23 @@ class Strategy:
                              v.cg_to_front_axle]) * v.mass_nominal * G / (2 * v.wheelbase)
         self.steps = 0
         self._roll_driven = self._pitch_driven = True     # the observers start at their priors
-        self._warm_roll, self._warm_pitch, self._warm_fy = _Warmup(), _Warmup(), _Warmup()
+        # the body angles restart from quasi-static values and settle with the body's own
+        # dynamics (restart error decays with ~50 ms time constant in a lane change): 20 samples
+        self._warm_roll, self._warm_pitch, self._warm_fy = _Warmup(20), _Warmup(20), _Warmup()
         self._warm_fx = [_Warmup() for _ in range(4)]
         self._warm_slip = [_Warmup() for _ in range(4)]
 
     def step(self, sample: SensorSample, dt: float) -> Estimates:
+        """One sensor sample; ``dt`` s since the previous one. A gap of more than ``GAP_S`` (the
+        bus was silent) is first stepped over as one sample with every input missing, so that
+        each module restarts from fresh data exactly as after a lost input (and its outputs wait
+        out their warm-up), instead of integrating stale states across the gap."""
+        if dt > GAP_S:
+            self._step(_NOTHING, GAP_S)
+            dt = PERIOD_S
+        return self._step(sample, dt)
+
+    def _step(self, sample: SensorSample, dt: float) -> Estimates:
         # Per-wheel quantities are lists of four Python floats (numpy's per-call cost dominates at
         # this size); the output arrays are built once at the end. What is used when an input is
         # missing follows vehcan.degradation.TABLE (the tests hold the two together).

@@ -65,12 +65,15 @@ the split once C_f and C_r are learnt.
 Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
 linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
 weight moderate (W0_m = -3) instead of the -1e6 of alpha = 1e-3, which costs precision for nothing.
-The filter is written out in plain Python floats (5 states, 11 sigma points, 2 measurements: at
-these sizes numpy's per-call overhead costs more than the few hundred flops themselves) and follows
-filterpy's UnscentedKalmanFilter with MerweScaledSigmaPoints step for step (Cholesky square root,
-sigma points redrawn from the prediction for the update), so it matches filterpy to round-off at a
-fraction of its cost. The numpy `_fx` and `_hx` below are the same models in filterpy's calling
-convention (the reference the step is tested against).
+The filter is written out as scalar loops over the 5 states, 11 sigma points and 2 measurements
+and compiled with numba (`vehcan.filters.jit`): at these sizes numpy's per-call overhead costs more
+than the few hundred flops themselves, and plain CPython floats still cost ~50 us a step; compiled,
+the step is a few us, most of it the call. It follows filterpy's UnscentedKalmanFilter with
+MerweScaledSigmaPoints step for step (Cholesky square root, sigma points redrawn from the
+prediction for the update, every sum in the same order as the Python it replaced, so the results
+are bit for bit those of that Python) and matches filterpy to round-off. The numpy `_fx` and `_hx`
+below are the same models in filterpy's calling convention (the reference the step is tested
+against).
 """
 from __future__ import annotations
 
@@ -81,6 +84,7 @@ from enum import IntEnum
 import numpy as np
 
 from ..errors import VehcanError
+from ..filters.jit import njit
 
 _DT_MIN, _DT_MAX = 1e-4, 0.1     # s: the loop clamps dt; a dt outside this means lost samples
 
@@ -183,47 +187,275 @@ def _merwe_weights(n: int, alpha: float, beta: float, kappa: float
     return lam + n, wm, wc
 
 
-def _cholesky(a: list[list[float]], scale: float) -> list[list[float]] | None:
-    """Lower Cholesky factor (5 rows, zeros above the diagonal) of ``scale * a`` from its lower
-    triangle, as numpy.linalg.cholesky; None where that raises (a pivot not > 0, NaN included).
-    Written out for n = 5 (the loops of the textbook algorithm cost more than its flops)."""
-    sqrt = math.sqrt
-    a0, a1, a2, a3, a4 = a
-    v = scale * a0[0]
-    if not v > 0.0:
-        return None
-    l00 = sqrt(v)
-    l10 = scale * a1[0] / l00
-    l20 = scale * a2[0] / l00
-    l30 = scale * a3[0] / l00
-    l40 = scale * a4[0] / l00
-    v = scale * a1[1] - l10 * l10
-    if not v > 0.0:
-        return None
-    l11 = sqrt(v)
-    l21 = (scale * a2[1] - l20 * l10) / l11
-    l31 = (scale * a3[1] - l30 * l10) / l11
-    l41 = (scale * a4[1] - l40 * l10) / l11
-    v = scale * a2[2] - l20 * l20 - l21 * l21
-    if not v > 0.0:
-        return None
-    l22 = sqrt(v)
-    l32 = (scale * a3[2] - l30 * l20 - l31 * l21) / l22
-    l42 = (scale * a4[2] - l40 * l20 - l41 * l21) / l22
-    v = scale * a3[3] - l30 * l30 - l31 * l31 - l32 * l32
-    if not v > 0.0:
-        return None
-    l33 = sqrt(v)
-    l43 = (scale * a4[3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
-    v = scale * a4[4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
-    if not v > 0.0:
-        return None
-    l44 = sqrt(v)
-    return [[l00, 0.0, 0.0, 0.0, 0.0], [l10, l11, 0.0, 0.0, 0.0], [l20, l21, l22, 0.0, 0.0],
-            [l30, l31, l32, l33, 0.0], [l40, l41, l42, l43, l44]]
+# -- the compiled step ---------------------------------------------------------------------------
+# One sample of the filter as a numba kernel on the state arrays (in place). Layouts:
+#   x (5,) state, p (5, 5) covariance (exactly symmetric), chol (5, 5) lower Cholesky factor of
+#   scale * p once `_healthy` has passed (valid while st[_CHOL_OK] = 1), shares (4,) 1,
+#   st (4,) [started 0/1, front steer of the last valid sample rad (NaN: none), NIS, chol ok 0/1],
+#   prm (_N_PRM,) constants, see `LateralForceEstimator._params`.
+_ST_STARTED, _ST_DELTA_PREV, _ST_NIS, _ST_CHOL_OK = 0, 1, 2, 3
+(_P_A, _P_B, _P_XW, _P_YW, _P_RACC, _P_RGYRO, _P_WM0, _P_WM1, _P_WC0, _P_WC1, _P_SCALE, _P_MAXVAR,
+ _P_VXMIN, _P_IZ, _P_MNOM, _P_MNOISE, _P_P0) = (0, 1, 2, 6, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+                                                20, 21, 22)
+_N_PRM = 27
+_OUT_OK, _OUT_RESET = 1, 2     # bits of the kernel's return code
 
 
-_PAIRS = [(i, j) for i in range(_N_X) for j in range(i, _N_X)]   # upper triangle, row by row
+@njit
+def _cholesky(a: np.ndarray, scale: float, out: np.ndarray) -> bool:
+    """Lower Cholesky factor of ``scale * a`` (5, 5) from its lower triangle into ``out`` (zeros
+    above the diagonal), as numpy.linalg.cholesky; False where that raises (a pivot not > 0, NaN
+    included). Each sum runs left to right over k as the textbook algorithm writes it."""
+    for j in range(_N_X):
+        v = scale * a[j, j]
+        for k in range(j):
+            v = v - out[j, k] * out[j, k]
+        if not v > 0.0:
+            return False
+        d = math.sqrt(v)
+        out[j, j] = d
+        for i in range(j + 1, _N_X):
+            s = scale * a[i, j]
+            for k in range(j):
+                s = s - out[i, k] * out[j, k]
+            out[i, j] = s / d
+        for i in range(j):
+            out[i, j] = 0.0
+    return True
+
+
+@njit
+def _healthy(x: np.ndarray, p: np.ndarray, chol: np.ndarray, st: np.ndarray, prm: np.ndarray) -> bool:
+    """Finite state, symmetric positive-definite covariance, force spread below the limit. The
+    Cholesky factor of the PD test (of scale * P, as positive definite as P) is kept as the square
+    root of the next prediction's sigma points (st[_ST_CHOL_OK] = 1)."""
+    st[_ST_CHOL_OK] = 0.0
+    for i in range(_N_X):
+        if not math.isfinite(x[i]):
+            return False
+        for j in range(_N_X):
+            if not math.isfinite(p[i, j]):
+                return False
+    if not _cholesky(p, prm[_P_SCALE], chol):
+        return False
+    for i in range(_N_X):
+        for j in range(i + 1):
+            if not math.isfinite(chol[i, j]):
+                return False
+    st[_ST_CHOL_OK] = 1.0
+    return max(p[1, 1], p[2, 2]) < prm[_P_MAXVAR]
+
+
+@njit
+def _reset(x: np.ndarray, p: np.ndarray, st: np.ndarray, prm: np.ndarray) -> None:
+    """Forget the estimate; the next valid sample restarts the filter."""
+    st[_ST_STARTED] = 0.0
+    st[_ST_CHOL_OK] = 0.0
+    for i in range(_N_X):
+        x[i] = 0.0
+        for j in range(_N_X):
+            p[i, j] = prm[_P_P0 + i] if i == j else 0.0
+
+
+@njit
+def _split(f0: float, f1: float, f2: float, f3: float, shares: np.ndarray) -> None:
+    """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
+    nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
+    load = (max(f0, 0.0), max(f1, 0.0), max(f2, 0.0), max(f3, 0.0))
+    for i in (0, 2):
+        total = load[i] + load[i + 1]
+        if total > 1.0:
+            shares[i], shares[i + 1] = load[i] / total, load[i + 1] / total
+        else:
+            shares[i], shares[i + 1] = 0.5, 0.5
+
+
+@njit
+def _predict_update(x, p, chol, st, prm, ay, yaw_rate, vx, d, fx, s_l, mass, dt, d_delta, iz,
+                    q00, q11, q12, q22, q33, q44) -> bool:
+    """Steps 2-5 of the module's filter (see `LateralForceEstimator.step`) on a started filter with
+    good inputs; False where the prediction or the update broke down (non-PD covariance, a
+    non-finite prediction, a singular innovation covariance): the caller resets."""
+    a, b = prm[_P_A], prm[_P_B]
+    # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
+    sd = np.empty(4)
+    cd = np.empty(4)
+    for i in range(4):
+        sd[i] = math.sin(d[i])
+        cd[i] = math.cos(d[i])
+    fy0 = fx[0] * sd[0] + fx[1] * sd[1] + fx[2] * sd[2] + fx[3] * sd[3]     # lateral Fx, N
+    m_s = 0.0
+    m_c = 0.0
+    ay_c = np.empty(4)
+    mz_c = np.empty(4)
+    for i in range(4):
+        xw, yw = prm[_P_XW + i], prm[_P_YW + i]
+        ay_c[i] = s_l[i] * cd[i]                                 # d(F_y,veh,i)/d(F_axle)
+        mz_c[i] = xw * s_l[i] * cd[i] + yw * s_l[i] * sd[i]      # N m / N
+        m_s += xw * fx[i] * sd[i]
+        m_c += yw * fx[i] * cd[i]
+    m0 = m_s - m_c                                               # their yaw moment, N m
+    cf, cr = ay_c[0] + ay_c[1], ay_c[2] + ay_c[3]
+    kf, kr = mz_c[0] + mz_c[1], mz_c[2] + mz_c[3]
+    # 3. Predict: sigma points x, x + U[k], x - U[k] (U = chol', filterpy's order) through
+    #    r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (`_fx`, written out); P- = sum W (..)(..)' + Q.
+    if st[_ST_CHOL_OK] == 0.0 and not _cholesky(p, prm[_P_SCALE], chol):
+        return False
+    slip_on = vx >= prm[_P_VXMIN]
+    mvx = mass * vx
+    pts = np.empty((2 * _N_X + 1, _N_X))
+    for k in range(2 * _N_X + 1):
+        col = k - 1 if k <= _N_X else k - 1 - _N_X
+        sign = 0.0 if k == 0 else (1.0 if k <= _N_X else -1.0)
+        if k == 0:
+            r, fyf, fyr, c_f, c_r = x[0], x[1], x[2], x[3], x[4]
+        elif sign > 0.0:
+            r, fyf, fyr = x[0] + chol[0, col], x[1] + chol[1, col], x[2] + chol[2, col]
+            c_f, c_r = x[3] + chol[3, col], x[4] + chol[4, col]
+        else:
+            r, fyf, fyr = x[0] - chol[0, col], x[1] - chol[1, col], x[2] - chol[2, col]
+            c_f, c_r = x[3] - chol[3, col], x[4] - chol[4, col]
+        r_dot = (kf * fyf + kr * fyr + m0) / iz
+        pts[k, 0] = r + dt * r_dot
+        if slip_on:
+            beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r      # (a_y - r v_x)/v_x
+            pts[k, 1] = fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx))
+            pts[k, 2] = fyr + c_r * (-dt * (beta_dot - b * r_dot / vx))
+        else:
+            pts[k, 1] = fyf
+            pts[k, 2] = fyr
+        pts[k, 3] = c_f
+        pts[k, 4] = c_r
+    mean = np.zeros(_N_X)
+    for k in range(2 * _N_X + 1):
+        w = prm[_P_WM0] if k == 0 else prm[_P_WM1]
+        for j in range(_N_X):
+            mean[j] += w * pts[k, j]
+    pp = np.zeros((_N_X, _N_X))
+    dev = np.empty(_N_X)
+    for k in range(2 * _N_X + 1):
+        w = prm[_P_WC0] if k == 0 else prm[_P_WC1]
+        for j in range(_N_X):
+            dev[j] = pts[k, j] - mean[j]
+        for i in range(_N_X):
+            for j in range(i, _N_X):
+                pp[i, j] += dev[i] * (w * dev[j])
+    pp[0, 0] += q00
+    pp[1, 1] += q11
+    pp[1, 2] += q12
+    pp[2, 2] += q22
+    pp[3, 3] += q33
+    pp[4, 4] += q44
+    for i in range(_N_X):
+        if not math.isfinite(mean[i]):
+            return False
+        for j in range(i, _N_X):
+            if not math.isfinite(pp[i, j]):
+                return False
+            pp[j, i] = pp[i, j]
+    # 4. Update, z = [a_y, r]. The measurement model is linear in the state
+    #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented
+    #    transform of the redrawn sigma points is exact and equals its closed form:
+    #    z^ = H x-, S = H P- H' + R, P_xz = P- H'; then K = P_xz S^-1, x+ = x- + K (z - z^),
+    #    P+ = P- - K S K'. (Checked against filterpy's sigma-point update in the tests.)
+    hf, hr = cf / mass, cr / mass
+    zp0 = hf * mean[1] + hr * mean[2] + fy0 / mass
+    zp1 = mean[0]
+    s00 = hf * hf * pp[1, 1] + 2.0 * hf * hr * pp[1, 2] + hr * hr * pp[2, 2] + prm[_P_RACC]
+    s01 = hf * pp[1, 0] + hr * pp[2, 0]
+    s11 = pp[0, 0] + prm[_P_RGYRO]
+    det = s00 * s11 - s01 * s01
+    if not (math.isfinite(det) and det != 0.0):
+        return False
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det       # S^-1 (symmetric)
+    y0, y1 = ay - zp0, yaw_rate - zp1
+    k0 = np.empty(_N_X)
+    k1 = np.empty(_N_X)
+    for i in range(_N_X):
+        c0, c1 = hf * pp[i, 1] + hr * pp[i, 2], pp[i, 0]     # P_xz row i
+        k0[i] = c0 * i00 + c1 * i01
+        k1[i] = c0 * i01 + c1 * i11
+        x[i] = mean[i] + (k0[i] * y0 + k1[i] * y1)
+    for j in range(_N_X):
+        sk0, sk1 = s00 * k0[j] + s01 * k1[j], s01 * k0[j] + s11 * k1[j]      # (S K')[:, j]
+        for i in range(j + 1):
+            v = pp[i, j] - (k0[i] * sk0 + k1[i] * sk1)
+            p[i, j] = v
+            p[j, i] = v
+    # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
+    st[_ST_NIS] = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
+    return True
+
+
+@njit
+def _step_kernel(x, p, chol, shares, st, prm, ay, yaw_rate, vx, d, fx, fz, mass, valid, dt, dt_c,
+                 q11, q12, q22, q33, q44) -> int:
+    """One sample (`LateralForceEstimator.step`): d, fx, fz (4,); dt as given, dt_c clamped; q..:
+    the dt-only terms of Q. Returns the `_OUT_*` bits."""
+    ok = valid and mass > 0.0 and dt > 0.0
+    for v in (ay, yaw_rate, vx, mass, dt):
+        ok = ok and math.isfinite(v)
+    for i in range(4):
+        ok = ok and math.isfinite(d[i]) and math.isfinite(fx[i]) and math.isfinite(fz[i])
+    iz = prm[_P_IZ] * (mass / prm[_P_MNOM] if ok else 1.0)
+    m_noise = prm[_P_MNOISE] * dt_c / iz
+    q00 = m_noise * m_noise
+    started = st[_ST_STARTED] != 0.0
+    if not ok:
+        if started:
+            # Without data the forces are as uncertain as their random walk makes them.
+            p[0, 0] += q00
+            p[1, 1] += q11
+            p[1, 2] += q12
+            p[2, 1] += q12
+            p[2, 2] += q22
+            p[3, 3] += q33
+            p[4, 4] += q44
+            if not _healthy(x, p, chol, st, prm):
+                _reset(x, p, st, prm)
+                st[_ST_NIS] = math.nan
+                st[_ST_DELTA_PREV] = math.nan
+                return _OUT_RESET
+        st[_ST_NIS] = math.nan
+        st[_ST_DELTA_PREV] = math.nan        # no steer rate across a gap
+        return 0
+    delta_front = 0.5 * (d[0] + d[1])
+    d_delta = delta_front - st[_ST_DELTA_PREV] if math.isfinite(st[_ST_DELTA_PREV]) else 0.0
+    st[_ST_DELTA_PREV] = delta_front
+    _split(fz[0], fz[1], fz[2], fz[3], shares)       # 1. left/right shares from the loads
+    if not started:
+        # Initialise from the measurements: r from the gyro, the axle forces from m a_y split by
+        # the static moment balance (b/L front, a/L rear: geometry, not a tyre model).
+        a, b = prm[_P_A], prm[_P_B]
+        total = mass * ay
+        _reset(x, p, st, prm)
+        x[0], x[1], x[2] = yaw_rate, total * b / (a + b), total * a / (a + b)
+        st[_ST_STARTED] = 1.0
+        st[_ST_NIS] = math.nan
+        return _OUT_OK
+    good = _predict_update(x, p, chol, st, prm, ay, yaw_rate, vx, d, fx, shares, mass, dt_c,
+                           d_delta, iz, q00, q11, q12, q22, q33, q44)
+    if not good:
+        for i in range(_N_X):
+            x[i] = math.nan                  # let the health check reset
+    st[_ST_CHOL_OK] = 0.0
+    # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
+    if not _healthy(x, p, chol, st, prm):
+        _reset(x, p, st, prm)
+        st[_ST_NIS] = math.nan
+        return _OUT_RESET
+    return _OUT_OK
+
+
+@njit
+def _outputs(x: np.ndarray, p: np.ndarray, shares: np.ndarray, ok: bool
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
+    ff, fr = x[1], x[2]
+    sf, sr = math.sqrt(max(p[1, 1], 0.0)), math.sqrt(max(p[2, 2], 0.0))
+    fy = np.array([shares[0] * ff, shares[1] * ff, shares[2] * fr, shares[3] * fr])
+    fy_std = np.array([shares[0] * sf, shares[1] * sf, shares[2] * sr, shares[3] * sr])
+    return fy, fy_std, np.full(4, ok)
 
 
 class LateralForceEstimator:
@@ -248,83 +480,65 @@ class LateralForceEstimator:
         self.geometry = geometry
         self.config = config
         g = geometry
-        self._xw = np.array([g.cg_to_front_axle, g.cg_to_front_axle,
-                             -g.cg_to_rear_axle, -g.cg_to_rear_axle])            # m
-        self._yw = np.array([g.track_front, -g.track_front, g.track_rear, -g.track_rear]) / 2.0
-        self._xw_l, self._yw_l = self._xw.tolist(), self._yw.tolist()
-        self._R = np.diag([float(accel_var), float(gyro_var)])
         self._r_acc, self._r_gyro = float(accel_var), float(gyro_var)
         # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
         a, b = g.cg_to_front_axle, g.cg_to_rear_axle
         self._to_axles = np.array([[b, 1.0], [a, -1.0]]) / (a + b)
-        self._scale, self._wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
-        self._wc = wc[:, None]           # column, to weight the rows of a sigma-point stack
-        self._wm_l, self._wc_l = self._wm.tolist(), wc.tolist()
-        self._max_var = config.max_force_std * config.max_force_std
-        # The filter's own state: plain lists, x (5,) and P (5 rows of 5); see ``x`` and ``P``.
-        self._x = [0.0] * _N_X
-        self._P = self._p0()
-        self._chol: list[list[float]] | None = None   # cholesky(scale P) of the current P, from _healthy
+        self._scale, wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
+        self._prm = self._params(wm, wc)
+        # The filter's own state, arrays the kernel updates in place (layouts: `_step_kernel`).
+        self._x = np.zeros(_N_X)
+        self._P = np.zeros((_N_X, _N_X))
+        self._chol = np.zeros((_N_X, _N_X))
+        self._shares = np.full(4, 0.5)
+        self._st = np.array([0.0, math.nan, math.nan, 0.0])
+        _reset(self._x, self._P, self._st, self._prm)
         self._q_cache: dict[float, np.ndarray] = {}
         self._q_float: dict[float, tuple[float, ...]] = {}
-        self._started = False       # the first valid sample initialises the state
-        self._shares = [0.5] * 4
-        self._delta_prev = math.nan  # rad, front steer of the last valid sample (NaN: none)
-        self.nis = math.nan
+        self._d = np.zeros(4)           # input buffers of the kernel
+        self._fx_in = np.zeros(4)
+        self._fz_in = np.zeros(4)
         self.resets = 0
+
+    def _params(self, wm: np.ndarray, wc: np.ndarray) -> np.ndarray:
+        """The kernel's constants (layout `_P_*`)."""
+        g, c = self.geometry, self.config
+        prm = np.zeros(_N_PRM)
+        prm[_P_A], prm[_P_B] = g.cg_to_front_axle, g.cg_to_rear_axle
+        prm[_P_XW:_P_XW + 4] = (g.cg_to_front_axle, g.cg_to_front_axle, -g.cg_to_rear_axle,
+                                -g.cg_to_rear_axle)                                   # m
+        prm[_P_YW:_P_YW + 4] = np.array([g.track_front, -g.track_front, g.track_rear,
+                                         -g.track_rear]) / 2.0                        # m
+        prm[_P_RACC], prm[_P_RGYRO] = self._r_acc, self._r_gyro
+        prm[_P_WM0], prm[_P_WM1], prm[_P_WC0], prm[_P_WC1] = wm[0], wm[1], wc[0], wc[1]
+        prm[_P_SCALE] = self._scale
+        prm[_P_MAXVAR] = c.max_force_std * c.max_force_std
+        prm[_P_VXMIN] = c.slip_rate_vx_min
+        prm[_P_IZ], prm[_P_MNOM] = g.yaw_inertia, g.mass_nominal
+        prm[_P_MNOISE] = c.yaw_moment_noise
+        # covariance at (re)start: gyro variance, force and stiffness spreads
+        prm[_P_P0:_P_P0 + _N_X] = ([self._r_gyro] + [c.initial_force_std ** 2] * 2
+                                   + [c.stiffness_std ** 2] * 2)
+        return prm
 
     # -- state handling ---------------------------------------------------------------------------
     @property
     def x(self) -> np.ndarray:
-        return np.array(self._x)
+        return self._x.copy()
 
     @property
     def P(self) -> np.ndarray:
-        return np.array(self._P)
+        return self._P.copy()
 
-    def _p0(self) -> list[list[float]]:
-        """Covariance at (re)start: gyro variance, force and stiffness spreads (rows of a 5x5)."""
-        c = self.config
-        diag = [self._r_gyro] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2
-        return [[diag[i] if i == j else 0.0 for j in range(_N_X)] for i in range(_N_X)]
+    @property
+    def nis(self) -> float:
+        """Normalised innovation squared of the last update (NaN when there was none)."""
+        return float(self._st[_ST_NIS])
 
     def reset(self) -> None:
         """Forget the estimate; the next valid sample restarts the filter."""
-        self._started = False
-        self._x = [0.0] * _N_X
-        self._P = self._p0()
-        self._chol = None
+        _reset(self._x, self._P, self._st, self._prm)
         self.resets += 1
-
-    def _start(self, ay: float, yaw_rate: float, mass: float) -> None:
-        """Initialise from the measurements: r from the gyro, the axle forces from m a_y split by the
-        static moment balance (b/L front, a/L rear: geometry, not a tyre model)."""
-        a, b = self.geometry.cg_to_front_axle, self.geometry.cg_to_rear_axle
-        total = mass * ay
-        self._x = [float(yaw_rate), total * b / (a + b), total * a / (a + b), 0.0, 0.0]
-        self._P = self._p0()
-        self._chol = None
-        self._started = True
-
-    def _healthy(self) -> bool:
-        """Finite state, symmetric positive-definite covariance, force spread below the limit.
-        P is exactly symmetric by construction (every update writes its upper triangle to both
-        halves, and Q is symmetric). The Cholesky factor of the PD test (of scale * P, as positive
-        definite as P) is kept as the square root of the next prediction's sigma points."""
-        x, p = self._x, self._P
-        self._chol = None
-        isfinite = math.isfinite
-        if not (all(map(isfinite, x)) and all(map(isfinite, p[0])) and all(map(isfinite, p[1]))
-                and all(map(isfinite, p[2])) and all(map(isfinite, p[3]))
-                and all(map(isfinite, p[4]))):
-            return False
-        chol = _cholesky(p, self._scale)
-        if chol is None or not (all(map(isfinite, chol[1])) and all(map(isfinite, chol[2]))
-                                and all(map(isfinite, chol[3])) and all(map(isfinite, chol[4]))
-                                and isfinite(chol[0][0])):
-            return False
-        self._chol = chol
-        return max(p[1][1], p[2][2]) < self._max_var
 
     def _q_base(self, dt: float) -> np.ndarray:
         """The force and stiffness blocks of Q: they depend on dt only and are cached per exact dt."""
@@ -347,18 +561,17 @@ class LateralForceEstimator:
         q[S.R, S.R] = (self.config.yaw_moment_noise * dt / iz) ** 2
         return q
 
-    def _q_terms(self, dt: float, iz: float) -> tuple[float, ...]:
-        """The non-zero entries of `_q` as floats: Q_rr, Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf,
-        Q_CrCr (indices (0,0), (1,1), (1,2), (2,2), (3,3), (4,4))."""
-        base = self._q_base(dt)
+    def _q_terms(self, dt: float) -> tuple[float, ...]:
+        """The non-zero dt-only entries of `_q` as floats: Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf,
+        Q_CrCr (indices (1,1), (1,2), (2,2), (3,3), (4,4)); Q_rr follows the mass (kernel)."""
         q = self._q_float.get(dt)
         if q is None:
+            base = self._q_base(dt)
+            if len(self._q_float) >= 32:
+                self._q_float.clear()
             q = self._q_float[dt] = (float(base[1, 1]), float(base[1, 2]), float(base[2, 2]),
                                      float(base[3, 3]), float(base[4, 4]))
-            if len(self._q_float) > 32:
-                self._q_float.clear()
-        m = self.config.yaw_moment_noise * dt / iz
-        return (m * m,) + q
+        return q
 
     # -- the 100 Hz step --------------------------------------------------------------------------
     def step(self, *, ay: float, yaw_rate: float, vx: float, delta: np.ndarray, fx: np.ndarray,
@@ -368,224 +581,38 @@ class LateralForceEstimator:
 
         ay: m/s^2 lateral acceleration of the CG in the road frame (g sin(roll) already removed);
         yaw_rate: rad/s measured (variance gyro_var); vx: m/s longitudinal velocity estimate, a
-        known input to the slip-angle rates (module docstring); delta: (4,) rad road-wheel steer angles, + left; fx: (4,) N
-        longitudinal tyre forces in the wheel frames; fz: (4,) N vertical loads (left/right split);
-        mass: kg estimated vehicle mass; valid: all inputs fresh; dt: s since the last sample.
+        known input to the slip-angle rates (module docstring); delta: (4,) rad road-wheel steer
+        angles, + left; fx: (4,) N longitudinal tyre forces in the wheel frames; fz: (4,) N
+        vertical loads (left/right split); mass: kg estimated vehicle mass; valid: all inputs
+        fresh; dt: s since the last sample.
 
         The (4,) inputs may be arrays or lists. Returns (fy (4,) N in each wheel's frame, + left;
         fy_std (4,) N; fy_valid (4,) bool), arrays.
         Bad data never raises: the state is held, its covariance grows by Q, the output is flagged
         invalid (and stays finite); a covariance that outgrows ``max_force_std`` resets the filter.
+
+        Steps (the kernel `_step_kernel`): 1. left/right shares of each axle force from the loads;
+        2. the yaw-plane model's coefficients for this sample's inputs; 3. predict with Merwe
+        sigma points; 4. update with z = [a_y, r] in closed form; 5. NIS; 6. health check.
         """
-        isfinite = math.isfinite
-        if (type(delta) is list and len(delta) == 4 and type(fx) is list and len(fx) == 4
-                and type(fz) is list and len(fz) == 4):     # lists of four: no arrays needed
-            shapes_ok = True
-            d_l, fx_l, fz_l = [float(v) for v in delta], [float(v) for v in fx], [float(v) for v in fz]
-        else:
-            delta = np.asarray(delta, float)
-            fx = np.asarray(fx, float)
-            fz = np.asarray(fz, float)
-            shapes_ok = delta.shape == (4,) and fx.shape == (4,) and fz.shape == (4,)
-            if shapes_ok:
-                d_l, fx_l, fz_l = delta.tolist(), fx.tolist(), fz.tolist()
-        ok = (bool(valid) and shapes_ok
-              and all(isfinite(v) for v in (ay, yaw_rate, vx, mass, dt))
-              and all(map(isfinite, d_l)) and all(map(isfinite, fx_l)) and all(map(isfinite, fz_l))
-              and mass > 0.0 and dt > 0.0)
-        dt = min(max(dt, _DT_MIN), _DT_MAX) if isfinite(dt) else 0.01
-        iz = self.geometry.yaw_inertia * (mass / self.geometry.mass_nominal if ok else 1.0)
-
-        if not ok:
-            if self._started:
-                # Without data the forces are as uncertain as their random walk makes them.
-                q00, q11, q12, q22, q33, q44 = self._q_terms(dt, iz)
-                p = [row[:] for row in self._P]
-                p[0][0] += q00
-                p[1][1] += q11
-                p[1][2] += q12
-                p[2][1] += q12
-                p[2][2] += q22
-                p[3][3] += q33
-                p[4][4] += q44
-                self._P = p
-                if not self._healthy():
-                    self.reset()
-            self.nis = math.nan
-            self._delta_prev = math.nan        # no steer rate across a gap
-            return self._output(False)
-
-        delta_front = 0.5 * (d_l[0] + d_l[1])
-        d_delta = delta_front - self._delta_prev if isfinite(self._delta_prev) else 0.0
-        self._delta_prev = delta_front
-        if not self._started:
-            self._shares = self._split(fz_l)
-            self._start(ay, yaw_rate, mass)
-            self.nis = math.nan
-            return self._output(True)
-
-        # 1. Left/right shares of each axle force from the vertical loads.
-        s_l = self._split(fz_l)
-        self._shares = s_l
-        # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
-        #    Four wheels: plain float arithmetic.
-        sd = [math.sin(v) for v in d_l]
-        cd = [math.cos(v) for v in d_l]
-        xw, yw = self._xw_l, self._yw_l
-        ay_coef = [s_l[i] * cd[i] for i in range(4)]                         # d(F_y,veh,i)/d(F_axle)
-        mz_coef = [xw[i] * s_l[i] * cd[i] + yw[i] * s_l[i] * sd[i] for i in range(4)]   # N m / N
-        fy0 = fx_l[0] * sd[0] + fx_l[1] * sd[1] + fx_l[2] * sd[2] + fx_l[3] * sd[3]   # lateral Fx, N
-        m0 = (sum(xw[i] * fx_l[i] * sd[i] for i in range(4))
-              - sum(yw[i] * fx_l[i] * cd[i] for i in range(4)))               # their yaw moment, N m
-        cf, cr = ay_coef[0] + ay_coef[1], ay_coef[2] + ay_coef[3]
-        kf, kr = mz_coef[0] + mz_coef[1], mz_coef[2] + mz_coef[3]
-        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (module doc,
-        #    `_fx` written out per point); P- = sum W (..)(..)' + Q.
-        q00, q11, q12, q22, q33, q44 = self._q_terms(dt, iz)
-        g = self.geometry
-        a, b = g.cg_to_front_axle, g.cg_to_rear_axle
-        wm, wc = self._wm_l, self._wc_l
-        scale = self._scale
+        d_in, fx_in, fz_in = self._d, self._fx_in, self._fz_in
         try:
-            chol = self._chol
-            if chol is None:
-                chol = _cholesky(self._P, scale)
-                if chol is None:
-                    raise ValueError("covariance not positive definite")
-            pts = []
-            if vx >= self.config.slip_rate_vx_min:
-                mvx = mass * vx
-                for r, fyf, fyr, c_f, c_r in self._sigmas(self._x, chol):
-                    r_dot = (kf * fyf + kr * fyr + m0) / iz
-                    beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r   # (a_y - r v_x)/v_x
-                    pts.append((r + dt * r_dot,
-                                fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx)),
-                                fyr + c_r * (-dt * (beta_dot - b * r_dot / vx)), c_f, c_r))
-            else:
-                for r, fyf, fyr, c_f, c_r in self._sigmas(self._x, chol):
-                    pts.append((r + dt * ((kf * fyf + kr * fyr + m0) / iz), fyf, fyr, c_f, c_r))
-            m_r = m_f = m_h = m_cf = m_cr = 0.0
-            for w, (r, fyf, fyr, c_f, c_r) in zip(wm, pts):
-                m_r += w * r
-                m_f += w * fyf
-                m_h += w * fyr
-                m_cf += w * c_f
-                m_cr += w * c_r
-            p00 = p01 = p02 = p03 = p04 = p11 = p12 = p13 = p14 = 0.0
-            p22 = p23 = p24 = p33 = p34 = p44 = 0.0
-            for w, (r, fyf, fyr, c_f, c_r) in zip(wc, pts):
-                d0, d1, d2, d3, d4 = r - m_r, fyf - m_f, fyr - m_h, c_f - m_cf, c_r - m_cr
-                e0, e1, e2, e3, e4 = w * d0, w * d1, w * d2, w * d3, w * d4
-                p00 += d0 * e0
-                p01 += d0 * e1
-                p02 += d0 * e2
-                p03 += d0 * e3
-                p04 += d0 * e4
-                p11 += d1 * e1
-                p12 += d1 * e2
-                p13 += d1 * e3
-                p14 += d1 * e4
-                p22 += d2 * e2
-                p23 += d2 * e3
-                p24 += d2 * e4
-                p33 += d3 * e3
-                p34 += d3 * e4
-                p44 += d4 * e4
-            p00 += q00
-            p11 += q11
-            p12 += q12
-            p22 += q22
-            p33 += q33
-            p44 += q44
-            x = [m_r, m_f, m_h, m_cf, m_cr]
-            p = [[p00, p01, p02, p03, p04], [p01, p11, p12, p13, p14], [p02, p12, p22, p23, p24],
-                 [p03, p13, p23, p33, p34], [p04, p14, p24, p34, p44]]
-            if not (all(map(isfinite, x)) and all(isfinite(v) for row in p for v in row)):
-                raise ValueError("non-finite prediction")
-            # 4. Update, z = [a_y, r]. The measurement model is linear in the state
-            #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented
-            #    transform of the redrawn sigma points is exact and equals its closed form:
-            #    z^ = H x-, S = H P- H' + R, P_xz = P- H'; then K = P_xz S^-1, x+ = x- + K (z - z^),
-            #    P+ = P- - K S K'. (Checked against filterpy's sigma-point update in the tests.)
-            hf, hr = cf / mass, cr / mass
-            zp0 = hf * x[1] + hr * x[2] + fy0 / mass
-            zp1 = x[0]
-            p0, p1, p2, p3, p4 = p
-            s00 = hf * hf * p1[1] + 2.0 * hf * hr * p1[2] + hr * hr * p2[2]
-            s01 = hf * p1[0] + hr * p2[0]
-            s11 = p0[0]
-            c00, c01 = hf * p0[1] + hr * p0[2], p0[0]
-            c10, c11 = hf * p1[1] + hr * p1[2], p1[0]
-            c20, c21 = hf * p2[1] + hr * p2[2], p2[0]
-            c30, c31 = hf * p3[1] + hr * p3[2], p3[0]
-            c40, c41 = hf * p4[1] + hr * p4[2], p4[0]
-            s00 += self._r_acc
-            s11 += self._r_gyro
-            det = s00 * s11 - s01 * s01
-            if not (isfinite(det) and det != 0.0):
-                raise ValueError("singular innovation covariance")
-            i00, i01, i11 = s11 / det, -s01 / det, s00 / det       # S^-1 (symmetric)
-            y0, y1 = ay - zp0, yaw_rate - zp1
-            kg = [(c00 * i00 + c01 * i01, c00 * i01 + c01 * i11),
-                  (c10 * i00 + c11 * i01, c10 * i01 + c11 * i11),
-                  (c20 * i00 + c21 * i01, c20 * i01 + c21 * i11),
-                  (c30 * i00 + c31 * i01, c30 * i01 + c31 * i11),
-                  (c40 * i00 + c41 * i01, c40 * i01 + c41 * i11)]
-            self._x = [xi + (k0 * y0 + k1 * y1) for xi, (k0, k1) in zip(x, kg)]
-            sk = [(s00 * k0 + s01 * k1, s01 * k0 + s11 * k1) for k0, k1 in kg]   # S K'
-            new_p = [row[:] for row in p]
-            for i, j in _PAIRS:
-                ki, skj = kg[i], sk[j]
-                new_p[i][j] = new_p[j][i] = p[i][j] - (ki[0] * skj[0] + ki[1] * skj[1])
-            self._P = new_p
-            # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
-            self.nis = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
-        except (ValueError, ZeroDivisionError, OverflowError):
-            self._x = [math.nan] * _N_X               # let the health check reset
-        self._chol = None
-        # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
-        if not self._healthy():
-            self.reset()
-            self.nis = math.nan
-            return self._output(False)
-        return self._output(True)
-
-    @staticmethod
-    def _sigmas(x: list[float], chol: list[list[float]]) -> list[tuple[float, ...]]:
-        """Merwe sigma points (2n + 1 tuples of n) from the mean and the lower Cholesky factor of
-        scale * P, ordered x, x + U[k], x - U[k] with U = chol' (filterpy's order)."""
-        x0, x1, x2, x3, x4 = x
-        (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, l33, _), \
-            (l40, l41, l42, l43, l44) = chol
-        return [(x0, x1, x2, x3, x4),
-                (x0 + l00, x1 + l10, x2 + l20, x3 + l30, x4 + l40),
-                (x0, x1 + l11, x2 + l21, x3 + l31, x4 + l41),
-                (x0, x1, x2 + l22, x3 + l32, x4 + l42),
-                (x0, x1, x2, x3 + l33, x4 + l43),
-                (x0, x1, x2, x3, x4 + l44),
-                (x0 - l00, x1 - l10, x2 - l20, x3 - l30, x4 - l40),
-                (x0, x1 - l11, x2 - l21, x3 - l31, x4 - l41),
-                (x0, x1, x2 - l22, x3 - l32, x4 - l42),
-                (x0, x1, x2, x3 - l33, x4 - l43),
-                (x0, x1, x2, x3, x4 - l44)]
-
-    @staticmethod
-    def _split(fz) -> list[float]:
-        """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
-        nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
-        load = [max(v, 0.0) for v in (fz.tolist() if isinstance(fz, np.ndarray) else fz)]
-        out = [0.5] * 4
-        for i in (0, 2):
-            total = load[i] + load[i + 1]
-            if total > 1.0:
-                out[i], out[i + 1] = load[i] / total, load[i + 1] / total
-        return out
-
-    def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
-        x, p, s = self._x, self._P, self._shares
-        ff, fr = x[S.FYF], x[S.FYR]
-        sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
-        fy = np.array([s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr])
-        fy_std = np.array([s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr])
-        return fy, fy_std, np.full(4, bool(ok and self._started))
+            d_in[:] = delta
+            fx_in[:] = fx
+            fz_in[:] = fz
+            shapes_ok = True
+        except (TypeError, ValueError):     # malformed input is bad data, not a crash
+            d_in[:] = fx_in[:] = fz_in[:] = 0.0
+            shapes_ok = False
+        try:
+            ay, yaw_rate, vx, mass, dt = float(ay), float(yaw_rate), float(vx), float(mass), float(dt)
+        except (TypeError, ValueError):
+            ay = yaw_rate = vx = mass = dt = math.nan
+        dt_c = min(max(dt, _DT_MIN), _DT_MAX) if math.isfinite(dt) else 0.01
+        q11, q12, q22, q33, q44 = self._q_terms(dt_c)
+        code = _step_kernel(self._x, self._P, self._chol, self._shares, self._st, self._prm, ay,
+                            yaw_rate, vx, d_in, fx_in, fz_in, mass, bool(valid) and shapes_ok, dt,
+                            dt_c, q11, q12, q22, q33, q44)
+        if code & _OUT_RESET:
+            self.resets += 1
+        return _outputs(self._x, self._P, self._shares, bool(code & _OUT_OK))

@@ -16,7 +16,8 @@ Discretisation: the observer is fast relative to the 100 Hz sampling (w_n dt ~ 0
 T and w constant over a sample (at either end or at the mean) biases the estimate by ~I dw/dt / r
 times a first-order term: 5 N at 50 rad/s^2. The observer is therefore advanced with an exact
 first-order hold (T and w linear between samples, as they are to within the sample), which is
-exact for ramps and stable for any w_n dt.
+exact for ramps and stable for any w_n dt. The four wheels' step is a numba kernel (`_observe`,
+the same operations as the Python it replaced, bit for bit).
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VehcanError
+from ..filters.jit import njit
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,6 +78,8 @@ class LongitudinalForceObserver:
         self._phi = np.eye(2)
         self._last_torque = np.full(4, np.nan)
         self._last_omega = np.full(4, np.nan)
+        self._t_in, self._w_in = np.zeros(4), np.zeros(4)      # input buffers of the kernel
+        self._ok = np.ones(4, dtype=bool)
 
     def reset(self) -> None:
         self.omega_hat[:] = 0.0
@@ -102,9 +106,9 @@ class LongitudinalForceObserver:
         m[:2, 2:4] = b * dt
         m[2:4, 4:6] = np.eye(2)
         e = expm(m)
-        self._phi = e[:2, :2]
-        self._g0 = e[:2, 2:4]
-        self._g1 = e[:2, 4:6]
+        self._phi = np.ascontiguousarray(e[:2, :2])
+        self._g0 = np.ascontiguousarray(e[:2, 2:4])
+        self._g1 = np.ascontiguousarray(e[:2, 4:6])
         if len(self._cache) >= 32:
             self._cache.clear()
         self._cache[dt] = (self._phi, self._g0, self._g1)
@@ -121,43 +125,15 @@ class LongitudinalForceObserver:
             dt = min(max(dt, 1e-4), 0.1)
         if dt != self._cache_dt:
             self._discretise(dt)
-        t_in = np.asarray(torque, float).tolist()
-        w_in = np.asarray(omega, float).tolist()
-        ok = [math.isfinite(t) and math.isfinite(w) for t, w in zip(t_in, w_in)]
-        if valid is not None:
-            ok = [o and bool(v) for o, v in zip(ok, np.asarray(valid, bool).tolist())]
-        (p00, p01), (p10, p11) = self._phi.tolist()
-        (a00, a01), (a10, a11) = self._g0.tolist()
-        (b00, b01), (b10, b11) = self._g1.tolist()
-        w_hat, force, flag = self.omega_hat.tolist(), self.force.tolist(), self.valid.tolist()
-        last_t, last_w = self._last_torque.tolist(), self._last_omega.tolist()
-        for i in range(4):
-            if not ok[i]:
-                flag[i] = False
-                continue
-            t_i, w_i = t_in[i], w_in[i]
-            if not flag[i]:
-                # (re)start: no previous sample to average with, begin at the measured speed
-                w_hat[i] = w_i
-                last_w[i] = w_i
-                last_t[i] = t_i
-            u0, u1 = last_t[i], last_w[i]
-            du0, du1 = t_i - u0, w_i - u1
-            last_t[i], last_w[i] = t_i, w_i
-            z0, z1 = w_hat[i], force[i]
-            w_new = p00 * z0 + p01 * z1 + a00 * u0 + a01 * u1 + b00 * du0 + b01 * du1
-            f_new = p10 * z0 + p11 * z1 + a10 * u0 + a11 * u1 + b10 * du0 + b11 * du1
-            if math.isfinite(w_new) and math.isfinite(f_new):
-                w_hat[i], force[i] = w_new, f_new
-                flag[i] = True
-            else:  # cannot happen with finite inputs, but never let a NaN into the state
-                w_hat[i], force[i], flag[i] = w_i, 0.0, False
-                self.resets += 1
-        self.omega_hat = np.array(w_hat)
-        self.force = np.array(force)
-        self.valid = np.array(flag, dtype=bool)
-        self._last_torque = np.array(last_t)
-        self._last_omega = np.array(last_w)
+        t_in, w_in, ok = self._t_in, self._w_in, self._ok
+        t_in[:] = torque
+        w_in[:] = omega
+        if valid is None:
+            ok[:] = True
+        else:
+            ok[:] = valid
+        self.resets += _observe(self._phi, self._g0, self._g1, t_in, w_in, ok, self.omega_hat,
+                                self.force, self.valid, self._last_torque, self._last_omega)
         return self.force.copy()
 
     def wheel_acceleration(self) -> np.ndarray:
@@ -173,3 +149,36 @@ class LongitudinalForceObserver:
         return [(t - r * f) / inertia + l1 * (w - wh) for t, f, w, wh in
                 zip(self._last_torque.tolist(), self.force.tolist(), self._last_omega.tolist(),
                     self.omega_hat.tolist())]
+
+
+@njit
+def _observe(phi, g0, g1, t_in, w_in, ok, w_hat, force, flag, last_t, last_w) -> int:
+    """The four wheels' observer step z1 = Phi z0 + G0 u0 + G1 (u1 - u0) on the state arrays (in
+    place); returns the count of resets (a non-finite step, impossible with finite inputs)."""
+    p00, p01, p10, p11 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
+    a00, a01, a10, a11 = g0[0, 0], g0[0, 1], g0[1, 0], g0[1, 1]
+    b00, b01, b10, b11 = g1[0, 0], g1[0, 1], g1[1, 0], g1[1, 1]
+    resets = 0
+    for i in range(4):
+        t_i, w_i = t_in[i], w_in[i]
+        if not (ok[i] and math.isfinite(t_i) and math.isfinite(w_i)):
+            flag[i] = False
+            continue
+        if not flag[i]:
+            # (re)start: no previous sample to average with, begin at the measured speed
+            w_hat[i] = w_i
+            last_w[i] = w_i
+            last_t[i] = t_i
+        u0, u1 = last_t[i], last_w[i]
+        du0, du1 = t_i - u0, w_i - u1
+        last_t[i], last_w[i] = t_i, w_i
+        z0, z1 = w_hat[i], force[i]
+        w_new = p00 * z0 + p01 * z1 + a00 * u0 + a01 * u1 + b00 * du0 + b01 * du1
+        f_new = p10 * z0 + p11 * z1 + a10 * u0 + a11 * u1 + b10 * du0 + b11 * du1
+        if math.isfinite(w_new) and math.isfinite(f_new):
+            w_hat[i], force[i] = w_new, f_new
+            flag[i] = True
+        else:  # cannot happen with finite inputs, but never let a NaN into the state
+            w_hat[i], force[i], flag[i] = w_i, 0.0, False
+            resets += 1
+    return resets

@@ -64,8 +64,10 @@ class AngleObserver:
         self.accel_var = float(accel_var)
         self.gyro_var = float(gyro_var)
         self.config = config
-        self.x = np.zeros(2)                       # [angle rad, rate rad/s]
-        self.P = np.diag([1e-4, 1e-3])
+        # state [angle rad, rate rad/s] and its covariance as plain floats (see `x`, `P`): numpy
+        # on 2-vectors costs more per call than the arithmetic
+        self._x0 = self._x1 = 0.0
+        self._p00, self._p01, self._p10, self._p11 = 1e-4, 0.0, 0.0, 1e-3
         self.valid = False
         self.resets = 0
         self._dt = -1.0
@@ -78,6 +80,7 @@ class AngleObserver:
         cached = self._cache.get(dt)
         if cached is not None:
             self.F, self.B, self._bb, self._f, self._b = cached
+            self._bb_f = tuple(float(v) for v in self._bb.ravel())
             self._dt = dt
             self._update_q()
             return
@@ -89,6 +92,7 @@ class AngleObserver:
         self.F = e[:2, :2]
         self.B = e[:2, 2]
         self._bb = np.outer(self.B, self.B)
+        self._bb_f = tuple(float(v) for v in self._bb.ravel())     # b00, b01, b10, b11
         self._f = tuple(float(v) for v in self.F.ravel())     # f00, f01, f10, f11
         self._b = (float(self.B[0]), float(self.B[1]))
         if len(self._cache) >= 32:
@@ -101,13 +105,28 @@ class AngleObserver:
         """Q: the moment noise (accelerometer noise through the gain, plus model error) held over
         dt, B B' times the moment variance; only the gain changes it for a given dt."""
         moment_var = self.gain**2 * self.accel_var + self.config.model_moment_std**2
-        self.Q = self._bb * moment_var
-        self._q = tuple(float(v) for v in self.Q.ravel())     # q00, q01, q10, q11
+        b00, b01, b10, b11 = self._bb_f
+        self._q = (b00 * moment_var, b01 * moment_var, b10 * moment_var, b11 * moment_var)
         self._gain_used = self.gain
 
+    @property
+    def Q(self) -> np.ndarray:
+        """Process noise (2, 2) of the current dt and gain."""
+        return np.array(self._q).reshape(2, 2)
+
+    @property
+    def x(self) -> np.ndarray:
+        """State (2,): [angle rad, rate rad/s] (a copy)."""
+        return np.array([self._x0, self._x1])
+
+    @property
+    def P(self) -> np.ndarray:
+        """Covariance (2, 2) of the state (a copy)."""
+        return np.array([[self._p00, self._p01], [self._p10, self._p11]])
+
     def reset(self) -> None:
-        self.x[:] = 0.0
-        self.P = np.diag([1e-4, 1e-3])
+        self._x0 = self._x1 = 0.0
+        self._p00, self._p01, self._p10, self._p11 = 1e-4, 0.0, 0.0, 1e-3
         self.valid = False
         self.resets += 1
 
@@ -122,7 +141,7 @@ class AngleObserver:
         dt = min(max(dt, 1e-4), 0.1)
         if not (accel_ok and math.isfinite(accel)):
             self.valid = False        # without the driving input the model cannot run
-            return self.x[0], self.x[1], math.sqrt(self.P[0, 0])
+            return self._x0, self._x1, math.sqrt(self._p00)
         if dt != self._dt:
             self._discretise(dt)
         elif abs(self.gain - self._gain_used) > 1e-3 * abs(self._gain_used):
@@ -131,9 +150,8 @@ class AngleObserver:
         f00, f01, f10, f11 = self._f
         b0, b1 = self._b
         q00, q01, q10, q11 = self._q
-        x0, x1 = float(self.x[0]), float(self.x[1])
-        p00, p01 = float(self.P[0, 0]), float(self.P[0, 1])
-        p10, p11 = float(self.P[1, 0]), float(self.P[1, 1])
+        x0, x1 = self._x0, self._x1
+        p00, p01, p10, p11 = self._p00, self._p01, self._p10, self._p11
         # 1. predict: x = F x + B moment, P = F P F' + Q
         n0 = f00 * x0 + f01 * x1 + b0 * moment
         n1 = f10 * x0 + f11 * x1 + b1 * moment
@@ -154,9 +172,9 @@ class AngleObserver:
         if not (math.isfinite(n0) and math.isfinite(n1) and math.isfinite(p00)
                 and math.isfinite(p01) and math.isfinite(p11) and p00 > 0 and p11 > 0):
             self.reset()
-            return self.x[0], self.x[1], math.sqrt(self.P[0, 0])
-        self.x = np.array([n0, n1])
-        self.P = np.array([[p00, p01], [p10, p11]])
+            return self._x0, self._x1, math.sqrt(self._p00)
+        self._x0, self._x1 = n0, n1
+        self._p00, self._p01, self._p10, self._p11 = p00, p01, p10, p11
         self._accel = (moment - self.damping * n1 - self.stiffness * n0) / self.inertia
         self.valid = True
         return n0, n1, math.sqrt(p00)

@@ -41,23 +41,27 @@ class VerticalForceEstimator:
 
     def step(self, *, mass: float, ax_road: float, ay_road: float, az: float, roll: float,
              roll_rate: float, pitch_accel: float) -> np.ndarray:
-        """Loads (4,) N, FL FR RL RR. Accelerations m/s^2 (az: measured specific force), angles rad."""
+        """Loads (4,) N, FL FR RL RR. Accelerations m/s^2 (az: measured specific force), angles rad.
+        Written out per axle (the same operations in the same order as a loop over the axles)."""
         v = self.v
         length = self.length
         m_s = mass - 4.0 * v.unsprung_mass
         pitch_moment = v.pitch_inertia * pitch_accel
         fz_front = (mass * (v.cg_to_rear_axle * az - v.cg_height * ax_road) - pitch_moment) / length
         fz_rear = (mass * (v.cg_to_front_axle * az + v.cg_height * ax_road) + pitch_moment) / length
-        out = []
         unsprung = 2.0 * v.unsprung_mass * ay_road * self.wheel_centre
-        for j, (axle_load, track, h_rc) in enumerate(
-                ((fz_front, v.track_front, v.roll_centre_height_front),
-                 (fz_rear, v.track_rear, v.roll_centre_height_rear))):
-            elastic = self.k_roll[j] * roll + self.c_roll[j] * roll_rate
-            geometric = h_rc * m_s * ay_road * self.share[j]
-            transfer = (elastic + geometric + unsprung) / track
-            out.append(max(0.5 * axle_load - transfer, 0.0))        # left
-            out.append(max(0.5 * axle_load + transfer, 0.0))        # right
-        if not all(math.isfinite(x) for x in out):      # max(nan, 0.0) is nan: NaN inputs land here
-            return np.full(4, math.nan)
-        return np.array(out)
+        (k_f, k_r), (c_f, c_r), (s_f, s_r) = self.k_roll, self.c_roll, self.share
+        elastic = k_f * roll + c_f * roll_rate
+        geometric = v.roll_centre_height_front * m_s * ay_road * s_f
+        transfer = (elastic + geometric + unsprung) / v.track_front
+        fl = max(0.5 * fz_front - transfer, 0.0)
+        fr = max(0.5 * fz_front + transfer, 0.0)
+        elastic = k_r * roll + c_r * roll_rate
+        geometric = v.roll_centre_height_rear * m_s * ay_road * s_r
+        transfer = (elastic + geometric + unsprung) / v.track_rear
+        rl = max(0.5 * fz_rear - transfer, 0.0)
+        rr = max(0.5 * fz_rear + transfer, 0.0)
+        isfinite = math.isfinite
+        if not (isfinite(fl) and isfinite(fr) and isfinite(rl) and isfinite(rr)):
+            return np.full(4, math.nan)     # max(nan, 0.0) is nan: NaN inputs land here
+        return np.array([fl, fr, rl, rr])

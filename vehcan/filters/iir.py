@@ -82,14 +82,29 @@ class FohSecondOrder:
         m[2, 3] = 1.0
         e = expm(m)
         self._phi, self._g0, self._g1 = e[:2, :2], e[:2, 2], e[:2, 3]
-        self.x = np.zeros(2)
+        # the same numbers as floats: the per-sample step is scalar arithmetic (numpy's per-call
+        # cost on 2-vectors is several times the flops)
+        (self._p00, self._p01), (self._p10, self._p11) = self._phi.tolist()
+        self._a0, self._a1 = self._g0.tolist()
+        self._b0, self._b1 = self._g1.tolist()
+        self._x0 = self._x1 = 0.0
         self._u = 0.0
 
+    @property
+    def x(self) -> np.ndarray:
+        """State (2,): output and its rate (a copy)."""
+        return np.array([self._x0, self._x1])
+
     def reset(self, x0: float = 0.0) -> None:
-        self.x[:] = (x0, 0.0)
+        self._x0, self._x1 = float(x0), 0.0
         self._u = x0
 
     def step(self, u: float) -> float:
-        self.x = self._phi @ self.x + self._g0 * self._u + self._g1 * (u - self._u)
+        """x+ = Phi x + G0 u0 + G1 (u1 - u0); returns the output x[0]."""
+        u0 = self._u
+        du = u - u0
+        x0, x1 = self._x0, self._x1
+        self._x0 = self._p00 * x0 + self._p01 * x1 + self._a0 * u0 + self._b0 * du
+        self._x1 = self._p10 * x0 + self._p11 * x1 + self._a1 * u0 + self._b1 * du
         self._u = u
-        return float(self.x[0])
+        return self._x0

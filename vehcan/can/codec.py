@@ -37,6 +37,32 @@ class MessageSpec:
     layout: tuple = ()                # (name, start bit, length, signed, scale, offset) per payload signal
     limits: tuple = ()                # (name, physical min, max, raw 'not available' code or -1) per signal
     payload_mask: int = 0             # every payload signal's bits set
+    encoder: tuple = ()               # (name, start, mask, signed, to_raw, lo, hi, raw lo, raw hi) per
+                                      # payload signal; empty: encode with cantools' generic path
+    signal_set: frozenset = frozenset()   # the payload signals, for the strict key check
+
+
+def _encoder(m, payload: tuple[str, ...]) -> tuple:
+    """The precompiled encoder of one message, or () where the generic path is needed (value
+    tables, float signals, multiplexing: none in vehcan's DBC, but a user's DBC may have them)."""
+    if m.is_multiplexed() or m.is_container:
+        return ()
+    out = []
+    for s in m.signals:
+        if s.name not in payload:
+            continue
+        conv = s.conversion
+        if s.byte_order != "little_endian" or conv.is_float or conv.choices:
+            return ()
+        tol = abs(conv.scale) * 1e-6
+        lo = -math.inf if s.minimum is None else s.minimum - tol       # cantools' strict check
+        hi = math.inf if s.maximum is None else s.maximum + tol
+        mask = (1 << s.length) - 1
+        raw_lo, raw_hi = (-(1 << (s.length - 1)), (1 << (s.length - 1)) - 1) if s.is_signed \
+            else (0, mask)
+        out.append((s.name, s.start, mask, s.is_signed, conv.numeric_scaled_to_raw, lo, hi,
+                    raw_lo, raw_hi))
+    return tuple(out)
 
 
 class Codec:
@@ -78,16 +104,42 @@ class Codec:
                                signals=payload,
                                ranges={s.name: (s.minimum, s.maximum) for s in m.signals},
                                layout=tuple(layout), limits=tuple(limits),
-                               payload_mask=payload_mask)
+                               payload_mask=payload_mask, encoder=_encoder(m, payload),
+                               signal_set=frozenset(payload))
             self.by_id[m.frame_id] = spec
             self.by_name[m.name] = spec
             self._msg[m.name] = m
 
     def encode(self, name: str, values: dict[str, float], counter: int) -> bytes:
-        """Physical values -> 8 protected bytes. Every payload signal must be given."""
-        m = self._msg.get(name)
-        if m is None:
+        """Physical values -> 8 protected bytes. Every payload signal must be given, none other.
+
+        Precompiled from the DBC (~1 us a signal against ~3 us for cantools' ``Message.encode``
+        with strict checks): each signal's value is range-checked as cantools' strict mode does
+        (DBC min/max with its 1e-6 LSB tolerance), turned into its raw code by the signal's own
+        cantools conversion (the same rounding), and or-ed into one little-endian integer. The
+        bytes equal cantools' (tested for every message)."""
+        spec = self.by_name.get(name)
+        if spec is None:
             raise CodecError(f"unknown message {name!r}")
+        if spec.encoder:
+            if values.keys() != spec.signal_set:
+                raise CodecError(f"{name}: signals {sorted(spec.signal_set ^ set(values))} are "
+                                 "missing or unknown")
+            raw_all = 0
+            try:
+                for sig, start, mask, _, to_raw, lo, hi, raw_lo, raw_hi in spec.encoder:
+                    value = values[sig]
+                    if value < lo or value > hi:
+                        raise ValueError(f"{sig} = {value} is outside its DBC range")
+                    raw = int(to_raw(value))
+                    if not raw_lo <= raw <= raw_hi:
+                        raise ValueError(f"{sig} = {value} does not fit its field")
+                    raw_all |= (raw & mask) << start
+            except (ValueError, TypeError, OverflowError) as exc:
+                raise CodecError(f"{name}: {exc}") from None
+            payload = bytearray(raw_all.to_bytes(spec.length, "little"))
+            return bytes(protect(payload, spec.data_id, counter))
+        m = self._msg[name]
         data = dict(values)
         data[f"{name}_CRC"] = 0
         data[f"{name}_Counter"] = 0

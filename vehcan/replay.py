@@ -1,5 +1,9 @@
 """Run the strategy over a recorded bus log (candump -L .log, or .asc / .blf via python-can) as
-fast as the CPU allows, one CSV row per sensor sample."""
+fast as the CPU allows, one CSV row per sensor sample.
+
+Throughput is the point here, so the strategy runs on compiled kernels (`vehcan.filters.jit`;
+the same results bit for bit as the daemon's interpreted ones, several times faster, at the cost
+of numba's memory and start-up, which a replay can afford and the daemon need not pay)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,6 +13,7 @@ from .can.ingest import Ingest
 from .config import EstimatorConfig
 from .errors import VehcanError
 from .estimators.strategy import Strategy
+from .filters import jit
 
 WHEELS = ("FL", "FR", "RL", "RR")
 COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
@@ -21,17 +26,26 @@ _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
 
 
 def row_of(e, counter: int) -> str:
-    """One CSV line (NaN is written as nan). A single %-format: the CSV is a large share of replay."""
-    values = [e.t, *e.fx, *e.fy, *e.fz, *e.slip, e.mass, e.vx, e.vx_baseline, e.roll, e.pitch,
-              *e.fx_valid, *e.fy_valid, *e.fz_valid, *e.slip_valid, e.mass_valid, e.vx_valid,
-              e.vx_baseline_valid, e.roll_valid, e.pitch_valid, counter]
-    return _ROW_FORMAT % tuple(values)
+    """One CSV line (NaN is written as nan). A single %-format over Python scalars (``tolist``:
+    iterating an array gives numpy scalars, slower to format): the CSV is a large share of replay."""
+    return _ROW_FORMAT % (e.t, *e.fx.tolist(), *e.fy.tolist(), *e.fz.tolist(), *e.slip.tolist(),
+                          e.mass, e.vx, e.vx_baseline, e.roll, e.pitch, *e.fx_valid.tolist(),
+                          *e.fy_valid.tolist(), *e.fz_valid.tolist(), *e.slip_valid.tolist(),
+                          e.mass_valid, e.vx_valid, e.vx_baseline_valid, e.roll_valid,
+                          e.pitch_valid, counter)
 
 
-def replay(log: Path, out: Path, config: EstimatorConfig | None = None) -> int:
-    """Returns the number of samples written."""
+def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
+           compiled: bool = True) -> int:
+    """Returns the number of samples written. ``compiled``: the strategy on compiled kernels
+    (the default; False: the daemon's interpreted ones, the same results, slower)."""
     ingest = Ingest()
-    strategy = Strategy(config)
+    was = jit.compiled_in_use()
+    jit.use_compiled(compiled)
+    try:
+        strategy = Strategy(config)
+    finally:
+        jit.use_compiled(was)
     last_t = None
     n = 0
     try:

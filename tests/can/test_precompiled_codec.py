@@ -58,3 +58,17 @@ def test_encode_rejects_what_cantools_strict_rejects(codecs):
                 codec.encode("EstFx", bad, 0)
     with pytest.raises(CodecError):
         fast.encode("NoSuchMessage", good, 0)
+
+
+def test_clamp_sets_out_of_range_values_to_the_range_end(codecs):
+    fast, plain = codecs
+    spec = fast.by_name["EstFz"]
+    values = _values(spec, np.random.default_rng(2), "random")
+    name = next(n for n in spec.signals if not n.endswith("_Valid"))
+    lo, hi = spec.ranges[name]
+    for outside, end in ((hi + 1e5, hi), (lo - 1e5, lo)):
+        clamped = fast.encode("EstFz", {**values, name: outside}, 5, clamp=True)
+        assert clamped == plain.encode("EstFz", {**values, name: end}, 5)
+        assert clamped == plain.encode("EstFz", {**values, name: outside}, 5, clamp=True)
+    with pytest.raises(CodecError):
+        fast.encode("EstFz", {**values, name: math.nan}, 5, clamp=True)

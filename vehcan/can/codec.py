@@ -37,14 +37,22 @@ class MessageSpec:
     layout: tuple = ()                # (name, start bit, length, signed, scale, offset) per payload signal
     limits: tuple = ()                # (name, physical min, max, raw 'not available' code or -1) per signal
     payload_mask: int = 0             # every payload signal's bits set
-    encoder: tuple = ()               # (name, start, mask, signed, to_raw, lo, hi, raw lo, raw hi) per
-                                      # payload signal; empty: encode with cantools' generic path
+    encoder: tuple = ()               # (name, start, mask, kind, offset, scale, to_raw, lo, hi, DBC min,
+                                      # DBC max, raw lo, raw hi) per payload signal (`_encoder`);
+                                      # empty: encode with cantools' generic path
     signal_set: frozenset = frozenset()   # the payload signals, for the strict key check
+
+
+_IDENTITY, _LINEAR, _OTHER = 0, 1, 2    # how a signal's physical value becomes its raw code
 
 
 def _encoder(m, payload: tuple[str, ...]) -> tuple:
     """The precompiled encoder of one message, or () where the generic path is needed (value
-    tables, float signals, multiplexing: none in vehcan's DBC, but a user's DBC may have them)."""
+    tables, float signals, multiplexing: none in vehcan's DBC, but a user's DBC may have them).
+    Per signal: the cantools conversion's own arithmetic, inlined for its identity and linear
+    kinds (``round(v)``, ``round((v - offset) / scale)``), its method otherwise."""
+    from cantools.database.conversion import IdentityConversion, LinearConversion
+
     if m.is_multiplexed() or m.is_container:
         return ()
     out = []
@@ -54,14 +62,18 @@ def _encoder(m, payload: tuple[str, ...]) -> tuple:
         conv = s.conversion
         if s.byte_order != "little_endian" or conv.is_float or conv.choices:
             return ()
+        kind = (_IDENTITY if type(conv) is IdentityConversion
+                else _LINEAR if type(conv) is LinearConversion else _OTHER)
         tol = abs(conv.scale) * 1e-6
         lo = -math.inf if s.minimum is None else s.minimum - tol       # cantools' strict check
         hi = math.inf if s.maximum is None else s.maximum + tol
         mask = (1 << s.length) - 1
         raw_lo, raw_hi = (-(1 << (s.length - 1)), (1 << (s.length - 1)) - 1) if s.is_signed \
             else (0, mask)
-        out.append((s.name, s.start, mask, s.is_signed, conv.numeric_scaled_to_raw, lo, hi,
-                    raw_lo, raw_hi))
+        out.append((s.name, s.start, mask, kind, conv.offset, conv.scale,
+                    conv.numeric_scaled_to_raw, lo, hi,
+                    -math.inf if s.minimum is None else s.minimum,
+                    math.inf if s.maximum is None else s.maximum, raw_lo, raw_hi))
     return tuple(out)
 
 
@@ -110,14 +122,17 @@ class Codec:
             self.by_name[m.name] = spec
             self._msg[m.name] = m
 
-    def encode(self, name: str, values: dict[str, float], counter: int) -> bytes:
+    def encode(self, name: str, values: dict[str, float], counter: int, *,
+               clamp: bool = False) -> bytes:
         """Physical values -> 8 protected bytes. Every payload signal must be given, none other.
+        A value outside its DBC range raises `CodecError`, or with ``clamp`` is set to the range's
+        end (NaN raises either way).
 
-        Precompiled from the DBC (~1 us a signal against ~3 us for cantools' ``Message.encode``
+        Precompiled from the DBC (~0.5 us a signal against ~3 us for cantools' ``Message.encode``
         with strict checks): each signal's value is range-checked as cantools' strict mode does
-        (DBC min/max with its 1e-6 LSB tolerance), turned into its raw code by the signal's own
-        cantools conversion (the same rounding), and or-ed into one little-endian integer. The
-        bytes equal cantools' (tested for every message)."""
+        (DBC min/max with its 1e-6 LSB tolerance), turned into its raw code by its cantools
+        conversion's arithmetic (the same rounding), and or-ed into one little-endian integer.
+        The bytes equal cantools' (tested for every message)."""
         spec = self.by_name.get(name)
         if spec is None:
             raise CodecError(f"unknown message {name!r}")
@@ -127,11 +142,22 @@ class Codec:
                                  "missing or unknown")
             raw_all = 0
             try:
-                for sig, start, mask, _, to_raw, lo, hi, raw_lo, raw_hi in spec.encoder:
+                for (sig, start, mask, kind, offset, scale, to_raw, lo, hi, lo_dbc, hi_dbc,
+                     raw_lo, raw_hi) in spec.encoder:
                     value = values[sig]
-                    if value < lo or value > hi:
+                    if clamp:
+                        if value < lo_dbc:
+                            value = lo_dbc
+                        elif value > hi_dbc:
+                            value = hi_dbc
+                    elif value < lo or value > hi:
                         raise ValueError(f"{sig} = {value} is outside its DBC range")
-                    raw = int(to_raw(value))
+                    if kind == _LINEAR:
+                        raw = round((value - offset) / scale)
+                    elif kind == _IDENTITY:
+                        raw = round(value)
+                    else:
+                        raw = int(to_raw(value))
                     if not raw_lo <= raw <= raw_hi:
                         raise ValueError(f"{sig} = {value} does not fit its field")
                     raw_all |= (raw & mask) << start
@@ -139,6 +165,8 @@ class Codec:
                 raise CodecError(f"{name}: {exc}") from None
             payload = bytearray(raw_all.to_bytes(spec.length, "little"))
             return bytes(protect(payload, spec.data_id, counter))
+        if clamp:
+            values = {k: min(max(v, spec.ranges[k][0]), spec.ranges[k][1]) for k, v in values.items()}
         m = self._msg[name]
         data = dict(values)
         data[f"{name}_CRC"] = 0

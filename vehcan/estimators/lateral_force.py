@@ -84,7 +84,7 @@ from enum import IntEnum
 import numpy as np
 
 from ..errors import VehcanError
-from ..filters.jit import njit
+from ..filters.jit import helper, kernel
 
 _DT_MIN, _DT_MAX = 1e-4, 0.1     # s: the loop clamps dt; a dt outside this means lost samples
 
@@ -187,275 +187,296 @@ def _merwe_weights(n: int, alpha: float, beta: float, kappa: float
     return lam + n, wm, wc
 
 
-# -- the compiled step ---------------------------------------------------------------------------
-# One sample of the filter as a numba kernel on the state arrays (in place). Layouts:
-#   x (5,) state, p (5, 5) covariance (exactly symmetric), chol (5, 5) lower Cholesky factor of
-#   scale * p once `_healthy` has passed (valid while st[_CHOL_OK] = 1), shares (4,) 1,
-#   st (4,) [started 0/1, front steer of the last valid sample rad (NaN: none), NIS, chol ok 0/1],
-#   prm (_N_PRM,) constants, see `LateralForceEstimator._params`.
-_ST_STARTED, _ST_DELTA_PREV, _ST_NIS, _ST_CHOL_OK = 0, 1, 2, 3
-(_P_A, _P_B, _P_XW, _P_YW, _P_RACC, _P_RGYRO, _P_WM0, _P_WM1, _P_WC0, _P_WC1, _P_SCALE, _P_MAXVAR,
- _P_VXMIN, _P_IZ, _P_MNOM, _P_MNOISE, _P_P0) = (0, 1, 2, 6, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
-                                                20, 21, 22)
-_N_PRM = 27
-_OUT_OK, _OUT_RESET = 1, 2     # bits of the kernel's return code
+# -- the per-sample kernel ----------------------------------------------------------------------
+# State as tuples (`vehcan.filters.jit`): x (5,) and P (5 rows of 5, exactly symmetric), the lower
+# Cholesky factor of scale * P from the last health check (rows of 5; only valid with chol_ok).
+Row5 = tuple[float, float, float, float, float]
+Mat5 = tuple[Row5, Row5, Row5, Row5, Row5]
+_ZERO5: Row5 = (0.0, 0.0, 0.0, 0.0, 0.0)
+_ZERO55: Mat5 = (_ZERO5, _ZERO5, _ZERO5, _ZERO5, _ZERO5)
+_OUT_OK, _OUT_RESET = 1, 2     # bits of the kernel's result code
 
 
-@njit
-def _cholesky(a: np.ndarray, scale: float, out: np.ndarray) -> bool:
-    """Lower Cholesky factor of ``scale * a`` (5, 5) from its lower triangle into ``out`` (zeros
-    above the diagonal), as numpy.linalg.cholesky; False where that raises (a pivot not > 0, NaN
-    included). Each sum runs left to right over k as the textbook algorithm writes it."""
-    for j in range(_N_X):
-        v = scale * a[j, j]
-        for k in range(j):
-            v = v - out[j, k] * out[j, k]
-        if not v > 0.0:
-            return False
-        d = math.sqrt(v)
-        out[j, j] = d
-        for i in range(j + 1, _N_X):
-            s = scale * a[i, j]
-            for k in range(j):
-                s = s - out[i, k] * out[j, k]
-            out[i, j] = s / d
-        for i in range(j):
-            out[i, j] = 0.0
-    return True
+@helper
+def _cholesky(a: Mat5, scale: float) -> tuple[bool, Mat5]:
+    """Lower Cholesky factor (5 rows, zeros above the diagonal) of ``scale * a`` from its lower
+    triangle, as numpy.linalg.cholesky; (False, zeros) where that raises (a pivot not > 0, NaN
+    included). Written out for n = 5 (the loops of the textbook algorithm cost more than its
+    flops in CPython)."""
+    sqrt = math.sqrt
+    a0, a1, a2, a3, a4 = a
+    v = scale * a0[0]
+    if not v > 0.0:
+        return False, _ZERO55
+    l00 = sqrt(v)
+    l10 = scale * a1[0] / l00
+    l20 = scale * a2[0] / l00
+    l30 = scale * a3[0] / l00
+    l40 = scale * a4[0] / l00
+    v = scale * a1[1] - l10 * l10
+    if not v > 0.0:
+        return False, _ZERO55
+    l11 = sqrt(v)
+    l21 = (scale * a2[1] - l20 * l10) / l11
+    l31 = (scale * a3[1] - l30 * l10) / l11
+    l41 = (scale * a4[1] - l40 * l10) / l11
+    v = scale * a2[2] - l20 * l20 - l21 * l21
+    if not v > 0.0:
+        return False, _ZERO55
+    l22 = sqrt(v)
+    l32 = (scale * a3[2] - l30 * l20 - l31 * l21) / l22
+    l42 = (scale * a4[2] - l40 * l20 - l41 * l21) / l22
+    v = scale * a3[3] - l30 * l30 - l31 * l31 - l32 * l32
+    if not v > 0.0:
+        return False, _ZERO55
+    l33 = sqrt(v)
+    l43 = (scale * a4[3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
+    v = scale * a4[4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
+    if not v > 0.0:
+        return False, _ZERO55
+    l44 = sqrt(v)
+    return True, ((l00, 0.0, 0.0, 0.0, 0.0), (l10, l11, 0.0, 0.0, 0.0), (l20, l21, l22, 0.0, 0.0),
+                  (l30, l31, l32, l33, 0.0), (l40, l41, l42, l43, l44))
 
 
-@njit
-def _healthy(x: np.ndarray, p: np.ndarray, chol: np.ndarray, st: np.ndarray, prm: np.ndarray) -> bool:
-    """Finite state, symmetric positive-definite covariance, force spread below the limit. The
-    Cholesky factor of the PD test (of scale * P, as positive definite as P) is kept as the square
-    root of the next prediction's sigma points (st[_ST_CHOL_OK] = 1)."""
-    st[_ST_CHOL_OK] = 0.0
-    for i in range(_N_X):
-        if not math.isfinite(x[i]):
-            return False
-        for j in range(_N_X):
-            if not math.isfinite(p[i, j]):
-                return False
-    if not _cholesky(p, prm[_P_SCALE], chol):
-        return False
-    for i in range(_N_X):
-        for j in range(i + 1):
-            if not math.isfinite(chol[i, j]):
-                return False
-    st[_ST_CHOL_OK] = 1.0
-    return max(p[1, 1], p[2, 2]) < prm[_P_MAXVAR]
+@helper
+def _finite5(r: Row5) -> bool:
+    isfinite = math.isfinite
+    return (isfinite(r[0]) and isfinite(r[1]) and isfinite(r[2]) and isfinite(r[3])
+            and isfinite(r[4]))
 
 
-@njit
-def _reset(x: np.ndarray, p: np.ndarray, st: np.ndarray, prm: np.ndarray) -> None:
-    """Forget the estimate; the next valid sample restarts the filter."""
-    st[_ST_STARTED] = 0.0
-    st[_ST_CHOL_OK] = 0.0
-    for i in range(_N_X):
-        x[i] = 0.0
-        for j in range(_N_X):
-            p[i, j] = prm[_P_P0 + i] if i == j else 0.0
+@helper
+def _healthy(x: Row5, p: Mat5, scale: float, max_var: float) -> tuple[bool, bool, Mat5]:
+    """(healthy, chol ok, chol): finite state, symmetric positive-definite covariance (its
+    Cholesky factor, of scale * P, is kept as the square root of the next prediction's sigma
+    points), force spread below the limit. P is exactly symmetric by construction."""
+    if not (_finite5(x) and _finite5(p[0]) and _finite5(p[1]) and _finite5(p[2]) and _finite5(p[3])
+            and _finite5(p[4])):
+        return False, False, _ZERO55
+    ok, chol = _cholesky(p, scale)
+    if not (ok and _finite5(chol[0]) and _finite5(chol[1]) and _finite5(chol[2])
+            and _finite5(chol[3]) and _finite5(chol[4])):
+        return False, False, _ZERO55
+    return max(p[1][1], p[2][2]) < max_var, True, chol
 
 
-@njit
-def _split(f0: float, f1: float, f2: float, f3: float, shares: np.ndarray) -> None:
+@helper
+def _split(fz: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
     """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
     nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
-    load = (max(f0, 0.0), max(f1, 0.0), max(f2, 0.0), max(f3, 0.0))
-    for i in (0, 2):
-        total = load[i] + load[i + 1]
-        if total > 1.0:
-            shares[i], shares[i + 1] = load[i] / total, load[i + 1] / total
-        else:
-            shares[i], shares[i + 1] = 0.5, 0.5
+    l0, l1, l2, l3 = max(fz[0], 0.0), max(fz[1], 0.0), max(fz[2], 0.0), max(fz[3], 0.0)
+    total = l0 + l1
+    s0, s1 = (l0 / total, l1 / total) if total > 1.0 else (0.5, 0.5)
+    total = l2 + l3
+    s2, s3 = (l2 / total, l3 / total) if total > 1.0 else (0.5, 0.5)
+    return s0, s1, s2, s3
 
 
-@njit
-def _predict_update(x, p, chol, st, prm, ay, yaw_rate, vx, d, fx, s_l, mass, dt, d_delta, iz,
-                    q00, q11, q12, q22, q33, q44) -> bool:
-    """Steps 2-5 of the module's filter (see `LateralForceEstimator.step`) on a started filter with
-    good inputs; False where the prediction or the update broke down (non-PD covariance, a
-    non-finite prediction, a singular innovation covariance): the caller resets."""
-    a, b = prm[_P_A], prm[_P_B]
+@helper
+def _predict_update(x: Row5, p: Mat5, chol: Mat5, prm: tuple, ay: float, yaw_rate: float,
+                    vx: float, d: tuple, fx: tuple, s_l: tuple, mass: float, dt: float,
+                    d_delta: float, iz: float, q: tuple) -> tuple[bool, Row5, Mat5, float]:
+    """Steps 2-5 of `LateralForceEstimator.step` on a started filter with good inputs: (ok, x+,
+    P+, NIS); not ok where the prediction or the update broke down (a non-finite prediction, a
+    singular innovation covariance), and the caller resets."""
+    a, b, xw, yw, r_acc, r_gyro, wm, wc, vx_min = (prm[0], prm[1], prm[2], prm[3], prm[4], prm[5],
+                                                   prm[6], prm[7], prm[8])
+    q00, q11, q12, q22, q33, q44 = q
     # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
-    sd = np.empty(4)
-    cd = np.empty(4)
-    for i in range(4):
-        sd[i] = math.sin(d[i])
-        cd[i] = math.cos(d[i])
-    fy0 = fx[0] * sd[0] + fx[1] * sd[1] + fx[2] * sd[2] + fx[3] * sd[3]     # lateral Fx, N
-    m_s = 0.0
-    m_c = 0.0
-    ay_c = np.empty(4)
-    mz_c = np.empty(4)
-    for i in range(4):
-        xw, yw = prm[_P_XW + i], prm[_P_YW + i]
-        ay_c[i] = s_l[i] * cd[i]                                 # d(F_y,veh,i)/d(F_axle)
-        mz_c[i] = xw * s_l[i] * cd[i] + yw * s_l[i] * sd[i]      # N m / N
-        m_s += xw * fx[i] * sd[i]
-        m_c += yw * fx[i] * cd[i]
-    m0 = m_s - m_c                                               # their yaw moment, N m
-    cf, cr = ay_c[0] + ay_c[1], ay_c[2] + ay_c[3]
-    kf, kr = mz_c[0] + mz_c[1], mz_c[2] + mz_c[3]
+    sd0, sd1, sd2, sd3 = math.sin(d[0]), math.sin(d[1]), math.sin(d[2]), math.sin(d[3])
+    cd0, cd1, cd2, cd3 = math.cos(d[0]), math.cos(d[1]), math.cos(d[2]), math.cos(d[3])
+    cf = s_l[0] * cd0 + s_l[1] * cd1                               # d(F_y,veh)/d(F_axle)
+    cr = s_l[2] * cd2 + s_l[3] * cd3
+    kf = ((xw[0] * s_l[0] * cd0 + yw[0] * s_l[0] * sd0)            # N m / N
+          + (xw[1] * s_l[1] * cd1 + yw[1] * s_l[1] * sd1))
+    kr = ((xw[2] * s_l[2] * cd2 + yw[2] * s_l[2] * sd2)
+          + (xw[3] * s_l[3] * cd3 + yw[3] * s_l[3] * sd3))
+    fy0 = fx[0] * sd0 + fx[1] * sd1 + fx[2] * sd2 + fx[3] * sd3    # lateral Fx, N
+    m0 = ((xw[0] * fx[0] * sd0 + xw[1] * fx[1] * sd1 + xw[2] * fx[2] * sd2 + xw[3] * fx[3] * sd3)
+          - (yw[0] * fx[0] * cd0 + yw[1] * fx[1] * cd1 + yw[2] * fx[2] * cd2
+             + yw[3] * fx[3] * cd3))                               # their yaw moment, N m
     # 3. Predict: sigma points x, x + U[k], x - U[k] (U = chol', filterpy's order) through
-    #    r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (`_fx`, written out); P- = sum W (..)(..)' + Q.
-    if st[_ST_CHOL_OK] == 0.0 and not _cholesky(p, prm[_P_SCALE], chol):
-        return False
-    slip_on = vx >= prm[_P_VXMIN]
-    mvx = mass * vx
-    pts = np.empty((2 * _N_X + 1, _N_X))
-    for k in range(2 * _N_X + 1):
-        col = k - 1 if k <= _N_X else k - 1 - _N_X
-        sign = 0.0 if k == 0 else (1.0 if k <= _N_X else -1.0)
-        if k == 0:
-            r, fyf, fyr, c_f, c_r = x[0], x[1], x[2], x[3], x[4]
-        elif sign > 0.0:
-            r, fyf, fyr = x[0] + chol[0, col], x[1] + chol[1, col], x[2] + chol[2, col]
-            c_f, c_r = x[3] + chol[3, col], x[4] + chol[4, col]
-        else:
-            r, fyf, fyr = x[0] - chol[0, col], x[1] - chol[1, col], x[2] - chol[2, col]
-            c_f, c_r = x[3] - chol[3, col], x[4] - chol[4, col]
-        r_dot = (kf * fyf + kr * fyr + m0) / iz
-        pts[k, 0] = r + dt * r_dot
-        if slip_on:
-            beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r      # (a_y - r v_x)/v_x
-            pts[k, 1] = fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx))
-            pts[k, 2] = fyr + c_r * (-dt * (beta_dot - b * r_dot / vx))
-        else:
-            pts[k, 1] = fyf
-            pts[k, 2] = fyr
-        pts[k, 3] = c_f
-        pts[k, 4] = c_r
-    mean = np.zeros(_N_X)
-    for k in range(2 * _N_X + 1):
-        w = prm[_P_WM0] if k == 0 else prm[_P_WM1]
-        for j in range(_N_X):
-            mean[j] += w * pts[k, j]
-    pp = np.zeros((_N_X, _N_X))
-    dev = np.empty(_N_X)
-    for k in range(2 * _N_X + 1):
-        w = prm[_P_WC0] if k == 0 else prm[_P_WC1]
-        for j in range(_N_X):
-            dev[j] = pts[k, j] - mean[j]
-        for i in range(_N_X):
-            for j in range(i, _N_X):
-                pp[i, j] += dev[i] * (w * dev[j])
-    pp[0, 0] += q00
-    pp[1, 1] += q11
-    pp[1, 2] += q12
-    pp[2, 2] += q22
-    pp[3, 3] += q33
-    pp[4, 4] += q44
-    for i in range(_N_X):
-        if not math.isfinite(mean[i]):
-            return False
-        for j in range(i, _N_X):
-            if not math.isfinite(pp[i, j]):
-                return False
-            pp[j, i] = pp[i, j]
+    #    r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (`_fx` written out); P- = sum W (..)(..)' + Q.
+    x0, x1, x2, x3, x4 = x
+    (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, l33, _), \
+        (l40, l41, l42, l43, l44) = chol
+    sigmas = [(x0, x1, x2, x3, x4),
+              (x0 + l00, x1 + l10, x2 + l20, x3 + l30, x4 + l40),
+              (x0, x1 + l11, x2 + l21, x3 + l31, x4 + l41),
+              (x0, x1, x2 + l22, x3 + l32, x4 + l42),
+              (x0, x1, x2, x3 + l33, x4 + l43),
+              (x0, x1, x2, x3, x4 + l44),
+              (x0 - l00, x1 - l10, x2 - l20, x3 - l30, x4 - l40),
+              (x0, x1 - l11, x2 - l21, x3 - l31, x4 - l41),
+              (x0, x1, x2 - l22, x3 - l32, x4 - l42),
+              (x0, x1, x2, x3 - l33, x4 - l43),
+              (x0, x1, x2, x3, x4 - l44)]
+    pts = []
+    if vx >= vx_min:
+        mvx = mass * vx
+        for r, fyf, fyr, c_f, c_r in sigmas:
+            r_dot = (kf * fyf + kr * fyr + m0) / iz
+            beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r   # (a_y - r v_x)/v_x
+            pts.append((r + dt * r_dot,
+                        fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx)),
+                        fyr + c_r * (-dt * (beta_dot - b * r_dot / vx)), c_f, c_r))
+    else:
+        for r, fyf, fyr, c_f, c_r in sigmas:
+            pts.append((r + dt * ((kf * fyf + kr * fyr + m0) / iz), fyf, fyr, c_f, c_r))
+    m_r = m_f = m_h = m_cf = m_cr = 0.0
+    for k in range(11):
+        w = wm[k]
+        r, fyf, fyr, c_f, c_r = pts[k]
+        m_r += w * r
+        m_f += w * fyf
+        m_h += w * fyr
+        m_cf += w * c_f
+        m_cr += w * c_r
+    p00 = p01 = p02 = p03 = p04 = p11 = p12 = p13 = p14 = 0.0
+    p22 = p23 = p24 = p33 = p34 = p44 = 0.0
+    for k in range(11):
+        w = wc[k]
+        r, fyf, fyr, c_f, c_r = pts[k]
+        d0, d1, d2, d3, d4 = r - m_r, fyf - m_f, fyr - m_h, c_f - m_cf, c_r - m_cr
+        e0, e1, e2, e3, e4 = w * d0, w * d1, w * d2, w * d3, w * d4
+        p00 += d0 * e0
+        p01 += d0 * e1
+        p02 += d0 * e2
+        p03 += d0 * e3
+        p04 += d0 * e4
+        p11 += d1 * e1
+        p12 += d1 * e2
+        p13 += d1 * e3
+        p14 += d1 * e4
+        p22 += d2 * e2
+        p23 += d2 * e3
+        p24 += d2 * e4
+        p33 += d3 * e3
+        p34 += d3 * e4
+        p44 += d4 * e4
+    p00 += q00
+    p11 += q11
+    p12 += q12
+    p22 += q22
+    p33 += q33
+    p44 += q44
+    xp = (m_r, m_f, m_h, m_cf, m_cr)
+    if not (_finite5(xp) and _finite5((p00, p01, p02, p03, p04))
+            and _finite5((p11, p12, p13, p14, p22)) and _finite5((p23, p24, p33, p34, p44))):
+        return False, x, p, math.nan
     # 4. Update, z = [a_y, r]. The measurement model is linear in the state
     #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented
     #    transform of the redrawn sigma points is exact and equals its closed form:
     #    z^ = H x-, S = H P- H' + R, P_xz = P- H'; then K = P_xz S^-1, x+ = x- + K (z - z^),
     #    P+ = P- - K S K'. (Checked against filterpy's sigma-point update in the tests.)
     hf, hr = cf / mass, cr / mass
-    zp0 = hf * mean[1] + hr * mean[2] + fy0 / mass
-    zp1 = mean[0]
-    s00 = hf * hf * pp[1, 1] + 2.0 * hf * hr * pp[1, 2] + hr * hr * pp[2, 2] + prm[_P_RACC]
-    s01 = hf * pp[1, 0] + hr * pp[2, 0]
-    s11 = pp[0, 0] + prm[_P_RGYRO]
+    zp0 = hf * m_f + hr * m_h + fy0 / mass
+    zp1 = m_r
+    s00 = hf * hf * p11 + 2.0 * hf * hr * p12 + hr * hr * p22 + r_acc
+    s01 = hf * p01 + hr * p02
+    s11 = p00 + r_gyro
+    c00, c01 = hf * p01 + hr * p02, p00                 # P_xz, row by row
+    c10, c11 = hf * p11 + hr * p12, p01
+    c20, c21 = hf * p12 + hr * p22, p02
+    c30, c31 = hf * p13 + hr * p23, p03
+    c40, c41 = hf * p14 + hr * p24, p04
     det = s00 * s11 - s01 * s01
     if not (math.isfinite(det) and det != 0.0):
-        return False
+        return False, x, p, math.nan
     i00, i01, i11 = s11 / det, -s01 / det, s00 / det       # S^-1 (symmetric)
     y0, y1 = ay - zp0, yaw_rate - zp1
-    k0 = np.empty(_N_X)
-    k1 = np.empty(_N_X)
-    for i in range(_N_X):
-        c0, c1 = hf * pp[i, 1] + hr * pp[i, 2], pp[i, 0]     # P_xz row i
-        k0[i] = c0 * i00 + c1 * i01
-        k1[i] = c0 * i01 + c1 * i11
-        x[i] = mean[i] + (k0[i] * y0 + k1[i] * y1)
-    for j in range(_N_X):
-        sk0, sk1 = s00 * k0[j] + s01 * k1[j], s01 * k0[j] + s11 * k1[j]      # (S K')[:, j]
-        for i in range(j + 1):
-            v = pp[i, j] - (k0[i] * sk0 + k1[i] * sk1)
-            p[i, j] = v
-            p[j, i] = v
+    k00, k01 = c00 * i00 + c01 * i01, c00 * i01 + c01 * i11
+    k10, k11 = c10 * i00 + c11 * i01, c10 * i01 + c11 * i11
+    k20, k21 = c20 * i00 + c21 * i01, c20 * i01 + c21 * i11
+    k30, k31 = c30 * i00 + c31 * i01, c30 * i01 + c31 * i11
+    k40, k41 = c40 * i00 + c41 * i01, c40 * i01 + c41 * i11
+    xn = (m_r + (k00 * y0 + k01 * y1), m_f + (k10 * y0 + k11 * y1), m_h + (k20 * y0 + k21 * y1),
+          m_cf + (k30 * y0 + k31 * y1), m_cr + (k40 * y0 + k41 * y1))
+    a0, b0 = s00 * k00 + s01 * k01, s01 * k00 + s11 * k01       # S K', column by column
+    a1, b1 = s00 * k10 + s01 * k11, s01 * k10 + s11 * k11
+    a2, b2 = s00 * k20 + s01 * k21, s01 * k20 + s11 * k21
+    a3, b3 = s00 * k30 + s01 * k31, s01 * k30 + s11 * k31
+    a4, b4 = s00 * k40 + s01 * k41, s01 * k40 + s11 * k41
+    n00 = p00 - (k00 * a0 + k01 * b0)
+    n01 = p01 - (k00 * a1 + k01 * b1)
+    n02 = p02 - (k00 * a2 + k01 * b2)
+    n03 = p03 - (k00 * a3 + k01 * b3)
+    n04 = p04 - (k00 * a4 + k01 * b4)
+    n11 = p11 - (k10 * a1 + k11 * b1)
+    n12 = p12 - (k10 * a2 + k11 * b2)
+    n13 = p13 - (k10 * a3 + k11 * b3)
+    n14 = p14 - (k10 * a4 + k11 * b4)
+    n22 = p22 - (k20 * a2 + k21 * b2)
+    n23 = p23 - (k20 * a3 + k21 * b3)
+    n24 = p24 - (k20 * a4 + k21 * b4)
+    n33 = p33 - (k30 * a3 + k31 * b3)
+    n34 = p34 - (k30 * a4 + k31 * b4)
+    n44 = p44 - (k40 * a4 + k41 * b4)
+    pn = ((n00, n01, n02, n03, n04), (n01, n11, n12, n13, n14), (n02, n12, n22, n23, n24),
+          (n03, n13, n23, n33, n34), (n04, n14, n24, n34, n44))
     # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
-    st[_ST_NIS] = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
-    return True
+    nis = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
+    return True, xn, pn, nis
 
 
-@njit
-def _step_kernel(x, p, chol, shares, st, prm, ay, yaw_rate, vx, d, fx, fz, mass, valid, dt, dt_c,
-                 q11, q12, q22, q33, q44) -> int:
-    """One sample (`LateralForceEstimator.step`): d, fx, fz (4,); dt as given, dt_c clamped; q..:
-    the dt-only terms of Q. Returns the `_OUT_*` bits."""
-    ok = valid and mass > 0.0 and dt > 0.0
-    for v in (ay, yaw_rate, vx, mass, dt):
-        ok = ok and math.isfinite(v)
-    for i in range(4):
-        ok = ok and math.isfinite(d[i]) and math.isfinite(fx[i]) and math.isfinite(fz[i])
-    iz = prm[_P_IZ] * (mass / prm[_P_MNOM] if ok else 1.0)
-    m_noise = prm[_P_MNOISE] * dt_c / iz
-    q00 = m_noise * m_noise
-    started = st[_ST_STARTED] != 0.0
+def _lateral_step(x: Row5, p: Mat5, chol: Mat5, chol_ok: bool, started: bool, delta_prev: float,
+                  shares: tuple, prm: tuple, ay: float, yaw_rate: float, vx: float, d: tuple,
+                  fx: tuple, fz: tuple, mass: float, valid: bool, dt: float, dt_c: float,
+                  q: tuple) -> tuple:
+    """One sample of `LateralForceEstimator.step` (a kernel, `vehcan.filters.jit`). d, fx, fz: (4,)
+    tuples; dt as given, dt_c clamped; q: the dt-only terms of Q (Q_ff, Q_fr, Q_rr, Q_CfCf, Q_CrCr).
+    Returns (code bits `_OUT_*`, x, P, chol, chol_ok, started, delta_prev, shares, nis)."""
+    isfinite = math.isfinite
+    scale, max_var, iz0, m_nom, m_noise, p0 = prm[9], prm[10], prm[11], prm[12], prm[13], prm[14]
+    ok = (valid and isfinite(ay) and isfinite(yaw_rate) and isfinite(vx) and isfinite(mass)
+          and isfinite(dt) and isfinite(d[0]) and isfinite(d[1]) and isfinite(d[2])
+          and isfinite(d[3]) and isfinite(fx[0]) and isfinite(fx[1]) and isfinite(fx[2])
+          and isfinite(fx[3]) and isfinite(fz[0]) and isfinite(fz[1]) and isfinite(fz[2])
+          and isfinite(fz[3]) and mass > 0.0 and dt > 0.0)
+    iz = iz0 * (mass / m_nom if ok else 1.0)
+    m = m_noise * dt_c / iz
+    q00 = m * m
+    q11, q12, q22, q33, q44 = q
+    nan = math.nan
     if not ok:
+        code = 0
         if started:
             # Without data the forces are as uncertain as their random walk makes them.
-            p[0, 0] += q00
-            p[1, 1] += q11
-            p[1, 2] += q12
-            p[2, 1] += q12
-            p[2, 2] += q22
-            p[3, 3] += q33
-            p[4, 4] += q44
-            if not _healthy(x, p, chol, st, prm):
-                _reset(x, p, st, prm)
-                st[_ST_NIS] = math.nan
-                st[_ST_DELTA_PREV] = math.nan
-                return _OUT_RESET
-        st[_ST_NIS] = math.nan
-        st[_ST_DELTA_PREV] = math.nan        # no steer rate across a gap
-        return 0
+            r0, r1, r2, r3, r4 = p
+            p = ((r0[0] + q00, r0[1], r0[2], r0[3], r0[4]),
+                 (r1[0], r1[1] + q11, r1[2] + q12, r1[3], r1[4]),
+                 (r2[0], r2[1] + q12, r2[2] + q22, r2[3], r2[4]),
+                 (r3[0], r3[1], r3[2], r3[3] + q33, r3[4]),
+                 (r4[0], r4[1], r4[2], r4[3], r4[4] + q44))
+            healthy, chol_ok, chol = _healthy(x, p, scale, max_var)
+            if not healthy:
+                x, p, chol_ok, started, code = _ZERO5, p0, False, False, _OUT_RESET
+        return code, x, p, chol, chol_ok, started, nan, shares, nan     # no steer rate across a gap
     delta_front = 0.5 * (d[0] + d[1])
-    d_delta = delta_front - st[_ST_DELTA_PREV] if math.isfinite(st[_ST_DELTA_PREV]) else 0.0
-    st[_ST_DELTA_PREV] = delta_front
-    _split(fz[0], fz[1], fz[2], fz[3], shares)       # 1. left/right shares from the loads
+    d_delta = delta_front - delta_prev if isfinite(delta_prev) else 0.0
+    shares = _split(fz)                                   # 1. left/right shares from the loads
     if not started:
         # Initialise from the measurements: r from the gyro, the axle forces from m a_y split by
         # the static moment balance (b/L front, a/L rear: geometry, not a tyre model).
-        a, b = prm[_P_A], prm[_P_B]
+        a, b = prm[0], prm[1]
         total = mass * ay
-        _reset(x, p, st, prm)
-        x[0], x[1], x[2] = yaw_rate, total * b / (a + b), total * a / (a + b)
-        st[_ST_STARTED] = 1.0
-        st[_ST_NIS] = math.nan
-        return _OUT_OK
-    good = _predict_update(x, p, chol, st, prm, ay, yaw_rate, vx, d, fx, shares, mass, dt_c,
-                           d_delta, iz, q00, q11, q12, q22, q33, q44)
+        x = (yaw_rate, total * b / (a + b), total * a / (a + b), 0.0, 0.0)
+        return _OUT_OK, x, p0, chol, False, True, delta_front, shares, nan
+    if not chol_ok:
+        chol_ok, chol = _cholesky(p, scale)
+    nis = nan
+    good = chol_ok
+    if good:
+        good, x, p, nis = _predict_update(x, p, chol, prm, ay, yaw_rate, vx, d, fx, shares, mass,
+                                          dt_c, d_delta, iz, (q00, q11, q12, q22, q33, q44))
     if not good:
-        for i in range(_N_X):
-            x[i] = math.nan                  # let the health check reset
-    st[_ST_CHOL_OK] = 0.0
+        x = (nan, nan, nan, nan, nan)                     # let the health check reset
     # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
-    if not _healthy(x, p, chol, st, prm):
-        _reset(x, p, st, prm)
-        st[_ST_NIS] = math.nan
-        return _OUT_RESET
-    return _OUT_OK
-
-
-@njit
-def _outputs(x: np.ndarray, p: np.ndarray, shares: np.ndarray, ok: bool
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
-    ff, fr = x[1], x[2]
-    sf, sr = math.sqrt(max(p[1, 1], 0.0)), math.sqrt(max(p[2, 2], 0.0))
-    fy = np.array([shares[0] * ff, shares[1] * ff, shares[2] * fr, shares[3] * fr])
-    fy_std = np.array([shares[0] * sf, shares[1] * sf, shares[2] * sr, shares[3] * sr])
-    return fy, fy_std, np.full(4, ok)
+    healthy, chol_ok, chol = _healthy(x, p, scale, max_var)
+    if not healthy:
+        return _OUT_RESET, _ZERO5, p0, chol, False, False, delta_front, shares, nan
+    return _OUT_OK, x, p, chol, chol_ok, True, delta_front, shares, nis
 
 
 class LateralForceEstimator:
@@ -479,65 +500,51 @@ class LateralForceEstimator:
                 raise VehcanError(f"{name} = {value!r} must be a variance in 1e-12..1e3")
         self.geometry = geometry
         self.config = config
-        g = geometry
-        self._r_acc, self._r_gyro = float(accel_var), float(gyro_var)
-        # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
+        g, c = geometry, config
         a, b = g.cg_to_front_axle, g.cg_to_rear_axle
+        r_acc, r_gyro = float(accel_var), float(gyro_var)
+        self._R = np.diag([r_acc, r_gyro])
+        # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
         self._to_axles = np.array([[b, 1.0], [a, -1.0]]) / (a + b)
         self._scale, wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
-        self._prm = self._params(wm, wc)
-        # The filter's own state, arrays the kernel updates in place (layouts: `_step_kernel`).
-        self._x = np.zeros(_N_X)
-        self._P = np.zeros((_N_X, _N_X))
-        self._chol = np.zeros((_N_X, _N_X))
-        self._shares = np.full(4, 0.5)
-        self._st = np.array([0.0, math.nan, math.nan, 0.0])
-        _reset(self._x, self._P, self._st, self._prm)
+        diag = [r_gyro] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2
+        self._p0: Mat5 = tuple(tuple(diag[i] if i == j else 0.0 for j in range(_N_X))
+                               for i in range(_N_X))
+        # the kernel's constants: geometry, R, sigma-point weights, limits, P0 (see `_lateral_step`)
+        self._prm = (float(a), float(b), (float(a), float(a), -float(b), -float(b)),
+                     tuple((np.array([g.track_front, -g.track_front, g.track_rear,
+                                      -g.track_rear]) / 2.0).tolist()),
+                     r_acc, r_gyro, tuple(wm.tolist()), tuple(wc.tolist()),
+                     float(c.slip_rate_vx_min), float(self._scale),
+                     float(c.max_force_std * c.max_force_std), float(g.yaw_inertia),
+                     float(g.mass_nominal), float(c.yaw_moment_noise), self._p0)
+        self._kernel = kernel(_lateral_step)
         self._q_cache: dict[float, np.ndarray] = {}
         self._q_float: dict[float, tuple[float, ...]] = {}
-        self._d = np.zeros(4)           # input buffers of the kernel
-        self._fx_in = np.zeros(4)
-        self._fz_in = np.zeros(4)
+        # the filter's own state (tuples, see `_lateral_step`)
+        self._x: Row5 = _ZERO5
+        self._P: Mat5 = self._p0
+        self._chol: Mat5 = _ZERO55
+        self._chol_ok = False
+        self._started = False       # the first valid sample initialises the state
+        self._delta_prev = math.nan  # rad, front steer of the last valid sample (NaN: none)
+        self._shares = (0.5, 0.5, 0.5, 0.5)
+        self.nis = math.nan
         self.resets = 0
-
-    def _params(self, wm: np.ndarray, wc: np.ndarray) -> np.ndarray:
-        """The kernel's constants (layout `_P_*`)."""
-        g, c = self.geometry, self.config
-        prm = np.zeros(_N_PRM)
-        prm[_P_A], prm[_P_B] = g.cg_to_front_axle, g.cg_to_rear_axle
-        prm[_P_XW:_P_XW + 4] = (g.cg_to_front_axle, g.cg_to_front_axle, -g.cg_to_rear_axle,
-                                -g.cg_to_rear_axle)                                   # m
-        prm[_P_YW:_P_YW + 4] = np.array([g.track_front, -g.track_front, g.track_rear,
-                                         -g.track_rear]) / 2.0                        # m
-        prm[_P_RACC], prm[_P_RGYRO] = self._r_acc, self._r_gyro
-        prm[_P_WM0], prm[_P_WM1], prm[_P_WC0], prm[_P_WC1] = wm[0], wm[1], wc[0], wc[1]
-        prm[_P_SCALE] = self._scale
-        prm[_P_MAXVAR] = c.max_force_std * c.max_force_std
-        prm[_P_VXMIN] = c.slip_rate_vx_min
-        prm[_P_IZ], prm[_P_MNOM] = g.yaw_inertia, g.mass_nominal
-        prm[_P_MNOISE] = c.yaw_moment_noise
-        # covariance at (re)start: gyro variance, force and stiffness spreads
-        prm[_P_P0:_P_P0 + _N_X] = ([self._r_gyro] + [c.initial_force_std ** 2] * 2
-                                   + [c.stiffness_std ** 2] * 2)
-        return prm
 
     # -- state handling ---------------------------------------------------------------------------
     @property
     def x(self) -> np.ndarray:
-        return self._x.copy()
+        return np.array(self._x)
 
     @property
     def P(self) -> np.ndarray:
-        return self._P.copy()
-
-    @property
-    def nis(self) -> float:
-        """Normalised innovation squared of the last update (NaN when there was none)."""
-        return float(self._st[_ST_NIS])
+        return np.array(self._P)
 
     def reset(self) -> None:
         """Forget the estimate; the next valid sample restarts the filter."""
-        _reset(self._x, self._P, self._st, self._prm)
+        self._started = False
+        self._x, self._P, self._chol_ok = _ZERO5, self._p0, False
         self.resets += 1
 
     def _q_base(self, dt: float) -> np.ndarray:
@@ -562,8 +569,8 @@ class LateralForceEstimator:
         return q
 
     def _q_terms(self, dt: float) -> tuple[float, ...]:
-        """The non-zero dt-only entries of `_q` as floats: Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf,
-        Q_CrCr (indices (1,1), (1,2), (2,2), (3,3), (4,4)); Q_rr follows the mass (kernel)."""
+        """The dt-only entries of `_q` as floats: Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf, Q_CrCr
+        (indices (1,1), (1,2), (2,2), (3,3), (4,4)); Q_rr follows the mass (in the kernel)."""
         q = self._q_float.get(dt)
         if q is None:
             base = self._q_base(dt)
@@ -591,28 +598,47 @@ class LateralForceEstimator:
         Bad data never raises: the state is held, its covariance grows by Q, the output is flagged
         invalid (and stays finite); a covariance that outgrows ``max_force_std`` resets the filter.
 
-        Steps (the kernel `_step_kernel`): 1. left/right shares of each axle force from the loads;
-        2. the yaw-plane model's coefficients for this sample's inputs; 3. predict with Merwe
-        sigma points; 4. update with z = [a_y, r] in closed form; 5. NIS; 6. health check.
+        Steps (the kernel `_lateral_step`): 1. left/right shares of each axle force from the
+        loads; 2. the yaw-plane model's coefficients for this sample's inputs; 3. predict with
+        Merwe sigma points; 4. update with z = [a_y, r] in closed form; 5. NIS; 6. health check.
         """
-        d_in, fx_in, fz_in = self._d, self._fx_in, self._fz_in
         try:
-            d_in[:] = delta
-            fx_in[:] = fx
-            fz_in[:] = fz
+            d_t, fx_t, fz_t = _four(delta), _four(fx), _four(fz)
             shapes_ok = True
         except (TypeError, ValueError):     # malformed input is bad data, not a crash
-            d_in[:] = fx_in[:] = fz_in[:] = 0.0
+            d_t = fx_t = fz_t = (0.0, 0.0, 0.0, 0.0)
             shapes_ok = False
         try:
             ay, yaw_rate, vx, mass, dt = float(ay), float(yaw_rate), float(vx), float(mass), float(dt)
         except (TypeError, ValueError):
             ay = yaw_rate = vx = mass = dt = math.nan
         dt_c = min(max(dt, _DT_MIN), _DT_MAX) if math.isfinite(dt) else 0.01
-        q11, q12, q22, q33, q44 = self._q_terms(dt_c)
-        code = _step_kernel(self._x, self._P, self._chol, self._shares, self._st, self._prm, ay,
-                            yaw_rate, vx, d_in, fx_in, fz_in, mass, bool(valid) and shapes_ok, dt,
-                            dt_c, q11, q12, q22, q33, q44)
+        (code, self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
+         self._shares, self.nis) = self._kernel(
+            self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
+            self._shares, self._prm, ay, yaw_rate, vx, d_t, fx_t, fz_t, mass,
+            bool(valid) and shapes_ok, dt, dt_c, self._q_terms(dt_c))
         if code & _OUT_RESET:
             self.resets += 1
-        return _outputs(self._x, self._P, self._shares, bool(code & _OUT_OK))
+        return self._output(bool(code & _OUT_OK))
+
+    def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
+        x, p, s = self._x, self._P, self._shares
+        ff, fr = x[S.FYF], x[S.FYR]
+        sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
+        fy = np.array([s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr])
+        fy_std = np.array([s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr])
+        return fy, fy_std, np.full(4, ok)
+
+
+def _four(values) -> tuple[float, float, float, float]:
+    """A (4,) input as a tuple of four floats (ValueError / TypeError when it is not one)."""
+    if type(values) is list and len(values) == 4:
+        a, b, c, d = values
+        return float(a), float(b), float(c), float(d)
+    arr = np.asarray(values, float)
+    if arr.shape != (4,):
+        raise ValueError("expected 4 values")
+    a, b, c, d = arr.tolist()
+    return a, b, c, d

@@ -16,8 +16,8 @@ Discretisation: the observer is fast relative to the 100 Hz sampling (w_n dt ~ 0
 T and w constant over a sample (at either end or at the mean) biases the estimate by ~I dw/dt / r
 times a first-order term: 5 N at 50 rad/s^2. The observer is therefore advanced with an exact
 first-order hold (T and w linear between samples, as they are to within the sample), which is
-exact for ramps and stable for any w_n dt. The four wheels' step is a numba kernel (`_observe`,
-the same operations as the Python it replaced, bit for bit).
+exact for ramps and stable for any w_n dt. The four wheels' step is a kernel (`_observe`, plain
+Python or compiled, `vehcan.filters.jit`).
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VehcanError
-from ..filters.jit import njit
+from ..filters.jit import helper, kernel
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -69,22 +69,37 @@ class LongitudinalForceObserver:
         wn = 2.0 * math.pi * config.natural_frequency_hz
         self.l1 = 2.0 * config.damping_ratio * wn
         self.gamma = wn * wn * self.inertia / self.radius
-        self.omega_hat = np.zeros(4)
-        self.force = np.zeros(4)         # N
-        self.valid = np.zeros(4, dtype=bool)
+        # state per wheel (tuples of 4 floats / bools, see `_observe`; arrays via the properties)
+        self._w_hat = (0.0, 0.0, 0.0, 0.0)            # rad/s
+        self._force = (0.0, 0.0, 0.0, 0.0)            # N
+        self._valid = (False, False, False, False)
+        self._last_t = (math.nan,) * 4                 # N m, the last sample's torque
+        self._last_w = (math.nan,) * 4                 # rad/s, the last sample's speed
         self.resets = 0
         self._cache_dt = -1.0
         self._cache: dict[float, tuple] = {}
         self._phi = np.eye(2)
-        self._last_torque = np.full(4, np.nan)
-        self._last_omega = np.full(4, np.nan)
-        self._t_in, self._w_in = np.zeros(4), np.zeros(4)      # input buffers of the kernel
-        self._ok = np.ones(4, dtype=bool)
+        self._coef = ()                                # Phi, G0, G1 as a flat tuple of floats
+        self._kernel = kernel(_observe)
+
+    @property
+    def omega_hat(self) -> np.ndarray:
+        """(4,) rad/s, the observers' wheel speeds."""
+        return np.array(self._w_hat)
+
+    @property
+    def force(self) -> np.ndarray:
+        """(4,) N, the estimates (a copy)."""
+        return np.array(self._force)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(4,) bool, per wheel."""
+        return np.array(self._valid, dtype=bool)
 
     def reset(self) -> None:
-        self.omega_hat[:] = 0.0
-        self.force[:] = 0.0
-        self.valid[:] = False
+        self._w_hat = self._force = (0.0, 0.0, 0.0, 0.0)
+        self._valid = (False, False, False, False)
         self.resets += 1
 
     def _discretise(self, dt: float) -> None:
@@ -95,7 +110,7 @@ class LongitudinalForceObserver:
 
         cached = self._cache.get(dt)
         if cached is not None:
-            self._phi, self._g0, self._g1 = cached
+            self._phi, self._g0, self._g1, self._coef = cached
             self._cache_dt = dt
             return
 
@@ -106,12 +121,14 @@ class LongitudinalForceObserver:
         m[:2, 2:4] = b * dt
         m[2:4, 4:6] = np.eye(2)
         e = expm(m)
-        self._phi = np.ascontiguousarray(e[:2, :2])
-        self._g0 = np.ascontiguousarray(e[:2, 2:4])
-        self._g1 = np.ascontiguousarray(e[:2, 4:6])
+        self._phi = e[:2, :2]
+        self._g0 = e[:2, 2:4]
+        self._g1 = e[:2, 4:6]
+        self._coef = tuple(np.concatenate([self._phi.ravel(), self._g0.ravel(),
+                                           self._g1.ravel()]).tolist())
         if len(self._cache) >= 32:
             self._cache.clear()
-        self._cache[dt] = (self._phi, self._g0, self._g1)
+        self._cache[dt] = (self._phi, self._g0, self._g1, self._coef)
         self._cache_dt = dt
 
     def step(self, torque: np.ndarray, omega: np.ndarray, dt: float,
@@ -125,60 +142,59 @@ class LongitudinalForceObserver:
             dt = min(max(dt, 1e-4), 0.1)
         if dt != self._cache_dt:
             self._discretise(dt)
-        t_in, w_in, ok = self._t_in, self._w_in, self._ok
-        t_in[:] = torque
-        w_in[:] = omega
-        if valid is None:
-            ok[:] = True
-        else:
-            ok[:] = valid
-        self.resets += _observe(self._phi, self._g0, self._g1, t_in, w_in, ok, self.omega_hat,
-                                self.force, self.valid, self._last_torque, self._last_omega)
-        return self.force.copy()
+        t_in = tuple(np.asarray(torque, float).tolist())
+        w_in = tuple(np.asarray(omega, float).tolist())
+        if len(t_in) != 4 or len(w_in) != 4:
+            raise VehcanError("torque and omega must have 4 values (FL FR RL RR)")
+        ok = (True,) * 4 if valid is None else tuple(bool(v) for v in np.asarray(valid, bool).tolist())
+        (self._w_hat, self._force, self._valid, self._last_t, self._last_w,
+         resets) = self._kernel(self._coef, t_in, w_in, ok, self._w_hat, self._force, self._valid,
+                                self._last_t, self._last_w)
+        self.resets += resets
+        return np.array(self._force)
 
     def wheel_acceleration(self) -> np.ndarray:
         """The observer's wheel acceleration, rad/s^2: dw_hat/dt = (T - r Fx_hat)/I + L1 (w - w_hat)
         at the last sample. It follows the measured speed (the correction term removes the lag of
         Fx_hat after a torque change) without differentiating it; the slip filter's eq. 3 uses it."""
-        return ((self._last_torque - self.radius * self.force) / self.inertia
-                + self.l1 * (self._last_omega - self.omega_hat))
+        return np.array(self.wheel_acceleration_list())
 
     def wheel_acceleration_list(self) -> list[float]:
         """`wheel_acceleration` as a list of four floats (the same operations, per wheel)."""
         r, inertia, l1 = self.radius, self.inertia, self.l1
         return [(t - r * f) / inertia + l1 * (w - wh) for t, f, w, wh in
-                zip(self._last_torque.tolist(), self.force.tolist(), self._last_omega.tolist(),
-                    self.omega_hat.tolist())]
+                zip(self._last_t, self._force, self._last_w, self._w_hat)]
 
 
-@njit
-def _observe(phi, g0, g1, t_in, w_in, ok, w_hat, force, flag, last_t, last_w) -> int:
-    """The four wheels' observer step z1 = Phi z0 + G0 u0 + G1 (u1 - u0) on the state arrays (in
-    place); returns the count of resets (a non-finite step, impossible with finite inputs)."""
-    p00, p01, p10, p11 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
-    a00, a01, a10, a11 = g0[0, 0], g0[0, 1], g0[1, 0], g0[1, 1]
-    b00, b01, b10, b11 = g1[0, 0], g1[0, 1], g1[1, 0], g1[1, 1]
-    resets = 0
-    for i in range(4):
-        t_i, w_i = t_in[i], w_in[i]
-        if not (ok[i] and math.isfinite(t_i) and math.isfinite(w_i)):
-            flag[i] = False
-            continue
-        if not flag[i]:
-            # (re)start: no previous sample to average with, begin at the measured speed
-            w_hat[i] = w_i
-            last_w[i] = w_i
-            last_t[i] = t_i
-        u0, u1 = last_t[i], last_w[i]
-        du0, du1 = t_i - u0, w_i - u1
-        last_t[i], last_w[i] = t_i, w_i
-        z0, z1 = w_hat[i], force[i]
-        w_new = p00 * z0 + p01 * z1 + a00 * u0 + a01 * u1 + b00 * du0 + b01 * du1
-        f_new = p10 * z0 + p11 * z1 + a10 * u0 + a11 * u1 + b10 * du0 + b11 * du1
-        if math.isfinite(w_new) and math.isfinite(f_new):
-            w_hat[i], force[i] = w_new, f_new
-            flag[i] = True
-        else:  # cannot happen with finite inputs, but never let a NaN into the state
-            w_hat[i], force[i], flag[i] = w_i, 0.0, False
-            resets += 1
-    return resets
+@helper
+def _observe_wheel(c: tuple, t_i: float, w_i: float, ok: bool, w_hat: float, force: float,
+                   flag: bool, last_t: float, last_w: float
+                   ) -> tuple[float, float, bool, float, float, int]:
+    """One wheel: z1 = Phi z0 + G0 u0 + G1 (u1 - u0) with c = Phi, G0, G1 (2x2 each, row-major).
+    Returns (w_hat, force, valid, last torque, last speed, resets)."""
+    if not (ok and math.isfinite(t_i) and math.isfinite(w_i)):
+        return w_hat, force, False, last_t, last_w, 0
+    if not flag:
+        # (re)start: no previous sample to average with, begin at the measured speed
+        w_hat, last_w, last_t = w_i, w_i, t_i
+    p00, p01, p10, p11, a00, a01, a10, a11, b00, b01, b10, b11 = c
+    u0, u1 = last_t, last_w
+    du0, du1 = t_i - u0, w_i - u1
+    z0, z1 = w_hat, force
+    w_new = p00 * z0 + p01 * z1 + a00 * u0 + a01 * u1 + b00 * du0 + b01 * du1
+    f_new = p10 * z0 + p11 * z1 + a10 * u0 + a11 * u1 + b10 * du0 + b11 * du1
+    if math.isfinite(w_new) and math.isfinite(f_new):
+        return w_new, f_new, True, t_i, w_i, 0
+    # cannot happen with finite inputs, but never let a NaN into the state
+    return w_i, 0.0, False, t_i, w_i, 1
+
+
+def _observe(c, t_in, w_in, ok, w_hat, force, flag, last_t, last_w):
+    """The four wheels' observer step (a kernel, `vehcan.filters.jit`); tuples of 4 in and out,
+    plus the count of resets."""
+    a = _observe_wheel(c, t_in[0], w_in[0], ok[0], w_hat[0], force[0], flag[0], last_t[0], last_w[0])
+    b = _observe_wheel(c, t_in[1], w_in[1], ok[1], w_hat[1], force[1], flag[1], last_t[1], last_w[1])
+    d = _observe_wheel(c, t_in[2], w_in[2], ok[2], w_hat[2], force[2], flag[2], last_t[2], last_w[2])
+    e = _observe_wheel(c, t_in[3], w_in[3], ok[3], w_hat[3], force[3], flag[3], last_t[3], last_w[3])
+    return ((a[0], b[0], d[0], e[0]), (a[1], b[1], d[1], e[1]), (a[2], b[2], d[2], e[2]),
+            (a[3], b[3], d[3], e[3]), (a[4], b[4], d[4], e[4]), a[5] + b[5] + d[5] + e[5])

@@ -40,9 +40,8 @@ a few lines of `math`; filterpy's UnscentedKalmanFilter costs ~76 us per step an
 is 30 % of the 100 Hz budget for four wheels. The steps below follow filterpy's scaled sigma points
 (van der Merwe) with alpha = 1, beta = 2, kappa = 3 - n = 2: for n = 1 the points sit at +-sqrt(3)
 sigma (the Gauss-Hermite nodes), which samples the curvature of tanh; a tiny alpha would collapse
-the filter to an EKF. The four wheels' steps are one numba kernel (`_step_all`, see
-`vehcan.filters.jit`): as CPython floats they cost ~30 us a sample, compiled ~3 us, with the
-same operations in the same order (bit-identical results).
+the filter to an EKF. The four wheels' steps are one kernel (`_slip_step`, plain Python or
+compiled, `vehcan.filters.jit`).
 """
 from __future__ import annotations
 
@@ -52,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VehcanError
-from ..filters.jit import njit
+from ..filters.jit import helper, kernel
 
 # Scaled sigma points for n = 1 (van der Merwe): alpha = 1, beta = 2, kappa = 2.
 _N_PLUS_LAMBDA = 3.0                              # alpha^2 (n + kappa)
@@ -147,21 +146,43 @@ class SlipEstimator:
         self._rw_var = config.slip_rate_std ** 2          # constants of `_q` and the valid test
         self._wd_var = config.omega_dot_std ** 2
         self._max_var = config.max_valid_std ** 2
-        self.slip = np.zeros(4)                   # 1, lambda_hat
-        self.var = np.full(4, self._p0)           # 1, P
-        self.valid = np.zeros(4, dtype=bool)
-        self.gated = np.zeros(4, dtype=bool)      # True where the last update was skipped (near peak)
-        self.nis = np.zeros(4)                    # normalised innovation squared of the last update
+        # per-wheel state, tuples of 4 (see `_slip_step`; arrays via the properties below)
+        self._slip = (0.0,) * 4                   # 1, lambda_hat
+        self._var = (self._p0,) * 4               # 1, P
+        self._valid = (False,) * 4
+        self._gated = (False,) * 4                # True where the last update was skipped (near peak)
+        self._nis = (0.0,) * 4                    # normalised innovation squared of the last update
         self.resets = 0                           # count of non-finite / degenerate filter states
         self._prm = self._params()
-        self._t, self._w, self._wd, self._f = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
-        self._ok = np.zeros(4, dtype=bool)        # input buffers of the kernel
+        self._kernel = kernel(_slip_step)
+
+    @property
+    def slip(self) -> np.ndarray:
+        return np.array(self._slip)
+
+    @property
+    def var(self) -> np.ndarray:
+        return np.array(self._var)
+
+    @property
+    def valid(self) -> np.ndarray:
+        return np.array(self._valid, dtype=bool)
+
+    @property
+    def gated(self) -> np.ndarray:
+        return np.array(self._gated, dtype=bool)
+
+    @property
+    def nis(self) -> np.ndarray:
+        return np.array(self._nis)
 
     def reset(self, wheel: int | None = None) -> None:
         """Restart one wheel (or all) from lambda = 0 with the initial variance."""
         idx = range(4) if wheel is None else (wheel,)
+        slip, var, valid = list(self._slip), list(self._var), list(self._valid)
         for i in idx:
-            self.slip[i], self.var[i], self.valid[i] = 0.0, self._p0, False
+            slip[i], var[i], valid[i] = 0.0, self._p0, False
+        self._slip, self._var, self._valid = tuple(slip), tuple(var), tuple(valid)
 
     # -- the model ---------------------------------------------------------------------------------
     def _fx(self, lam: float, omega: float, omega_dot: float, ax: float, dt: float) -> float:
@@ -196,10 +217,10 @@ class SlipEstimator:
         return c.torque_noise_std ** 2 + rel * (arm * cn) * (arm * cn) + (arm * spread) * (arm * spread)
 
     # -- all four wheels, one sample (compiled) ---------------------------------------------------
-    def _params(self) -> np.ndarray:
+    def _params(self) -> tuple[float, ...]:
         """The kernel's constants (layout `_K_*`); squares taken here, once."""
         c = self.config
-        prm = np.zeros(_N_K)
+        prm = [0.0] * _N_K
         prm[_K_RADIUS], prm[_K_LEVER], prm[_K_INERTIA] = self.radius, self.lever, self.inertia
         prm[_K_SLOPE], prm[_K_MU], prm[_K_MU_LOW] = (c.slip_stiffness, c.peak_friction_nominal,
                                                       c.peak_friction_low)
@@ -209,7 +230,7 @@ class SlipEstimator:
         prm[_K_RW_VAR], prm[_K_WD_VAR] = self._rw_var, self._wd_var
         prm[_K_ACC_STD], prm[_K_P0], prm[_K_MAX_VAR] = c.accel_model_std, self._p0, self._max_var
         prm[_K_MIN_SPEED], prm[_K_LIMIT], prm[_K_MIN_FZ] = c.min_speed, c.slip_limit, c.min_fz
-        return prm
+        return tuple(float(v) for v in prm)
 
     def step(self, torque: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, fz: np.ndarray,
              ax: float, valid: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -228,16 +249,16 @@ class SlipEstimator:
         The filter steps themselves are `_step_wheel` (compiled), numbered as in the module doc.
         """
         c = self.config
-        t, w, wd, f, ok_in = self._t, self._w, self._wd, self._f, self._ok
         if (type(valid) is list and len(valid) == 4 and type(torque) is list and len(torque) == 4
                 and type(omega) is list and len(omega) == 4 and type(omega_dot) is list
                 and len(omega_dot) == 4 and type(fz) is list and len(fz) == 4):
             # Lists of four (the strategy's fast path): the same values the arrays would give.
             try:
-                t[:], w[:], wd[:], f[:], ok_in[:] = torque, omega, omega_dot, fz, valid
+                t, w, wd, f = (tuple([float(v) for v in a]) for a in (torque, omega, omega_dot, fz))
+                ok_in = tuple([bool(v) for v in valid])
             except (TypeError, ValueError):
-                t[:] = w[:] = wd[:] = f[:] = 0.0
-                ok_in[:] = False
+                t = w = wd = f = (0.0,) * 4
+                ok_in = (False,) * 4
         else:
             try:
                 arrays = [np.asarray(a, float).reshape(-1) for a in (torque, omega, omega_dot, fz)]
@@ -247,18 +268,20 @@ class SlipEstimator:
             if len(arrays) != 4 or any(a.shape != (4,) for a in arrays) or ok_arr.shape != (4,):
                 ok_arr = np.zeros(4, bool)   # malformed input is bad data, not a crash
                 arrays = [np.zeros(4)] * 4
-            t[:], w[:], wd[:], f[:] = arrays
-            ok_in[:] = ok_arr
+            t, w, wd, f = (tuple(a.tolist()) for a in arrays)
+            ok_in = tuple(ok_arr.tolist())
         try:
             ax_f, dt_f = float(ax), float(dt)
         except (TypeError, ValueError):
             ax_f, dt_f = math.nan, math.nan
         common = math.isfinite(ax_f) and math.isfinite(dt_f) and dt_f > 0.0
         dt_f = min(dt_f, c.max_dt) if common else 0.0
-        resets, slip, std, flag = _step_all(self.slip, self.var, self.valid, self.gated, self.nis,
-                                            self._prm, t, w, wd, f, ok_in, ax_f, dt_f, common)
+        (self._slip, self._var, self._valid, self._gated, self._nis, resets) = self._kernel(
+            self._slip, self._var, self._valid, self._gated, self._nis, self._prm, t, w, wd, f,
+            ok_in, ax_f, dt_f, common)
         self.resets += resets
-        return slip, std, flag
+        return (np.array(self._slip), np.array([math.sqrt(v) for v in self._var]),
+                np.array(self._valid, dtype=bool))
 
 
 # Kernel constants (`SlipEstimator._params`).
@@ -270,8 +293,8 @@ _WM0, _WM1, _WM2 = _WM
 _WC0, _WC1, _WC2 = _WC
 
 
-@njit
-def _r_torque(prm: np.ndarray, f_norm: float, fz: float) -> float:
+@helper
+def _r_torque(prm: tuple, f_norm: float, fz: float) -> float:
     """`SlipEstimator._r` (R of eq. 6, N^2 m^2) on the kernel constants."""
     k, mu, mu_low = prm[_K_SLOPE], prm[_K_MU], prm[_K_MU_LOW]
     lam = mu / k * math.atanh(min(f_norm / mu, 0.99))
@@ -281,13 +304,12 @@ def _r_torque(prm: np.ndarray, f_norm: float, fz: float) -> float:
     return prm[_K_TQ_VAR] + prm[_K_REL_VAR] * (arm * cn) * (arm * cn) + (arm * spread) * (arm * spread)
 
 
-@njit
-def _step_wheel(i: int, slip: np.ndarray, var: np.ndarray, valid: np.ndarray, gated: np.ndarray,
-                nis: np.ndarray, prm: np.ndarray, torque: float, omega: float, omega_dot: float,
-                fz: float, ax: float, dt: float) -> bool:
-    """Steps 1-6 of the UKF for wheel ``i`` on the state arrays (in place); False if the result
-    was not finite (slip and var untouched)."""
-    m, p = slip[i], var[i]
+@helper
+def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque: float,
+                omega: float, omega_dot: float, fz: float, ax: float, dt: float
+                ) -> tuple[bool, float, float, bool, bool, float]:
+    """Steps 1-6 of the UKF for one wheel from (slip m, variance p); returns (healthy, slip, var,
+    valid, gated, nis); not healthy if the result was not finite (the caller restarts the wheel)."""
     radius, inertia, lever = prm[_K_RADIUS], prm[_K_INERTIA], prm[_K_LEVER]
     k_slip, mu, limit = prm[_K_SLOPE], prm[_K_MU], prm[_K_LIMIT]
     sign = 1.0 if omega >= 0.0 else -1.0
@@ -307,17 +329,16 @@ def _step_wheel(i: int, slip: np.ndarray, var: np.ndarray, valid: np.ndarray, ga
     accel = (1.0 + m) * prm[_K_ACC_STD] / radius
     p += dt * prm[_K_RW_VAR] + g * g * (prm[_K_WD_VAR] + accel * accel)
     if not (math.isfinite(m) and math.isfinite(p)):
-        return False
+        return False, m, p, False, gated, nis
     m = min(max(m, -limit), limit)
 
     # 2. Trust gate: the modal curve says nothing near the (unknown) peak, nor at lift-off.
     f_norm = abs(torque - inertia * omega_dot) / max(fz * lever, 1e-9)
     t = math.tanh(k_slip * m / mu)
     slope = k_slip * (1.0 - t * t)                # `modal_slope`
-    gate = (fz < prm[_K_MIN_FZ] or f_norm > prm[_K_TRUST] * mu
-            or slope < prm[_K_MIN_SLOPE] * k_slip)
-    gated[i] = gate
-    if not gate:
+    gated = (fz < prm[_K_MIN_FZ] or f_norm > prm[_K_TRUST] * mu
+             or slope < prm[_K_MIN_SLOPE] * k_slip)
+    if not gated:
         # 3. Redraw sigma points from the prediction and push them through eq. 6 (`_hx`).
         s = math.sqrt(_N_PLUS_LAMBDA * p)
         fs, iwd = fz * sign, inertia * omega_dot
@@ -335,44 +356,49 @@ def _step_wheel(i: int, slip: np.ndarray, var: np.ndarray, valid: np.ndarray, ga
         innov = torque - y
         m += k * innov
         p -= k * k * pyy
-        nis[i] = innov * innov / pyy
+        nis = innov * innov / pyy
     # 6. Health: a NaN never enters the state (checked before clipping, which would hide it).
     if not (math.isfinite(m) and math.isfinite(p)):
-        return False
+        return False, m, p, False, gated, nis
     m = min(max(m, -limit), limit)
     p = min(max(p, _P_FLOOR), prm[_K_P0])   # a gated filter's variance grows, but not past P0
-    slip[i], var[i] = m, p
-    valid[i] = p <= prm[_K_MAX_VAR]
-    return True
+    return True, m, p, p <= prm[_K_MAX_VAR], gated, nis
 
 
-@njit
-def _step_all(slip, var, valid, gated, nis, prm, t, w, wd, f, ok_in, ax, dt, common):
-    """The four wheels of `SlipEstimator.step` on its state arrays (in place); returns (resets,
-    slip, std, valid) with fresh output arrays."""
+@helper
+def _wheel(prm: tuple, m: float, p: float, flag: bool, gated: bool, nis: float, t: float, w: float,
+           wd: float, f: float, ok: bool, ax: float, dt: float, common: bool
+           ) -> tuple[float, float, bool, bool, float, int]:
+    """One wheel of `SlipEstimator.step`: (slip, var, valid, gated, nis, resets)."""
     p0 = prm[_K_P0]
-    resets = 0
-    for i in range(4):
-        wheel_ok = (common and ok_in[i] and math.isfinite(t[i]) and math.isfinite(w[i])
-                    and math.isfinite(wd[i]) and math.isfinite(f[i]))
-        if not wheel_ok:
-            # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
-            if dt > 0.0:
-                var[i] = min(var[i] + dt * prm[_K_RW_VAR], p0)
-            valid[i] = False
-            gated[i] = True
-            continue
-        if abs(w[i]) * prm[_K_RADIUS] < prm[_K_MIN_SPEED]:
-            # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later
-            # (`reset` of this wheel).
-            slip[i], var[i], valid[i] = 0.0, p0, False
-            gated[i] = True
-            continue
-        if not _step_wheel(i, slip, var, valid, gated, nis, prm, t[i], w[i], wd[i], f[i], ax, dt):
-            # restart the wheel from lambda = 0 (`reset` of this wheel) and count it
-            slip[i], var[i], valid[i] = 0.0, p0, False
-            resets += 1
-    std = np.empty(4)
-    for i in range(4):
-        std[i] = math.sqrt(var[i])
-    return resets, slip.copy(), std, valid.copy()
+    wheel_ok = (common and ok and math.isfinite(t) and math.isfinite(w) and math.isfinite(wd)
+                and math.isfinite(f))
+    if not wheel_ok:
+        # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
+        if dt > 0.0:
+            p = min(p + dt * prm[_K_RW_VAR], p0)
+        return m, p, False, True, nis, 0
+    if abs(w) * prm[_K_RADIUS] < prm[_K_MIN_SPEED]:
+        # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later
+        # (`reset` of this wheel).
+        return 0.0, p0, False, True, nis, 0
+    healthy, m1, p1, valid, gated, nis = _step_wheel(prm, m, p, gated, nis, t, w, wd, f, ax, dt)
+    if not healthy:
+        # restart the wheel from lambda = 0 (`reset` of this wheel) and count it
+        return 0.0, p0, False, gated, nis, 1
+    return m1, p1, valid, gated, nis, 0
+
+
+def _slip_step(slip, var, valid, gated, nis, prm, t, w, wd, f, ok, ax, dt, common):
+    """The four wheels of `SlipEstimator.step` (a kernel, `vehcan.filters.jit`): per-wheel tuples
+    of 4 in; (slip, var, valid, gated, nis) tuples of 4 and the count of resets out."""
+    a = _wheel(prm, slip[0], var[0], valid[0], gated[0], nis[0], t[0], w[0], wd[0], f[0], ok[0],
+               ax, dt, common)
+    b = _wheel(prm, slip[1], var[1], valid[1], gated[1], nis[1], t[1], w[1], wd[1], f[1], ok[1],
+               ax, dt, common)
+    c = _wheel(prm, slip[2], var[2], valid[2], gated[2], nis[2], t[2], w[2], wd[2], f[2], ok[2],
+               ax, dt, common)
+    d = _wheel(prm, slip[3], var[3], valid[3], gated[3], nis[3], t[3], w[3], wd[3], f[3], ok[3],
+               ax, dt, common)
+    return ((a[0], b[0], c[0], d[0]), (a[1], b[1], c[1], d[1]), (a[2], b[2], c[2], d[2]),
+            (a[3], b[3], c[3], d[3]), (a[4], b[4], c[4], d[4]), a[5] + b[5] + c[5] + d[5])

@@ -20,8 +20,8 @@ not valid fall back to their baseline term (and the baseline's drop rule). Every
 weight: the step does not receive the slip filter's standard deviations, and the filter's validity
 flag already withholds poorly converged wheels.
 
-The per-sample arithmetic is one numba kernel (`vehcan.filters.jit`), the same operations in the
-same order as the Python it replaced (~15 us a sample as CPython floats, ~2 us compiled).
+The per-sample arithmetic is one kernel (`_velocity_step`, plain Python or compiled,
+`vehcan.filters.jit`).
 
 The yaw transfer neglects the lateral velocity component along a steered wheel's heading
 (v_cy sin delta): it is exact in a kinematic (zero slip angle) turn and second order otherwise.
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VehcanError
-from ..filters.jit import njit
+from ..filters.jit import helper, kernel
 
 _G = 9.80665  # m/s^2
 
@@ -91,17 +91,25 @@ class VelocityEstimator:
         self.config = config
         g, c = geometry, config
         # kernel constants: r, y (4,) lateral wheel positions (m), the drop rule, hold time, max slip
-        self._prm = np.array([g.wheel_radius, g.track_front / 2, -g.track_front / 2,
-                              g.track_rear / 2, -g.track_rear / 2, c.max_wheel_accel,
-                              c.max_accel_deviation, c.hold_time, c.max_slip])
+        self._prm = (float(g.wheel_radius),
+                     (g.track_front / 2, -g.track_front / 2, g.track_rear / 2, -g.track_rear / 2),
+                     float(c.max_wheel_accel), float(c.max_accel_deviation), float(c.hold_time),
+                     float(c.max_slip))
         # last good value (m/s; 0 before the first estimate, flagged invalid, never NaN) and the
         # time it has been held (s), baseline then slip-aware
-        self._hold = np.array([0.0, math.inf, 0.0, math.inf])
-        self.used_baseline = np.zeros(4, dtype=bool)   # wheels in the last baseline average
-        self.used_slip = np.zeros(4, dtype=bool)       # wheels corrected by their slip estimate
-        self._w, self._wd, self._lam = np.zeros(4), np.zeros(4), np.zeros(4)   # input buffers
-        self._lam_ok, self._w_ok = np.zeros(4, dtype=bool), np.zeros(4, dtype=bool)
-        self._delta = np.zeros(2)
+        self._hold = (0.0, math.inf, 0.0, math.inf)
+        self._used = ((False,) * 4, (False,) * 4)
+        self._kernel = kernel(_velocity_step)
+
+    @property
+    def used_baseline(self) -> np.ndarray:
+        """(4,) bool, the wheels in the last baseline average."""
+        return np.array(self._used[0], dtype=bool)
+
+    @property
+    def used_slip(self) -> np.ndarray:
+        """(4,) bool, the wheels corrected by their slip estimate in the last sample."""
+        return np.array(self._used[1], dtype=bool)
 
     def step(self, omega: np.ndarray, omega_dot: np.ndarray, yaw_rate: float,
              delta_front: np.ndarray, slip: np.ndarray, slip_valid: np.ndarray,
@@ -114,48 +122,41 @@ class VelocityEstimator:
 
         Returns (vx, vx_valid, vx_baseline, vx_baseline_valid), m/s. Never raises on data and never
         returns NaN: with no usable wheel the last value is held (0 before the first estimate).
-        The arithmetic is `_step_kernel` (compiled).
+        The arithmetic is the kernel `_velocity_step`.
         """
-        w, wd, lam, lam_ok, w_ok, delta = (self._w, self._wd, self._lam, self._lam_ok, self._w_ok,
-                                           self._delta)
         try:
-            _fill(w, omega, float, 4)
-            _fill(wd, omega_dot, float, 4)
-            _fill(lam, slip, float, 4)
-            _fill(lam_ok, slip_valid, bool, 4)
-            _fill(w_ok, omega_valid, bool, 4)
-            _fill(delta, delta_front, float, 2)
+            w = _floats(omega, float, 4)
+            wd = _floats(omega_dot, float, 4)
+            lam = _floats(slip, float, 4)
+            lam_ok = _floats(slip_valid, bool, 4)
+            w_ok = _floats(omega_valid, bool, 4)
+            delta = _floats(delta_front, float, 2)
             rz, dt = float(yaw_rate), float(dt)
         except (TypeError, ValueError):   # malformed input is bad data: hold both estimates
-            w[:] = wd[:] = lam[:] = 0.0
-            lam_ok[:] = w_ok[:] = False
-            delta[:] = 0.0
-            rz, dt = math.nan, math.nan
-        vx, vx_ok, vb, vb_ok = _step_kernel(self._prm, self._hold, w, wd, rz, delta, lam, lam_ok,
-                                            w_ok, dt, self.used_baseline, self.used_slip)
+            w = wd = lam = (0.0,) * 4
+            lam_ok = w_ok = (False,) * 4
+            delta, rz, dt = (0.0, 0.0), math.nan, math.nan
+        vx, vx_ok, vb, vb_ok, self._hold, keep, corrected = self._kernel(
+            self._prm, self._hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt)
+        self._used = (keep, corrected)
         return vx, vx_ok, vb, vb_ok
 
 
-def _fill(buffer: np.ndarray, values, kind: type, n: int) -> None:
-    """Copy ``values`` into ``buffer``: a list of n element by element, anything else as
-    np.asarray(values, kind).reshape(n) (raises TypeError / ValueError on malformed input)."""
+def _floats(values, kind: type, n: int) -> tuple:
+    """``values`` as a tuple of n Python floats (or bools): np.asarray(values, kind).reshape(n),
+    listed; a list of n is converted element by element (the same values, without the array)."""
     if type(values) is list and len(values) == n:
-        buffer[:] = values          # numpy converts element by element, as kind(v) would
-    else:
-        buffer[:] = np.asarray(values, kind).reshape(n)
+        return tuple([kind(v) for v in values])
+    return tuple(np.asarray(values, kind).reshape(n).tolist())
 
 
-@njit
-def _fsum(values: np.ndarray, n: int) -> float:
-    """math.fsum of values[:n] (finite values): Shewchuk's exact partials, then the correctly
-    rounded sum (round-half-even across the partials), as CPython computes it."""
-    partials = np.empty(n + 1)
-    m = 0
-    for k in range(n):
-        x = values[k]
+def _fsum_port(values):   # no annotations: numba compares them with its typing stub
+    """math.fsum of finite values: Shewchuk's exact partials, then the correctly rounded sum
+    (round-half-even across the partials), as CPython computes it; the compiled kernels' fsum."""
+    partials = [0.0] * 0
+    for x in values:
         i = 0
-        for j in range(m):
-            y = partials[j]
+        for y in partials[:]:
             if abs(x) < abs(y):
                 x, y = y, x
             hi = x + y
@@ -164,23 +165,24 @@ def _fsum(values: np.ndarray, n: int) -> float:
                 partials[i] = lo
                 i += 1
             x = hi
-        partials[i] = x
-        m = i + 1
-    if m == 0:
+        del partials[i:]
+        partials.append(x)
+    n = len(partials)
+    if n == 0:
         return 0.0
-    m -= 1
-    hi = partials[m]
+    n -= 1
+    hi = partials[n]
     lo = 0.0
-    while m > 0:
+    while n > 0:
         x = hi
-        m -= 1
-        y = partials[m]
+        n -= 1
+        y = partials[n]
         hi = x + y
         yr = hi - x
         lo = y - yr
         if lo != 0.0:
             break
-    if m > 0 and ((lo < 0.0 and partials[m - 1] < 0.0) or (lo > 0.0 and partials[m - 1] > 0.0)):
+    if n > 0 and ((lo < 0.0 and partials[n - 1] < 0.0) or (lo > 0.0 and partials[n - 1] > 0.0)):
         y = lo * 2.0
         x = hi + y
         yr = x - hi
@@ -189,80 +191,69 @@ def _fsum(values: np.ndarray, n: int) -> float:
     return hi
 
 
-@njit
-def _hold_update(hold: np.ndarray, k: int, terms: np.ndarray, n: int, dt: float,
-                 hold_time: float) -> tuple[float, bool]:
-    """Mean of the terms if there are any (and it is finite), else the held value hold[k], valid
-    while it has been held (hold[k + 1], s) no longer than hold_time."""
-    if n:
-        mean = _fsum(terms, n) / n
+@helper
+def _hold_update(value: float, age: float, terms: list, dt: float, hold_time: float
+                 ) -> tuple[float, bool, float, float]:
+    """Mean of the terms if there are any (and it is finite), else the held value, valid while it
+    has been held no longer than hold_time. Returns (estimate, valid, new value, new age)."""
+    if len(terms):
+        mean = _exact_sum(terms) / len(terms)
         if math.isfinite(mean):
-            hold[k], hold[k + 1] = mean, 0.0
-            return mean, True
-    hold[k + 1] += dt
-    return hold[k], hold[k + 1] <= hold_time
+            return mean, True, mean, 0.0
+    age += dt
+    return value, age <= hold_time, value, age
 
 
-@njit
-def _step_kernel(prm, hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt, keep, corrected):
-    """Both estimates of `VelocityEstimator.step` (module docstring); writes the wheels used into
-    ``keep`` and ``corrected`` (4,) bool and the hold state into ``hold``."""
-    r, max_acc, max_dev, hold_time, max_slip = prm[0], prm[5], prm[6], prm[7], prm[8]
+def _velocity_step(prm, hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt):
+    """Both estimates of `VelocityEstimator.step` (a kernel, `vehcan.filters.jit`); per-wheel
+    tuples of 4 in. Returns (vx, vx_ok, vx_baseline, vx_baseline_ok, hold state (4,), wheels in
+    the baseline (4,), wheels corrected by their slip (4,))."""
+    r, y, max_acc, max_dev, hold_time, max_slip = prm
+    isfinite = math.isfinite
     # A hold with unknown elapsed time is treated as expired rather than as fresh.
-    dt = dt if (math.isfinite(dt) and dt >= 0.0) else math.inf
+    dt = dt if (isfinite(dt) and dt >= 0.0) else math.inf
     # Heading factor per wheel (cos delta at the front, 1 at the rear).
-    cos_d = np.ones(4)
-    if math.isfinite(delta[0]) and math.isfinite(delta[1]):
-        cos_d[0], cos_d[1] = math.cos(delta[0]), math.cos(delta[1])
+    if isfinite(delta[0]) and isfinite(delta[1]):
+        cos_d = (math.cos(delta[0]), math.cos(delta[1]), 1.0, 1.0)
     else:
-        cos_d[0] = cos_d[1] = math.nan
-    rz_ok = math.isfinite(rz)
-    usable = np.empty(4, dtype=np.bool_)
-    for i in range(4):
-        usable[i] = w_ok[i] and math.isfinite(w[i]) and math.isfinite(cos_d[i]) and rz_ok
+        cos_d = (math.nan, math.nan, 1.0, 1.0)
+    rz_ok = isfinite(rz)
+    usable = [w_ok[i] and isfinite(w[i]) and isfinite(cos_d[i]) and rz_ok for i in range(4)]
 
     # The baseline's drop rule on circumferential acceleration w_dot r (paper section 2.2): the
-    # median of at most four values from a sorted list (the mean of the middle two for an even
+    # median of at most four values on a sorted list (the mean of the middle two for an even
     # count, as np.median).
-    acc = np.empty(4)
-    kept = np.empty(4)
-    n = 0
-    for i in range(4):
-        acc[i] = wd[i] * r
-        keep[i] = usable[i] and math.isfinite(acc[i]) and abs(acc[i]) <= max_acc
-        if keep[i]:
-            j = n                       # insertion sort, stable as sorted()
-            while j > 0 and acc[i] < kept[j - 1]:
-                kept[j] = kept[j - 1]
-                j -= 1
-            kept[j] = acc[i]
-            n += 1
+    acc = [wd[i] * r for i in range(4)]
+    keep = [usable[i] and isfinite(acc[i]) and abs(acc[i]) <= max_acc for i in range(4)]
+    kept = sorted([acc[i] for i in range(4) if keep[i]])
+    n = len(kept)
     if n:
         median = kept[n // 2] if n % 2 else (kept[n // 2 - 1] + kept[n // 2]) / 2.0
-        for i in range(4):
-            keep[i] = keep[i] and abs(acc[i] - median) <= max_dev
+        keep = [keep[i] and abs(acc[i] - median) <= max_dev for i in range(4)]
 
     # Baseline: u_i = w_i r cos(delta_i) + r_z y_i over the wheels that pass the drop rule.
-    base = np.empty(4)
-    terms = np.empty(4)
-    n = 0
-    for i in range(4):
-        base[i] = w[i] * r * cos_d[i] + rz * prm[1 + i]
-        if keep[i]:
-            terms[n] = base[i]
-            n += 1
-    vb, vb_ok = _hold_update(hold, 0, terms, n, dt, hold_time)
+    base = [w[i] * r * cos_d[i] + rz * y[i] for i in range(4)]
+    terms = [base[i] for i in range(4) if keep[i]]
+    vb, vb_ok, b_value, b_age = _hold_update(hold[0], hold[1], terms, dt, hold_time)
 
     # Slip-aware: ground speed w_i r / (1 + lambda_i) (eq. 2), else the wheel's baseline term.
-    n = 0
+    corrected = [usable[i] and lam_ok[i] and isfinite(lam[i]) and abs(lam[i]) <= max_slip
+                 for i in range(4)]
+    terms = [0.0] * 0
     for i in range(4):
-        corrected[i] = (usable[i] and lam_ok[i] and math.isfinite(lam[i])
-                        and abs(lam[i]) <= max_slip)
         if corrected[i]:
-            terms[n] = w[i] * r / (1.0 + lam[i]) * cos_d[i] + rz * prm[1 + i]
-            n += 1
+            terms.append(w[i] * r / (1.0 + lam[i]) * cos_d[i] + rz * y[i])
         elif keep[i]:
-            terms[n] = base[i]
-            n += 1
-    vx, vx_ok = _hold_update(hold, 2, terms, n, dt, hold_time)
-    return vx, vx_ok, vb, vb_ok
+            terms.append(base[i])
+    vx, vx_ok, s_value, s_age = _hold_update(hold[2], hold[3], terms, dt, hold_time)
+    return (vx, vx_ok, vb, vb_ok, (b_value, b_age, s_value, s_age),
+            (keep[0], keep[1], keep[2], keep[3]),
+            (corrected[0], corrected[1], corrected[2], corrected[3]))
+
+
+def _exact_sum(values: list) -> float:
+    """math.fsum (Python); compiled kernels use `_fsum_port`, the same correctly rounded sum."""
+    return math.fsum(values)
+
+
+helper(_exact_sum, compiled=_fsum_port)

@@ -1,24 +1,92 @@
-"""numba's ``njit`` for the estimators' per-sample kernels, or a no-op when numba is missing.
+"""Per-sample kernels: plain Python unless the process asks for compiled ones.
 
-The kernels are written as plain scalar code (loops over 4 wheels or 5 states, ``math`` only), so
-the fallback runs the very same code as Python, ~50x slower. Compiled functions are cached next to
-the source (``cache=True``): the first process after an install compiles them (a few seconds, once),
-later ones load the cache. ``fastmath`` stays off so the floating-point results are IEEE's, the same
-operation by operation as the Python they replace; ``error_model="numpy"`` makes a division by zero
-give inf/NaN, which every kernel checks for, instead of raising. ``NUMBA_DISABLE_JIT=1`` runs the
-Python (for pdb).
+The estimators' per-sample arithmetic lives in kernels: module-level functions of floats, bools and
+tuples of floats (no arrays, no objects), which is at once the fastest form for CPython (numpy's
+per-call overhead dwarfs the flops of 4- and 5-element arrays) and valid numba nopython code.
+`kernel` gives an estimator, when it is constructed, either the function itself or, in a process
+that has called `use_compiled`, numba's compiled version of it (cached next to the source: the
+first process after an install compiles, a few seconds; later ones load the cache). Helpers that
+kernels call are marked with `helper` and become callable from compiled code in `use_compiled`.
+Both forms run the same operations in the same order under IEEE arithmetic (``fastmath`` off), so
+their results are identical bit for bit (tested); ``error_model="numpy"`` gives inf/NaN where
+Python would raise on a division by zero, and the kernels test for non-finite values either way.
+
+Why not always compiled: importing numba and LLVM costs ~130 MB of resident memory and ~0.5 s of
+start-up, twice the rest of the daemon (~65 MB), and the daemon's tick needs only ~0.3 ms of its
+10 ms. Throughput jobs (replaying hours of logs, offline validation, benchmarks) call
+`use_compiled` and run the strategy several times faster.
 """
 from __future__ import annotations
 
-try:  # pragma: no cover - exercised implicitly
-    from numba import njit as _njit
+from collections.abc import Callable
 
-    def njit(func):
-        return _njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(func)
+_helpers: list[tuple[Callable, Callable | None]] = []
+_compiled: dict[Callable, Callable] = {}     # kernel -> its numba dispatcher
+_registered: set[Callable] = set()           # helpers callable from compiled code
+_enabled = False
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    def njit(func):
+
+def helper(func: Callable, compiled: Callable | None = None) -> Callable:
+    """Mark a function that kernels call (it stays a plain function). ``compiled``: another
+    implementation with the same results for compiled code (where ``func`` uses something numba
+    cannot compile, e.g. math.fsum)."""
+    _helpers.append((func, compiled))
+    return func
+
+
+def use_compiled(enabled: bool = True) -> bool:
+    """From now on give estimators constructed in this process numba-compiled kernels (or, with
+    ``enabled=False``, the Python ones again). Returns whether compiled kernels are in use: False
+    when numba is not installed (the Python kernels give the same results, slower)."""
+    global _enabled
+    if not enabled:
+        _enabled = False
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:            # pragma: no cover - numba is a dependency
+        return False
+    _enabled = True
+    return True
+
+
+def _register_helpers() -> None:
+    """Make every helper marked so far callable from compiled code (once each)."""
+    from numba.extending import overload, register_jitable
+
+    for func, impl in _helpers:
+        if func in _registered:
+            continue
+        if impl is None:
+            register_jitable(func)
+        else:
+            overload(func, jit_options={"error_model": "numpy"})(_typer(impl))
+        _registered.add(func)
+
+
+def _typer(impl: Callable) -> Callable:
+    """A numba overload's typing function with ``impl``'s parameter names, returning ``impl``."""
+    import inspect
+
+    names = ", ".join(inspect.signature(impl).parameters)
+    scope: dict = {"_impl": impl}
+    exec(f"def typer({names}):\n    return _impl\n", scope)   # noqa: S102 - names from our code
+    return scope["typer"]
+
+
+def compiled_in_use() -> bool:
+    return _enabled
+
+
+def kernel(func: Callable) -> Callable:
+    """``func`` itself, or its compiled version once `use_compiled` was called."""
+    if not _enabled:
         return func
+    fast = _compiled.get(func)
+    if fast is None:
+        from numba import njit
 
-    HAVE_NUMBA = False
+        _register_helpers()
+        fast = _compiled[func] = njit(cache=True, fastmath=False, error_model="numpy",
+                                      nogil=True)(func)
+    return fast

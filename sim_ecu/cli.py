@@ -99,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="real-time factor of the plant on the paper's manoeuvres")
     bench.add_argument("--json", type=_out_path, metavar="FILE", help="also write the figures as JSON")
     bench.add_argument("--repeats", type=int, default=5, help="timed runs per manoeuvre (best counts)")
+    bench.add_argument("--no-reference", action="store_true",
+                       help="skip CommonRoad's multi-body model (about 4 s per manoeuvre)")
+    bench.add_argument("--no-batch", action="store_true", help="skip the batched mode")
 
     sub.add_parser("vehicle", help="print the vehicle's parameters and derived figures")
 
@@ -176,18 +179,42 @@ def _cmd_simulate(args) -> None:
 
 
 def _cmd_bench(args) -> None:
-    from .bench import realtime_factors, write_json
+    from .bench import INSTALL_HINT, batch, commonroad_factor, realtime_factors, write_json
 
-    print(f"{'manoeuvre':<12} {'sim s':>6} {'wall ms':>8} {'x real time':>12}")
+    print(f"{'manoeuvre':<12} {'sim s':>6} {'wall ms':>8} {'x real time':>12} "
+          f"{'CommonRoad MB x':>16} {'ratio':>7}")
+    reference: dict = {}
 
     def show(name, row):
+        cr = None if args.no_reference else commonroad_factor(name)
+        reference[name] = cr
+        if cr is None:
+            tail = f"{'-':>16} {'-':>7}"
+        else:
+            cr["ratio"] = row["realtime_factor"] / cr["realtime_factor"]
+            tail = f"{cr['realtime_factor']:16.1f} {cr['ratio']:7.1f}"
         print(f"{name:<12} {row['simulated_s']:6.1f} {row['wall_s_best'] * 1e3:8.1f} "
-              f"{row['realtime_factor']:12.1f}", flush=True)
+              f"{row['realtime_factor']:12.1f} {tail}", flush=True)
 
     rows = realtime_factors(repeats=max(1, args.repeats), progress=show)
-    print("(RK4 at 1 kHz, 100 Hz truth outputs; best of the timed runs after a warm-up)")
+    print("(RK4 at 1 kHz, 100 Hz truth outputs; ours: best of the timed runs after a warm-up; "
+          "CommonRoad's multi-body model: one run, same RK4 step and duration, its vehicle 2)")
+    if not args.no_reference and all(v is None for v in reference.values()):
+        print(f"CommonRoad reference not measured: the 'bench' extra is missing; {INSTALL_HINT}")
+    batched = None
+    if not args.no_batch:
+        batched = batch()
+        print(f"batch: {batched['runs']} runs (manoeuvre x mu x payload x seed, with sensors) on "
+              f"{batched['processes']} processes: {batched['vehicle_s']:.0f} vehicle-s in "
+              f"{batched['wall_s']:.2f} s wall = {batched['vehicle_s_per_wall_s']:.0f} vehicle-s/s; "
+              f"{batched['vehicle_s_per_cpu_s']:.0f} vehicle-s per CPU-s of the workers "
+              f"({batched['vehicle_s_per_task_cpu_s']:.0f} inside the runs)")
     if args.json:
-        write_json(rows, args.json)
+        cr = None if args.no_reference else {
+            "installed": any(v is not None for v in reference.values()),
+            "install": INSTALL_HINT, "model": "vehiclemodels.vehicle_dynamics_mb, parameters_vehicle2",
+            "per_manoeuvre": reference}
+        write_json(rows, args.json, commonroad=cr, batched=batched)
 
 
 def _cmd_vehicle() -> None:

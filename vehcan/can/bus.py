@@ -75,20 +75,26 @@ class SendError(VehcanError):
 
 def _read_candump(path, ids=None):
     """candump -L lines '(1700000000.000010) vcan0 101#DF00000000000000 [R|T]', parsed directly:
-    python-can's generic reader costs ~10 us a line, this ~1.5 us. Error frames (CAN_ERR_FLAG in
-    the 8-hex-digit ID) are passed on flagged; remote frames and malformed lines are skipped."""
+    python-can's generic reader costs ~10 us a line, this ~1 us. Error frames (CAN_ERR_FLAG in
+    the 8-hex-digit ID) are passed on flagged; remote frames and malformed lines are skipped. The
+    ID field's text is parsed once per distinct ID (a log has a few dozen), so a frame with an ID
+    not in ``ids`` costs only the split."""
+    id_of: dict[str, tuple[int, bool] | None] = {}     # ID text -> (frame id, is error) or None: skip
+    fromhex = bytes.fromhex
     with open(path) as fh:
         for line in fh:
             try:
                 stamp, _, frame = line.split(maxsplit=3)[:3]
                 ident, _, data = frame.partition("#")
-                if data.startswith("R"):
+                known = id_of.get(ident, False)
+                if known is False:
+                    frame_id = int(ident, 16)
+                    is_error = len(ident) == 8 and bool(frame_id & 0x20000000)
+                    wanted = is_error or ids is None or (frame_id & 0x1FFFFFFF) in ids
+                    known = id_of[ident] = (frame_id & 0x1FFFFFFF, is_error) if wanted else None
+                if known is None or data.startswith("R"):
                     continue
-                frame_id = int(ident, 16)
-                is_error = len(ident) == 8 and bool(frame_id & 0x20000000)
-                if ids is not None and not is_error and frame_id not in ids:
-                    continue
-                yield float(stamp[1:-1]), frame_id & 0x1FFFFFFF, bytes.fromhex(data.replace(".", "")), is_error
+                yield float(stamp[1:-1]), known[0], fromhex(data.replace(".", "")), known[1]
             except ValueError:
                 continue
 

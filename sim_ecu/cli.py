@@ -179,14 +179,14 @@ def _cmd_simulate(args) -> None:
 
 
 def _cmd_bench(args) -> None:
-    from .bench import INSTALL_HINT, batch, commonroad_factor, realtime_factors, write_json
+    from . import bench as b
 
     print(f"{'manoeuvre':<12} {'sim s':>6} {'wall ms':>8} {'x real time':>12} "
           f"{'CommonRoad MB x':>16} {'ratio':>7}")
     reference: dict = {}
 
     def show(name, row):
-        cr = None if args.no_reference else commonroad_factor(name)
+        cr = None if args.no_reference else b.commonroad_factor(name)
         reference[name] = cr
         if cr is None:
             tail = f"{'-':>16} {'-':>7}"
@@ -196,14 +196,14 @@ def _cmd_bench(args) -> None:
         print(f"{name:<12} {row['simulated_s']:6.1f} {row['wall_s_best'] * 1e3:8.1f} "
               f"{row['realtime_factor']:12.1f} {tail}", flush=True)
 
-    rows = realtime_factors(repeats=max(1, args.repeats), progress=show)
+    rows = b.realtime_factors(repeats=max(1, args.repeats), progress=show)
     print("(RK4 at 1 kHz, 100 Hz truth outputs; ours: best of the timed runs after a warm-up; "
           "CommonRoad's multi-body model: one run, same RK4 step and duration, its vehicle 2)")
     if not args.no_reference and all(v is None for v in reference.values()):
-        print(f"CommonRoad reference not measured: the 'bench' extra is missing; {INSTALL_HINT}")
+        print(f"CommonRoad reference not measured: the 'bench' extra is missing; {b.INSTALL_HINT}")
     batched = None
     if not args.no_batch:
-        batched = batch()
+        batched = b.batch()
         print(f"batch: {batched['runs']} runs (manoeuvre x mu x payload x seed, with sensors) on "
               f"{batched['processes']} processes: {batched['vehicle_s']:.0f} vehicle-s in "
               f"{batched['wall_s']:.2f} s wall = {batched['vehicle_s_per_wall_s']:.0f} vehicle-s/s; "
@@ -212,9 +212,9 @@ def _cmd_bench(args) -> None:
     if args.json:
         cr = None if args.no_reference else {
             "installed": any(v is not None for v in reference.values()),
-            "install": INSTALL_HINT, "model": "vehiclemodels.vehicle_dynamics_mb, parameters_vehicle2",
+            "install": b.INSTALL_HINT, "model": "vehiclemodels.vehicle_dynamics_mb, parameters_vehicle2",
             "per_manoeuvre": reference}
-        write_json(rows, args.json, commonroad=cr, batched=batched)
+        b.write_json(rows, args.json, commonroad=cr, batched=batched)
 
 
 def _cmd_vehicle() -> None:

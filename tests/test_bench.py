@@ -1,5 +1,6 @@
 """`vehcan bench` and `sim-ecu bench`: the figures' shape and sanity (never their size: timing
 depends on the machine)."""
+import itertools
 import json
 import math
 
@@ -25,7 +26,7 @@ def test_bench_log_is_continuous(short_log):
     groups = bench.sample_groups(short_log, codec)
     assert len(groups) == 400 and all(len(g) == 6 for g in groups)      # 6 sensor frames each
     counters = [codec.counter(g[0][1]) for g in groups]
-    assert all((b - a) & 0x0F == 1 for a, b in zip(counters, counters[1:]))   # across the joins too
+    assert all((b - a) & 0x0F == 1 for a, b in itertools.pairwise(counters))   # across the joins too
     assert sum(1 for _ in read_log(short_log)) == 400 * 10                   # + 4 truth frames
 
 

@@ -627,16 +627,15 @@ class LateralForceEstimator:
         x, p, s = self._x, self._P, self._shares
         ff, fr = x[S.FYF], x[S.FYR]
         sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
-        fy = np.array([s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr])
-        fy_std = np.array([s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr])
-        return fy, fy_std, np.full(4, ok)
+        fy = np.array((s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr))
+        fy_std = np.array((s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr))
+        return fy, fy_std, np.array((ok, ok, ok, ok))
 
 
 def _four(values) -> tuple[float, float, float, float]:
     """A (4,) input as a tuple of four floats (ValueError / TypeError when it is not one)."""
     if type(values) is list and len(values) == 4:
-        a, b, c, d = values
-        return float(a), float(b), float(c), float(d)
+        return tuple(map(float, values))
     arr = np.asarray(values, float)
     if arr.shape != (4,):
         raise ValueError("expected 4 values")

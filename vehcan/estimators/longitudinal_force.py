@@ -146,7 +146,12 @@ class LongitudinalForceObserver:
         w_in = tuple(np.asarray(omega, float).tolist())
         if len(t_in) != 4 or len(w_in) != 4:
             raise VehcanError("torque and omega must have 4 values (FL FR RL RR)")
-        ok = (True,) * 4 if valid is None else tuple(bool(v) for v in np.asarray(valid, bool).tolist())
+        if valid is None:
+            ok = (True, True, True, True)
+        elif type(valid) is list and len(valid) == 4:
+            ok = tuple(map(bool, valid))
+        else:
+            ok = tuple(np.asarray(valid, bool).reshape(4).tolist())
         (self._w_hat, self._force, self._valid, self._last_t, self._last_w,
          resets) = self._kernel(self._coef, t_in, w_in, ok, self._w_hat, self._force, self._valid,
                                 self._last_t, self._last_w)

@@ -254,8 +254,9 @@ class SlipEstimator:
                 and len(omega_dot) == 4 and type(fz) is list and len(fz) == 4):
             # Lists of four (the strategy's fast path): the same values the arrays would give.
             try:
-                t, w, wd, f = (tuple([float(v) for v in a]) for a in (torque, omega, omega_dot, fz))
-                ok_in = tuple([bool(v) for v in valid])
+                t, w, wd, f = (tuple(map(float, torque)), tuple(map(float, omega)),
+                               tuple(map(float, omega_dot)), tuple(map(float, fz)))
+                ok_in = tuple(map(bool, valid))
             except (TypeError, ValueError):
                 t = w = wd = f = (0.0,) * 4
                 ok_in = (False,) * 4
@@ -280,7 +281,8 @@ class SlipEstimator:
             self._slip, self._var, self._valid, self._gated, self._nis, self._prm, t, w, wd, f,
             ok_in, ax_f, dt_f, common)
         self.resets += resets
-        return (np.array(self._slip), np.array([math.sqrt(v) for v in self._var]),
+        sqrt, var = math.sqrt, self._var
+        return (np.array(self._slip), np.array((sqrt(var[0]), sqrt(var[1]), sqrt(var[2]), sqrt(var[3]))),
                 np.array(self._valid, dtype=bool))
 
 

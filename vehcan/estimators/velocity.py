@@ -146,7 +146,7 @@ def _floats(values, kind: type, n: int) -> tuple:
     """``values`` as a tuple of n Python floats (or bools): np.asarray(values, kind).reshape(n),
     listed; a list of n is converted element by element (the same values, without the array)."""
     if type(values) is list and len(values) == n:
-        return tuple([kind(v) for v in values])
+        return tuple(map(kind, values))
     return tuple(np.asarray(values, kind).reshape(n).tolist())
 
 

@@ -298,12 +298,12 @@ _WC0, _WC1, _WC2 = _WC
 @helper
 def _r_torque(prm: tuple, f_norm: float, fz: float) -> float:
     """`SlipEstimator._r` (R of eq. 6, N^2 m^2) on the kernel constants."""
-    k, mu, mu_low = prm[_K_SLOPE], prm[_K_MU], prm[_K_MU_LOW]
+    (_, lever, _, k, mu, mu_low, _, _, tq_var, rel_var, _, _, _, _, _, _, _, _) = prm
     lam = mu / k * math.atanh(min(f_norm / mu, 0.99))
     cn = mu * math.tanh(k * lam / mu)
     spread = cn - mu_low * math.tanh(k * lam / mu_low)
-    arm = fz * prm[_K_LEVER]
-    return prm[_K_TQ_VAR] + prm[_K_REL_VAR] * (arm * cn) * (arm * cn) + (arm * spread) * (arm * spread)
+    arm = fz * lever
+    return tq_var + rel_var * (arm * cn) * (arm * cn) + (arm * spread) * (arm * spread)
 
 
 @helper
@@ -312,8 +312,8 @@ def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque:
                 ) -> tuple[bool, float, float, bool, bool, float]:
     """Steps 1-6 of the UKF for one wheel from (slip m, variance p); returns (healthy, slip, var,
     valid, gated, nis); not healthy if the result was not finite (the caller restarts the wheel)."""
-    radius, inertia, lever = prm[_K_RADIUS], prm[_K_INERTIA], prm[_K_LEVER]
-    k_slip, mu, limit = prm[_K_SLOPE], prm[_K_MU], prm[_K_LIMIT]
+    (radius, lever, inertia, k_slip, mu, _, trust, min_slope, _, _, rw_var, wd_var, acc_std, p0,
+     max_var, _, limit, min_fz) = prm                 # the `_K_*` layout
     sign = 1.0 if omega >= 0.0 else -1.0
     w = sign * max(abs(omega), _OMEGA_FLOOR)   # eq. 3 divides by w
 
@@ -328,8 +328,8 @@ def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque:
     m = _WM0 * x0 + _WM1 * x1 + _WM2 * x2
     p = _WC0 * (x0 - m) * (x0 - m) + _WC1 * (x1 - m) * (x1 - m) + _WC2 * (x2 - m) * (x2 - m)
     g = dt * (1.0 + m) / abs(w)
-    accel = (1.0 + m) * prm[_K_ACC_STD] / radius
-    p += dt * prm[_K_RW_VAR] + g * g * (prm[_K_WD_VAR] + accel * accel)
+    accel = (1.0 + m) * acc_std / radius
+    p += dt * rw_var + g * g * (wd_var + accel * accel)
     if not (math.isfinite(m) and math.isfinite(p)):
         return False, m, p, False, gated, nis
     m = min(max(m, -limit), limit)
@@ -338,8 +338,7 @@ def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque:
     f_norm = abs(torque - inertia * omega_dot) / max(fz * lever, 1e-9)
     t = math.tanh(k_slip * m / mu)
     slope = k_slip * (1.0 - t * t)                # `modal_slope`
-    gated = (fz < prm[_K_MIN_FZ] or f_norm > prm[_K_TRUST] * mu
-             or slope < prm[_K_MIN_SLOPE] * k_slip)
+    gated = fz < min_fz or f_norm > trust * mu or slope < min_slope * k_slip
     if not gated:
         # 3. Redraw sigma points from the prediction and push them through eq. 6 (`_hx`).
         s = math.sqrt(_N_PLUS_LAMBDA * p)
@@ -363,8 +362,8 @@ def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque:
     if not (math.isfinite(m) and math.isfinite(p)):
         return False, m, p, False, gated, nis
     m = min(max(m, -limit), limit)
-    p = min(max(p, _P_FLOOR), prm[_K_P0])   # a gated filter's variance grows, but not past P0
-    return True, m, p, p <= prm[_K_MAX_VAR], gated, nis
+    p = min(max(p, _P_FLOOR), p0)   # a gated filter's variance grows, but not past P0
+    return True, m, p, p <= max_var, gated, nis
 
 
 @helper

@@ -65,15 +65,15 @@ the split once C_f and C_r are learnt.
 Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
 linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
 weight moderate (W0_m = -3) instead of the -1e6 of alpha = 1e-3, which costs precision for nothing.
-The filter is written out as scalar loops over the 5 states, 11 sigma points and 2 measurements
-and compiled with numba (`vehcan.filters.jit`): at these sizes numpy's per-call overhead costs more
-than the few hundred flops themselves, and plain CPython floats still cost ~50 us a step; compiled,
-the step is a few us, most of it the call. It follows filterpy's UnscentedKalmanFilter with
-MerweScaledSigmaPoints step for step (Cholesky square root, sigma points redrawn from the
-prediction for the update, every sum in the same order as the Python it replaced, so the results
-are bit for bit those of that Python) and matches filterpy to round-off. The numpy `_fx` and `_hx`
-below are the same models in filterpy's calling convention (the reference the step is tested
-against).
+The filter is written out in scalar floats and tuples (5 states, 2 measurements: at these sizes
+numpy's per-call overhead costs more than the flops) as a kernel (`vehcan.filters.jit`: plain
+Python in the daemon, compiled where throughput matters, the same results bit for bit). It is the
+filterpy UnscentedKalmanFilter with MerweScaledSigmaPoints, step for step, with both unscented
+transforms in closed form, which is exact for this model: the measurement model is linear, and the
+process model is quadratic in the state (a stiffness state times an affine slip-angle change), for
+which the sigma-point sums reduce to J P J' plus the quadratic terms' contribution (see the
+prediction step). Tests check one steered step against filterpy's sigma points to 1e-7. The numpy
+`_fx` and `_hx` below are the models in filterpy's calling convention (the reference).
 """
 from __future__ import annotations
 
@@ -296,65 +296,84 @@ def _predict_update(x: Row5, p: Mat5, chol: Mat5, prm: tuple, ay: float, yaw_rat
     m0 = ((xw[0] * fx[0] * sd0 + xw[1] * fx[1] * sd1 + xw[2] * fx[2] * sd2 + xw[3] * fx[3] * sd3)
           - (yw[0] * fx[0] * cd0 + yw[1] * fx[1] * cd1 + yw[2] * fx[2] * cd2
              + yw[3] * fx[3] * cd3))                               # their yaw moment, N m
-    # 3. Predict: sigma points x, x + U[k], x - U[k] (U = chol', filterpy's order) through
-    #    r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (`_fx` written out); P- = sum W (..)(..)' + Q.
+    # 3. Predict: the unscented transform of the Merwe sigma points x, x +- u_k (u_k the columns of
+    #    U = chol(scale P), filterpy's points) through the model, in closed form. The model is
+    #    quadratic in the state: r+ and the stiffnesses are linear, and each axle force moves by
+    #    F+ = F + C g(x) with g affine in (r, F_yf, F_yr) (module doc), so around the mean
+    #    f(x + e) = f(x) + J e + Q(e) with Q(e) = [0, e_Cf (G_f . e), e_Cr (G_r . e), 0, 0]. For
+    #    such an f the sigma-point sums reduce exactly to
+    #      mean = f(x) + 2 w sum_k Q(u_k) = f(x) + [0, G_f . P_{Cf,0:3}, G_r . P_{Cr,0:3}, 0, 0],
+    #      P-   = J P J' + W0c d d' + 2 w sum_k (Q(u_k) + d)(Q(u_k) + d)' + Q_noise,
+    #    with w the sigma weight, 2 w scale = 1, d = f(x) - mean: the same numbers as pushing the
+    #    11 points through f one by one (to round-off; tested against filterpy), a third of the
+    #    arithmetic.
+    w = wm[1]
+    wc0 = wc[0]
     x0, x1, x2, x3, x4 = x
-    (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, l33, _), \
-        (l40, l41, l42, l43, l44) = chol
-    sigmas = [(x0, x1, x2, x3, x4),
-              (x0 + l00, x1 + l10, x2 + l20, x3 + l30, x4 + l40),
-              (x0, x1 + l11, x2 + l21, x3 + l31, x4 + l41),
-              (x0, x1, x2 + l22, x3 + l32, x4 + l42),
-              (x0, x1, x2, x3 + l33, x4 + l43),
-              (x0, x1, x2, x3, x4 + l44),
-              (x0 - l00, x1 - l10, x2 - l20, x3 - l30, x4 - l40),
-              (x0, x1 - l11, x2 - l21, x3 - l31, x4 - l41),
-              (x0, x1, x2 - l22, x3 - l32, x4 - l42),
-              (x0, x1, x2, x3 - l33, x4 - l43),
-              (x0, x1, x2, x3, x4 - l44)]
-    pts = []
+    p0, p1, p2, p3, p4 = p
+    r_dot = (kf * x1 + kr * x2 + m0) / iz
+    j01, j02 = dt * kf / iz, dt * kr / iz                         # d(r+)/d(F_yf), d(r+)/d(F_yr)
     if vx >= vx_min:
         mvx = mass * vx
-        for r, fyf, fyr, c_f, c_r in sigmas:
-            r_dot = (kf * fyf + kr * fyr + m0) / iz
-            beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r   # (a_y - r v_x)/v_x
-            pts.append((r + dt * r_dot,
-                        fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx)),
-                        fyr + c_r * (-dt * (beta_dot - b * r_dot / vx)), c_f, c_r))
+        beta_dot = (cf * x1 + cr * x2 + fy0) / mvx - x0           # (a_y - r v_x)/v_x
+        g_f = d_delta - dt * (beta_dot + a * r_dot / vx)
+        g_r = -dt * (beta_dot - b * r_dot / vx)
+        # gradients of g_f, g_r with respect to (r, F_yf, F_yr)
+        gf0, gf1, gf2 = dt, -dt * (cf / mvx + a * kf / (iz * vx)), -dt * (cr / mvx + a * kr / (iz * vx))
+        gr0, gr1, gr2 = dt, -dt * (cf / mvx - b * kf / (iz * vx)), -dt * (cr / mvx - b * kr / (iz * vx))
+        (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, _, _), \
+            (l40, l41, l42, _, _) = chol
+        # Q(u_k) per column k of U; u_k is zero above row k, so Q(u_3) = Q(u_4) = 0
+        qf0 = l30 * (gf0 * l00 + gf1 * l10 + gf2 * l20)
+        qf1 = l31 * (gf1 * l11 + gf2 * l21)
+        qf2 = l32 * (gf2 * l22)
+        qr0 = l40 * (gr0 * l00 + gr1 * l10 + gr2 * l20)
+        qr1 = l41 * (gr1 * l11 + gr2 * l21)
+        qr2 = l42 * (gr2 * l22)
+        sq_f = 2.0 * w * (qf0 + qf1 + qf2)
+        sq_r = 2.0 * w * (qr0 + qr1 + qr2)
+        m_f = x1 + x3 * g_f + sq_f
+        m_h = x2 + x4 * g_r + sq_r
+        df, dr = -sq_f, -sq_r                                     # f(x) - mean
+        ef0, ef1, ef2 = qf0 + df, qf1 + df, qf2 + df
+        er0, er1, er2 = qr0 + dr, qr1 + dr, qr2 + dr
+        c_ff = wc0 * df * df + 2.0 * w * (ef0 * ef0 + ef1 * ef1 + ef2 * ef2 + 2.0 * df * df)
+        c_fr = wc0 * df * dr + 2.0 * w * (ef0 * er0 + ef1 * er1 + ef2 * er2 + 2.0 * df * dr)
+        c_rr = wc0 * dr * dr + 2.0 * w * (er0 * er0 + er1 * er1 + er2 * er2 + 2.0 * dr * dr)
+        # Jacobian rows of F_yf+ and F_yr+ at the mean
+        b10, b11, b12, b13 = x3 * gf0, 1.0 + x3 * gf1, x3 * gf2, g_f
+        b20, b21, b22, b24 = x4 * gr0, x4 * gr1, 1.0 + x4 * gr2, g_r
     else:
-        for r, fyf, fyr, c_f, c_r in sigmas:
-            pts.append((r + dt * ((kf * fyf + kr * fyr + m0) / iz), fyf, fyr, c_f, c_r))
-    m_r = m_f = m_h = m_cf = m_cr = 0.0
-    for k in range(11):
-        w = wm[k]
-        r, fyf, fyr, c_f, c_r = pts[k]
-        m_r += w * r
-        m_f += w * fyf
-        m_h += w * fyr
-        m_cf += w * c_f
-        m_cr += w * c_r
-    p00 = p01 = p02 = p03 = p04 = p11 = p12 = p13 = p14 = 0.0
-    p22 = p23 = p24 = p33 = p34 = p44 = 0.0
-    for k in range(11):
-        w = wc[k]
-        r, fyf, fyr, c_f, c_r = pts[k]
-        d0, d1, d2, d3, d4 = r - m_r, fyf - m_f, fyr - m_h, c_f - m_cf, c_r - m_cr
-        e0, e1, e2, e3, e4 = w * d0, w * d1, w * d2, w * d3, w * d4
-        p00 += d0 * e0
-        p01 += d0 * e1
-        p02 += d0 * e2
-        p03 += d0 * e3
-        p04 += d0 * e4
-        p11 += d1 * e1
-        p12 += d1 * e2
-        p13 += d1 * e3
-        p14 += d1 * e4
-        p22 += d2 * e2
-        p23 += d2 * e3
-        p24 += d2 * e4
-        p33 += d3 * e3
-        p34 += d3 * e4
-        p44 += d4 * e4
+        m_f, m_h = x1, x2
+        c_ff = c_fr = c_rr = 0.0
+        b10, b11, b12, b13 = 0.0, 1.0, 0.0, 0.0
+        b20, b21, b22, b24 = 0.0, 0.0, 1.0, 0.0
+    m_r, m_cf, m_cr = x0 + dt * r_dot, x3, x4
+    # J P: rows r+, F_yf+, F_yr+ (the stiffness rows of J are unit rows)
+    a00, a01, a02, a03, a04 = (p0[0] + j01 * p1[0] + j02 * p2[0], p0[1] + j01 * p1[1] + j02 * p2[1],
+                               p0[2] + j01 * p1[2] + j02 * p2[2], p0[3] + j01 * p1[3] + j02 * p2[3],
+                               p0[4] + j01 * p1[4] + j02 * p2[4])
+    a10, a11, a12, a13, a14 = (b10 * p0[0] + b11 * p1[0] + b12 * p2[0] + b13 * p3[0],
+                               b10 * p0[1] + b11 * p1[1] + b12 * p2[1] + b13 * p3[1],
+                               b10 * p0[2] + b11 * p1[2] + b12 * p2[2] + b13 * p3[2],
+                               b10 * p0[3] + b11 * p1[3] + b12 * p2[3] + b13 * p3[3],
+                               b10 * p0[4] + b11 * p1[4] + b12 * p2[4] + b13 * p3[4])
+    a20, a21, a22, a24 = (b20 * p0[0] + b21 * p1[0] + b22 * p2[0] + b24 * p4[0],
+                          b20 * p0[1] + b21 * p1[1] + b22 * p2[1] + b24 * p4[1],
+                          b20 * p0[2] + b21 * p1[2] + b22 * p2[2] + b24 * p4[2],
+                          b20 * p0[4] + b21 * p1[4] + b22 * p2[4] + b24 * p4[4])
+    a23 = b20 * p0[3] + b21 * p1[3] + b22 * p2[3] + b24 * p4[3]
+    # (J P) J', upper triangle, plus the quadratic terms' block
+    p00 = a00 + j01 * a01 + j02 * a02
+    p01 = b10 * a00 + b11 * a01 + b12 * a02 + b13 * a03
+    p02 = b20 * a00 + b21 * a01 + b22 * a02 + b24 * a04
+    p03, p04 = a03, a04
+    p11 = b10 * a10 + b11 * a11 + b12 * a12 + b13 * a13 + c_ff
+    p12 = b20 * a10 + b21 * a11 + b22 * a12 + b24 * a14 + c_fr
+    p13, p14 = a13, a14
+    p22 = b20 * a20 + b21 * a21 + b22 * a22 + b24 * a24 + c_rr
+    p23, p24 = a23, a24
+    p33, p34, p44 = p3[3], p3[4], p4[4]
     p00 += q00
     p11 += q11
     p12 += q12

@@ -241,9 +241,9 @@ def _cholesky(a: Mat5, scale: float) -> tuple[bool, Mat5]:
 
 @helper
 def _finite5(r: Row5) -> bool:
-    isfinite = math.isfinite
-    return (isfinite(r[0]) and isfinite(r[1]) and isfinite(r[2]) and isfinite(r[3])
-            and isfinite(r[4]))
+    """All five finite: a NaN or an infinity makes the sum non-finite (inf - inf is NaN); the sum
+    of finite values overflows only beyond 1e307, where the filter is unhealthy anyway."""
+    return math.isfinite(r[0] + r[1] + r[2] + r[3] + r[4])
 
 
 @helper
@@ -448,11 +448,10 @@ def _lateral_step(x: Row5, p: Mat5, chol: Mat5, chol_ok: bool, started: bool, de
     Returns (code bits `_OUT_*`, x, P, chol, chol_ok, started, delta_prev, shares, nis)."""
     isfinite = math.isfinite
     scale, max_var, iz0, m_nom, m_noise, p0 = prm[9], prm[10], prm[11], prm[12], prm[13], prm[14]
-    ok = (valid and isfinite(ay) and isfinite(yaw_rate) and isfinite(vx) and isfinite(mass)
-          and isfinite(dt) and isfinite(d[0]) and isfinite(d[1]) and isfinite(d[2])
-          and isfinite(d[3]) and isfinite(fx[0]) and isfinite(fx[1]) and isfinite(fx[2])
-          and isfinite(fx[3]) and isfinite(fz[0]) and isfinite(fz[1]) and isfinite(fz[2])
-          and isfinite(fz[3]) and mass > 0.0 and dt > 0.0)
+    # every input finite (one sum: see `_finite5`)
+    ok = (valid and isfinite(ay + yaw_rate + vx + mass + dt + d[0] + d[1] + d[2] + d[3])
+          and isfinite(fx[0] + fx[1] + fx[2] + fx[3] + fz[0] + fz[1] + fz[2] + fz[3])
+          and mass > 0.0 and dt > 0.0)
     iz = iz0 * (mass / m_nom if ok else 1.0)
     m = m_noise * dt_c / iz
     q00 = m * m

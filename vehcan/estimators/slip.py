@@ -372,8 +372,7 @@ def _wheel(prm: tuple, m: float, p: float, flag: bool, gated: bool, nis: float, 
            ) -> tuple[float, float, bool, bool, float, int]:
     """One wheel of `SlipEstimator.step`: (slip, var, valid, gated, nis, resets)."""
     p0 = prm[_K_P0]
-    wheel_ok = (common and ok and math.isfinite(t) and math.isfinite(w) and math.isfinite(wd)
-                and math.isfinite(f))
+    wheel_ok = common and ok and math.isfinite(t + w + wd + f)    # NaN / inf make the sum so
     if not wheel_ok:
         # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
         if dt > 0.0:

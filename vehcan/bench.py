@@ -20,7 +20,8 @@ Figures (all measured in this process or in child processes started here, none e
 - ``replay_x_realtime``: `vehcan.replay.replay` on the log, in this process, as the CLI times it
   (log parsing, ingest, strategy on compiled kernels, CSV; the codec load and the strategy's
   construction included, the interpreter start and imports not), best of ``repeats``;
-  ``replay_process_x_realtime`` is the whole ``vehcan replay`` process (interpreter start, imports
+  ``replay_x_realtime_cpu`` the same per CPU second of this process (less sensitive to other
+  load on the machine); ``replay_process_x_realtime`` is the whole ``vehcan replay`` process (interpreter start, imports
   and numba's cache load included), best of ``repeats``; ``replay_interpreted_x_realtime`` one
   in-process run on the interpreted kernels.
 - ``rss_mb``: peak resident memory (the child's own VmHWM) of a child process that runs the
@@ -246,11 +247,12 @@ def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
     from .replay import replay
 
     out = workdir / "replay.csv"
-    walls, n = [], 0
+    walls, cpus, n = [], [], 0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         n = replay(log, out)
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     t0 = time.perf_counter()
     replay(log, out, compiled=False)
     interpreted = time.perf_counter() - t0
@@ -262,7 +264,8 @@ def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
         procs.append(time.perf_counter() - t0)
     driven = n * PERIOD_S
     return {"samples": n, "driven_s": driven, "replay_wall_s": min(walls),
-            "replay_x_realtime": driven / min(walls), "process_wall_s": min(procs),
+            "replay_x_realtime": driven / min(walls), "replay_cpu_s": min(cpus),
+            "replay_x_realtime_cpu": driven / min(cpus), "process_wall_s": min(procs),
             "replay_process_x_realtime": driven / min(procs),
             "interpreted_wall_s": interpreted, "interpreted_x_realtime": driven / interpreted}
 
@@ -352,6 +355,8 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
         "replay_x_realtime": round(replay["replay_x_realtime"], 1),
         "replay_process_x_realtime": round(replay["replay_process_x_realtime"], 1),
         "replay_interpreted_x_realtime": round(replay["interpreted_x_realtime"], 1),
+        "replay_x_realtime_cpu": round(replay["replay_x_realtime_cpu"], 1),
+        "load_average": [round(v, 2) for v in os.getloadavg()],
         "replay": {k: round(v, 3) for k, v in replay.items()},
         "rss_mb": round(rss, 1),
         "log": {"samples": len(groups), "seconds": round(len(groups) * PERIOD_S, 2)},
@@ -378,9 +383,11 @@ def table(doc: dict) -> str:
         c = fast.get(label, {}).get("mean", math.nan)
         lines.append(f"  {label[:52]:52} {v['mean']:8.2f} {v['p99']:8.2f} {c:10.2f}")
     replay = (f"replay ({doc['log']['seconds']:.0f} s log): {doc['replay_x_realtime']:.0f}x real "
-              f"time in-process (compiled), {doc['replay_process_x_realtime']:.0f}x as a whole "
-              f"process, {doc['replay_interpreted_x_realtime']:.0f}x interpreted")
-    lines += [replay, f"daemon peak RSS: {doc['rss_mb']:.1f} MB"]
+              f"time in-process (compiled; {doc['replay_x_realtime_cpu']:.0f}x per CPU second), "
+              f"{doc['replay_process_x_realtime']:.0f}x as a whole process, "
+              f"{doc['replay_interpreted_x_realtime']:.0f}x interpreted")
+    lines += [replay, f"daemon peak RSS: {doc['rss_mb']:.1f} MB",
+              f"(load average during the run: {doc['load_average']}; 2 cores shared)"]
     return "\n".join(lines)
 
 

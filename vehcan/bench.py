@@ -17,13 +17,16 @@ Figures (all measured in this process or in child processes started here, none e
 - ``reference``: the unwrapped tick once more with a deliberately plain codec (`ReferenceCodec`:
   cantools' generic ``Database.decode_message`` / ``encode_message`` per frame, nothing
   precompiled), and the ratio of the two p50s.
-- ``replay_x_realtime``: `vehcan.replay.replay` on the log, in this process, as the CLI times it
-  (log parsing, ingest, strategy on compiled kernels, CSV; the codec load and the strategy's
-  construction included, the interpreter start and imports not), best of ``repeats``;
-  ``replay_x_realtime_cpu`` the same per CPU second of this process (less sensitive to other
-  load on the machine); ``replay_process_x_realtime`` is the whole ``vehcan replay`` process (interpreter start, imports
-  and numba's cache load included), best of ``repeats``; ``replay_interpreted_x_realtime`` one
-  in-process run on the interpreted kernels.
+- ``replay_x_realtime``: `vehcan.replay.replay` on the log in this process, as the CLI runs it
+  (log parsing, ingest, strategy, CSV; the codec load and the strategy's construction included, the
+  interpreter start and imports not), best of ``repeats``: steady state, since the first compiled
+  run in a process also imports numba and loads its cache (~0.5 s). The default decides the
+  kernels by the log's size (`vehcan.replay.COMPILE_ABOVE_BYTES`: a 60 s log runs interpreted);
+  ``replay_compiled_x_realtime`` / ``replay_interpreted_x_realtime`` force each, the compiled one
+  being the throughput on long logs; ``replay_x_realtime_cpu`` is per CPU second of this process
+  (less sensitive to other load; OpenBLAS's idle worker threads spin after numpy's few matrix
+  calls, so it can be lower than the wall-clock figure); ``replay_process_x_realtime`` is the
+  whole ``vehcan replay`` process (interpreter start and imports included), best of ``repeats``.
 - ``rss_mb``: peak resident memory (the child's own VmHWM) of a child process that runs the
   daemon's `Service` on a virtual bus over the whole log, one sample per tick, i.e. the running
   daemon with the same imports, kernels, state and traffic (without sleeping between ticks).
@@ -242,20 +245,20 @@ def _summary(timers: dict[str, list[float]], warmup: int) -> dict[str, dict[str,
 
 
 def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
-    """x real time of `vehcan.replay.replay` in this process (compiled kernels, as the CLI, and
-    once with the daemon's interpreted ones) and of the whole CLI process."""
+    """x real time of `vehcan.replay.replay` in this process, best of ``repeats`` per kernel mode
+    (the default decides by log size; compiled; interpreted), and of the whole CLI process."""
     from .replay import replay
 
     out = workdir / "replay.csv"
-    walls, cpus, n = [], [], 0
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        n = replay(log, out)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-    t0 = time.perf_counter()
-    replay(log, out, compiled=False)
-    interpreted = time.perf_counter() - t0
+    best: dict[str, float] = {}
+    cpu: dict[str, float] = {}
+    n = 0
+    for mode, compiled in (("default", None), ("compiled", True), ("interpreted", False)):
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            n = replay(log, out, compiled=compiled)
+            best[mode] = min(best.get(mode, math.inf), time.perf_counter() - t0)
+            cpu[mode] = min(cpu.get(mode, math.inf), time.process_time() - c0)
     procs = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -263,11 +266,13 @@ def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
                        check=True, stdout=subprocess.DEVNULL)
         procs.append(time.perf_counter() - t0)
     driven = n * PERIOD_S
-    return {"samples": n, "driven_s": driven, "replay_wall_s": min(walls),
-            "replay_x_realtime": driven / min(walls), "replay_cpu_s": min(cpus),
-            "replay_x_realtime_cpu": driven / min(cpus), "process_wall_s": min(procs),
-            "replay_process_x_realtime": driven / min(procs),
-            "interpreted_wall_s": interpreted, "interpreted_x_realtime": driven / interpreted}
+    doc = {"samples": n, "driven_s": driven, "process_wall_s": min(procs),
+           "replay_process_x_realtime": driven / min(procs)}
+    for mode, wall in best.items():
+        doc[f"{mode}_wall_s"] = wall
+        doc[f"{mode}_x_realtime"] = driven / wall
+        doc[f"{mode}_x_realtime_cpu"] = driven / cpu[mode]
+    return doc
 
 
 def daemon_rss_mb(log: Path) -> float:
@@ -352,16 +357,17 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
         "reference": {"codec": "cantools Database.decode_message / encode_message per frame",
                       "tick_cpu_us": ref.as_dict(),
                       "ratio_p50": round(ref.p50 / tick.p50, 2) if tick.p50 > 0 else math.nan},
-        "replay_x_realtime": round(replay["replay_x_realtime"], 1),
-        "replay_process_x_realtime": round(replay["replay_process_x_realtime"], 1),
+        "replay_x_realtime": round(replay["default_x_realtime"], 1),
+        "replay_compiled_x_realtime": round(replay["compiled_x_realtime"], 1),
         "replay_interpreted_x_realtime": round(replay["interpreted_x_realtime"], 1),
-        "replay_x_realtime_cpu": round(replay["replay_x_realtime_cpu"], 1),
+        "replay_process_x_realtime": round(replay["replay_process_x_realtime"], 1),
+        "replay_x_realtime_cpu": round(replay["default_x_realtime_cpu"], 1),
         "load_average": [round(v, 2) for v in os.getloadavg()],
         "replay": {k: round(v, 3) for k, v in replay.items()},
         "rss_mb": round(rss, 1),
         "log": {"samples": len(groups), "seconds": round(len(groups) * PERIOD_S, 2)},
         "acceptance": {"tick_cpu_us.p99 <= 1500": tick.p99 <= 1500,
-                       "replay_x_realtime >= 100": replay["replay_x_realtime"] >= 100,
+                       "replay_x_realtime >= 100": replay["default_x_realtime"] >= 100,
                        "rss_mb <= 150": rss <= 150},
     }
 
@@ -383,9 +389,10 @@ def table(doc: dict) -> str:
         c = fast.get(label, {}).get("mean", math.nan)
         lines.append(f"  {label[:52]:52} {v['mean']:8.2f} {v['p99']:8.2f} {c:10.2f}")
     replay = (f"replay ({doc['log']['seconds']:.0f} s log): {doc['replay_x_realtime']:.0f}x real "
-              f"time in-process (compiled; {doc['replay_x_realtime_cpu']:.0f}x per CPU second), "
-              f"{doc['replay_process_x_realtime']:.0f}x as a whole process, "
-              f"{doc['replay_interpreted_x_realtime']:.0f}x interpreted")
+              f"time in-process ({doc['replay_x_realtime_cpu']:.0f}x per CPU second); kernels "
+              f"compiled {doc['replay_compiled_x_realtime']:.0f}x, interpreted "
+              f"{doc['replay_interpreted_x_realtime']:.0f}x; "
+              f"{doc['replay_process_x_realtime']:.0f}x as a whole process")
     lines += [replay, f"daemon peak RSS: {doc['rss_mb']:.1f} MB",
               f"(load average during the run: {doc['load_average']}; 2 cores shared)"]
     return "\n".join(lines)

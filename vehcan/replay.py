@@ -1,9 +1,11 @@
 """Run the strategy over a recorded bus log (candump -L .log, or .asc / .blf via python-can) as
 fast as the CPU allows, one CSV row per sensor sample.
 
-Throughput is the point here, so the strategy runs on compiled kernels (`vehcan.filters.jit`;
-the same results bit for bit as the daemon's interpreted ones, several times faster, at the cost
-of numba's memory and start-up, which a replay can afford and the daemon need not pay)."""
+Throughput is the point here, so a long log runs the strategy on compiled kernels
+(`vehcan.filters.jit`: the same results bit for bit as the daemon's interpreted ones, about twice
+as fast per sample). Compiling is not free: importing numba and loading its cached kernels takes
+~0.5 s here, which the compiled kernels earn back only after ~6000 samples (they save ~80 us
+each), so a log shorter than that runs interpreted (`COMPILE_ABOVE_BYTES`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,6 +24,11 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
            + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"])
 
 
+#: Logs larger than this replay on compiled kernels. A sample is 6 sensor frames, often with 4
+#: truth and 7 estimate frames, at ~50 bytes a candump line: 0.3-0.9 kB a sample, so 8 MB is
+#: >= 9000 samples, past the ~6000-sample break-even of the module docstring for any such log.
+COMPILE_ABOVE_BYTES = 8_000_000
+
 _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
 
 
@@ -36,10 +43,16 @@ def row_of(e, counter: int) -> str:
 
 
 def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
-           compiled: bool = True) -> int:
+           compiled: bool | None = None) -> int:
     """Returns the number of samples written. ``compiled``: the strategy on compiled kernels
-    (the default; False: the daemon's interpreted ones, the same results, slower)."""
+    (True) or the daemon's interpreted ones (False: the same results); None (default) decides by
+    the log's size (`COMPILE_ABOVE_BYTES`)."""
     ingest = Ingest()
+    if compiled is None:
+        try:
+            compiled = Path(log).stat().st_size > COMPILE_ABOVE_BYTES
+        except OSError:
+            compiled = False          # read_log names the missing file
     was = jit.compiled_in_use()
     jit.use_compiled(compiled)
     try:

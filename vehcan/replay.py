@@ -2,10 +2,11 @@
 fast as the CPU allows, one CSV row per sensor sample.
 
 Throughput is the point here, so a long log runs the strategy on compiled kernels
-(`vehcan.filters.jit`: the same results bit for bit as the daemon's interpreted ones, about twice
-as fast per sample). Compiling is not free: importing numba and loading its cached kernels takes
-~0.5 s here, which the compiled kernels earn back only after ~6000 samples (they save ~80 us
-each), so a log shorter than that runs interpreted (`COMPILE_ABOVE_BYTES`)."""
+(`vehcan.filters.jit`: the same results bit for bit as the daemon's interpreted ones). Measured
+here on a 60 s log: 126 us a sample compiled against 156 interpreted, but the first compiled run
+in a process also imports numba and loads its cache, 0.33 s, which the compiled kernels earn back
+only after ~11000 samples (~2 minutes of driving); a shorter log runs interpreted
+(`COMPILE_ABOVE_BYTES`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -25,9 +26,9 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
 
 
 #: Logs larger than this replay on compiled kernels. A sample is 6 sensor frames, often with 4
-#: truth and 7 estimate frames, at ~50 bytes a candump line: 0.3-0.9 kB a sample, so 8 MB is
-#: >= 9000 samples, past the ~6000-sample break-even of the module docstring for any such log.
-COMPILE_ABOVE_BYTES = 8_000_000
+#: truth and 7 estimate frames, at ~49 bytes a candump line: 0.3-0.85 kB a sample, so 10 MB is
+#: >= 12000 samples, past the ~11000-sample break-even of the module docstring for any such log.
+COMPILE_ABOVE_BYTES = 10_000_000
 
 _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
 

@@ -630,7 +630,8 @@ class LateralForceEstimator:
             ay, yaw_rate, vx, mass, dt = float(ay), float(yaw_rate), float(vx), float(mass), float(dt)
         except (TypeError, ValueError):
             ay = yaw_rate = vx = mass = dt = math.nan
-        dt_c = min(max(dt, _DT_MIN), _DT_MAX) if math.isfinite(dt) else 0.01
+        # clamped, and to the nanosecond: sample-time differences carry ~1e-11 s of float round-off
+        dt_c = round(min(max(dt, _DT_MIN), _DT_MAX), 9) if math.isfinite(dt) else 0.01
         (code, self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
          self._shares, self.nis) = self._kernel(
             self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,

@@ -140,6 +140,9 @@ class LongitudinalForceObserver:
         """
         if not (0.0 < dt <= 0.1):
             dt = min(max(dt, 1e-4), 0.1)
+        # To the nanosecond: differences of sample times (index x 10 ms) carry float round-off of
+        # up to ~1e-11 s, which would make a "new" dt (a matrix exponential) every few samples.
+        dt = round(dt, 9)
         if dt != self._cache_dt:
             self._discretise(dt)
         t_in = tuple(np.asarray(torque, float).tolist())

@@ -138,7 +138,9 @@ class AngleObserver:
     def step(self, accel: float, rate: float, dt: float, *, accel_ok: bool = True,
              rate_ok: bool = True) -> tuple[float, float, float]:
         """Advance one sample; returns (angle rad, rate rad/s, angle std rad)."""
-        dt = min(max(dt, 1e-4), 0.1)
+        # clamped, and to the nanosecond (sample-time differences carry ~1e-11 s of float
+        # round-off, which would otherwise change dt, and the discretisation, every few samples)
+        dt = round(min(max(dt, 1e-4), 0.1), 9)
         if not (accel_ok and math.isfinite(accel)):
             self.valid = False        # without the driving input the model cannot run
             return self._x0, self._x1, math.sqrt(self._p00)

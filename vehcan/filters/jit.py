@@ -13,8 +13,10 @@ Python would raise on a division by zero, and the kernels test for non-finite va
 
 Why not always compiled: importing numba and LLVM costs ~130 MB of resident memory and ~0.5 s of
 start-up, twice the rest of the daemon (~65 MB), and the daemon's tick needs only ~0.3 ms of its
-10 ms. Throughput jobs (replaying hours of logs, offline validation, benchmarks) call
-`use_compiled` and run the strategy several times faster.
+10 ms. Throughput jobs (replaying long logs, offline validation, benchmarks) call `use_compiled`:
+measured here the modules run 1.3-2.5x faster compiled (slip UKFs 24 -> 10 us a sample), the
+strategy as a whole ~1.2-1.5x (the numpy arrays at the modules' boundaries and the strategy's own
+code stay Python).
 """
 from __future__ import annotations
 
@@ -75,6 +77,7 @@ def _typer(impl: Callable) -> Callable:
 
 
 def compiled_in_use() -> bool:
+    """Whether estimators constructed now get compiled kernels."""
     return _enabled
 
 

@@ -1,5 +1,12 @@
 """Run the strategy over a recorded bus log (candump -L .log, or .asc / .blf via python-can) as
-fast as the CPU allows, one CSV row per sensor sample."""
+fast as the CPU allows, one CSV row per sensor sample.
+
+Throughput is the point here, so a long log runs the strategy on compiled kernels
+(`vehcan.filters.jit`: the same results bit for bit as the daemon's interpreted ones). Measured
+here on a 60 s log: 126 us a sample compiled against 156 interpreted, but the first compiled run
+in a process also imports numba and loads its cache, 0.33 s, which the compiled kernels earn back
+only after ~11000 samples (~2 minutes of driving); a shorter log runs interpreted
+(`COMPILE_ABOVE_BYTES`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,6 +16,7 @@ from .can.ingest import Ingest
 from .config import EstimatorConfig
 from .errors import VehcanError
 from .estimators.strategy import Strategy
+from .filters import jit
 
 WHEELS = ("FL", "FR", "RL", "RR")
 COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
@@ -17,21 +25,41 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
            + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"])
 
 
+#: Logs larger than this replay on compiled kernels. A sample is 6 sensor frames, often with 4
+#: truth and 7 estimate frames, at ~49 bytes a candump line: 0.3-0.85 kB a sample, so 10 MB is
+#: >= 12000 samples, past the ~11000-sample break-even of the module docstring for any such log.
+COMPILE_ABOVE_BYTES = 10_000_000
+
 _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
 
 
 def row_of(e, counter: int) -> str:
-    """One CSV line (NaN is written as nan). A single %-format: the CSV is a large share of replay."""
-    values = [e.t, *e.fx, *e.fy, *e.fz, *e.slip, e.mass, e.vx, e.vx_baseline, e.roll, e.pitch,
-              *e.fx_valid, *e.fy_valid, *e.fz_valid, *e.slip_valid, e.mass_valid, e.vx_valid,
-              e.vx_baseline_valid, e.roll_valid, e.pitch_valid, counter]
-    return _ROW_FORMAT % tuple(values)
+    """One CSV line (NaN is written as nan). A single %-format over Python scalars (``tolist``:
+    iterating an array gives numpy scalars, slower to format): the CSV is a large share of replay."""
+    return _ROW_FORMAT % (e.t, *e.fx.tolist(), *e.fy.tolist(), *e.fz.tolist(), *e.slip.tolist(),
+                          e.mass, e.vx, e.vx_baseline, e.roll, e.pitch, *e.fx_valid.tolist(),
+                          *e.fy_valid.tolist(), *e.fz_valid.tolist(), *e.slip_valid.tolist(),
+                          e.mass_valid, e.vx_valid, e.vx_baseline_valid, e.roll_valid,
+                          e.pitch_valid, counter)
 
 
-def replay(log: Path, out: Path, config: EstimatorConfig | None = None) -> int:
-    """Returns the number of samples written."""
+def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
+           compiled: bool | None = None) -> int:
+    """Returns the number of samples written. ``compiled``: the strategy on compiled kernels
+    (True) or the daemon's interpreted ones (False: the same results); None (default) decides by
+    the log's size (`COMPILE_ABOVE_BYTES`)."""
     ingest = Ingest()
-    strategy = Strategy(config)
+    if compiled is None:
+        try:
+            compiled = Path(log).stat().st_size > COMPILE_ABOVE_BYTES
+        except OSError:
+            compiled = False          # read_log names the missing file
+    was = jit.compiled_in_use()
+    jit.use_compiled(compiled)
+    try:
+        strategy = Strategy(config)
+    finally:
+        jit.use_compiled(was)
     last_t = None
     n = 0
     try:

@@ -65,12 +65,15 @@ the split once C_f and C_r are learnt.
 Sigma points: Merwe scaled, alpha = 0.5, beta = 2 (Gaussian prior), kappa = 3 - n = 0. For a model
 linear in the state the unscented transform is exact for any spread; alpha = 0.5 keeps the central
 weight moderate (W0_m = -3) instead of the -1e6 of alpha = 1e-3, which costs precision for nothing.
-The filter is written out in plain Python floats (5 states, 11 sigma points, 2 measurements: at
-these sizes numpy's per-call overhead costs more than the few hundred flops themselves) and follows
-filterpy's UnscentedKalmanFilter with MerweScaledSigmaPoints step for step (Cholesky square root,
-sigma points redrawn from the prediction for the update), so it matches filterpy to round-off at a
-fraction of its cost. The numpy `_fx` and `_hx` below are the same models in filterpy's calling
-convention (the reference the step is tested against).
+The filter is written out in scalar floats and tuples (5 states, 2 measurements: at these sizes
+numpy's per-call overhead costs more than the flops) as a kernel (`vehcan.filters.jit`: plain
+Python in the daemon, compiled where throughput matters, the same results bit for bit). It is the
+filterpy UnscentedKalmanFilter with MerweScaledSigmaPoints, step for step, with both unscented
+transforms in closed form, which is exact for this model: the measurement model is linear, and the
+process model is quadratic in the state (a stiffness state times an affine slip-angle change), for
+which the sigma-point sums reduce to J P J' plus the quadratic terms' contribution (see the
+prediction step). Tests check one steered step against filterpy's sigma points to 1e-7. The numpy
+`_fx` and `_hx` below are the models in filterpy's calling convention (the reference).
 """
 from __future__ import annotations
 
@@ -81,6 +84,7 @@ from enum import IntEnum
 import numpy as np
 
 from ..errors import VehcanError
+from ..filters.jit import helper, kernel
 
 _DT_MIN, _DT_MAX = 1e-4, 0.1     # s: the loop clamps dt; a dt outside this means lost samples
 
@@ -183,15 +187,27 @@ def _merwe_weights(n: int, alpha: float, beta: float, kappa: float
     return lam + n, wm, wc
 
 
-def _cholesky(a: list[list[float]], scale: float) -> list[list[float]] | None:
+# -- the per-sample kernel ----------------------------------------------------------------------
+# State as tuples (`vehcan.filters.jit`): x (5,) and P (5 rows of 5, exactly symmetric), the lower
+# Cholesky factor of scale * P from the last health check (rows of 5; only valid with chol_ok).
+Row5 = tuple[float, float, float, float, float]
+Mat5 = tuple[Row5, Row5, Row5, Row5, Row5]
+_ZERO5: Row5 = (0.0, 0.0, 0.0, 0.0, 0.0)
+_ZERO55: Mat5 = (_ZERO5, _ZERO5, _ZERO5, _ZERO5, _ZERO5)
+_OUT_OK, _OUT_RESET = 1, 2     # bits of the kernel's result code
+
+
+@helper
+def _cholesky(a: Mat5, scale: float) -> tuple[bool, Mat5]:
     """Lower Cholesky factor (5 rows, zeros above the diagonal) of ``scale * a`` from its lower
-    triangle, as numpy.linalg.cholesky; None where that raises (a pivot not > 0, NaN included).
-    Written out for n = 5 (the loops of the textbook algorithm cost more than its flops)."""
+    triangle, as numpy.linalg.cholesky; (False, zeros) where that raises (a pivot not > 0, NaN
+    included). Written out for n = 5 (the loops of the textbook algorithm cost more than its
+    flops in CPython)."""
     sqrt = math.sqrt
     a0, a1, a2, a3, a4 = a
     v = scale * a0[0]
     if not v > 0.0:
-        return None
+        return False, _ZERO55
     l00 = sqrt(v)
     l10 = scale * a1[0] / l00
     l20 = scale * a2[0] / l00
@@ -199,31 +215,286 @@ def _cholesky(a: list[list[float]], scale: float) -> list[list[float]] | None:
     l40 = scale * a4[0] / l00
     v = scale * a1[1] - l10 * l10
     if not v > 0.0:
-        return None
+        return False, _ZERO55
     l11 = sqrt(v)
     l21 = (scale * a2[1] - l20 * l10) / l11
     l31 = (scale * a3[1] - l30 * l10) / l11
     l41 = (scale * a4[1] - l40 * l10) / l11
     v = scale * a2[2] - l20 * l20 - l21 * l21
     if not v > 0.0:
-        return None
+        return False, _ZERO55
     l22 = sqrt(v)
     l32 = (scale * a3[2] - l30 * l20 - l31 * l21) / l22
     l42 = (scale * a4[2] - l40 * l20 - l41 * l21) / l22
     v = scale * a3[3] - l30 * l30 - l31 * l31 - l32 * l32
     if not v > 0.0:
-        return None
+        return False, _ZERO55
     l33 = sqrt(v)
     l43 = (scale * a4[3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
     v = scale * a4[4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
     if not v > 0.0:
-        return None
+        return False, _ZERO55
     l44 = sqrt(v)
-    return [[l00, 0.0, 0.0, 0.0, 0.0], [l10, l11, 0.0, 0.0, 0.0], [l20, l21, l22, 0.0, 0.0],
-            [l30, l31, l32, l33, 0.0], [l40, l41, l42, l43, l44]]
+    return True, ((l00, 0.0, 0.0, 0.0, 0.0), (l10, l11, 0.0, 0.0, 0.0), (l20, l21, l22, 0.0, 0.0),
+                  (l30, l31, l32, l33, 0.0), (l40, l41, l42, l43, l44))
 
 
-_PAIRS = [(i, j) for i in range(_N_X) for j in range(i, _N_X)]   # upper triangle, row by row
+@helper
+def _finite5(r: Row5) -> bool:
+    """All five finite: a NaN or an infinity makes the sum non-finite (inf - inf is NaN); the sum
+    of finite values overflows only beyond 1e307, where the filter is unhealthy anyway."""
+    return math.isfinite(r[0] + r[1] + r[2] + r[3] + r[4])
+
+
+@helper
+def _healthy(x: Row5, p: Mat5, scale: float, max_var: float) -> tuple[bool, bool, Mat5]:
+    """(healthy, chol ok, chol): finite state, symmetric positive-definite covariance (its
+    Cholesky factor, of scale * P, is kept as the square root of the next prediction's sigma
+    points), force spread below the limit. P is exactly symmetric by construction."""
+    if not (_finite5(x) and _finite5(p[0]) and _finite5(p[1]) and _finite5(p[2]) and _finite5(p[3])
+            and _finite5(p[4])):
+        return False, False, _ZERO55
+    ok, chol = _cholesky(p, scale)
+    if not (ok and _finite5(chol[0]) and _finite5(chol[1]) and _finite5(chol[2])
+            and _finite5(chol[3]) and _finite5(chol[4])):
+        return False, False, _ZERO55
+    return max(p[1][1], p[2][2]) < max_var, True, chol
+
+
+@helper
+def _split(fz: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
+    nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
+    l0, l1, l2, l3 = max(fz[0], 0.0), max(fz[1], 0.0), max(fz[2], 0.0), max(fz[3], 0.0)
+    total = l0 + l1
+    s0, s1 = (l0 / total, l1 / total) if total > 1.0 else (0.5, 0.5)
+    total = l2 + l3
+    s2, s3 = (l2 / total, l3 / total) if total > 1.0 else (0.5, 0.5)
+    return s0, s1, s2, s3
+
+
+@helper
+def _predict_update(x: Row5, p: Mat5, chol: Mat5, prm: tuple, ay: float, yaw_rate: float,
+                    vx: float, d: tuple, fx: tuple, s_l: tuple, mass: float, dt: float,
+                    d_delta: float, iz: float, q: tuple) -> tuple[bool, Row5, Mat5, float]:
+    """Steps 2-5 of `LateralForceEstimator.step` on a started filter with good inputs: (ok, x+,
+    P+, NIS); not ok where the prediction or the update broke down (a non-finite prediction, a
+    singular innovation covariance), and the caller resets."""
+    a, b, xw, yw, r_acc, r_gyro, wm, wc, vx_min = (prm[0], prm[1], prm[2], prm[3], prm[4], prm[5],
+                                                   prm[6], prm[7], prm[8])
+    q00, q11, q12, q22, q33, q44 = q
+    # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
+    sd0, sd1, sd2, sd3 = math.sin(d[0]), math.sin(d[1]), math.sin(d[2]), math.sin(d[3])
+    cd0, cd1, cd2, cd3 = math.cos(d[0]), math.cos(d[1]), math.cos(d[2]), math.cos(d[3])
+    cf = s_l[0] * cd0 + s_l[1] * cd1                               # d(F_y,veh)/d(F_axle)
+    cr = s_l[2] * cd2 + s_l[3] * cd3
+    kf = ((xw[0] * s_l[0] * cd0 + yw[0] * s_l[0] * sd0)            # N m / N
+          + (xw[1] * s_l[1] * cd1 + yw[1] * s_l[1] * sd1))
+    kr = ((xw[2] * s_l[2] * cd2 + yw[2] * s_l[2] * sd2)
+          + (xw[3] * s_l[3] * cd3 + yw[3] * s_l[3] * sd3))
+    fy0 = fx[0] * sd0 + fx[1] * sd1 + fx[2] * sd2 + fx[3] * sd3    # lateral Fx, N
+    m0 = ((xw[0] * fx[0] * sd0 + xw[1] * fx[1] * sd1 + xw[2] * fx[2] * sd2 + xw[3] * fx[3] * sd3)
+          - (yw[0] * fx[0] * cd0 + yw[1] * fx[1] * cd1 + yw[2] * fx[2] * cd2
+             + yw[3] * fx[3] * cd3))                               # their yaw moment, N m
+    # 3. Predict: the unscented transform of the Merwe sigma points x, x +- u_k (u_k the columns of
+    #    U = chol(scale P), filterpy's points) through the model, in closed form. The model is
+    #    quadratic in the state: r+ and the stiffnesses are linear, and each axle force moves by
+    #    F+ = F + C g(x) with g affine in (r, F_yf, F_yr) (module doc), so around the mean
+    #    f(x + e) = f(x) + J e + Q(e) with Q(e) = [0, e_Cf (G_f . e), e_Cr (G_r . e), 0, 0]. For
+    #    such an f the sigma-point sums reduce exactly to
+    #      mean = f(x) + 2 w sum_k Q(u_k) = f(x) + [0, G_f . P_{Cf,0:3}, G_r . P_{Cr,0:3}, 0, 0],
+    #      P-   = J P J' + W0c d d' + 2 w sum_k (Q(u_k) + d)(Q(u_k) + d)' + Q_noise,
+    #    with w the sigma weight, 2 w scale = 1, d = f(x) - mean: the same numbers as pushing the
+    #    11 points through f one by one (to round-off; tested against filterpy), a third of the
+    #    arithmetic.
+    w = wm[1]
+    wc0 = wc[0]
+    x0, x1, x2, x3, x4 = x
+    p0, p1, p2, p3, p4 = p
+    r_dot = (kf * x1 + kr * x2 + m0) / iz
+    j01, j02 = dt * kf / iz, dt * kr / iz                         # d(r+)/d(F_yf), d(r+)/d(F_yr)
+    if vx >= vx_min:
+        mvx = mass * vx
+        beta_dot = (cf * x1 + cr * x2 + fy0) / mvx - x0           # (a_y - r v_x)/v_x
+        g_f = d_delta - dt * (beta_dot + a * r_dot / vx)
+        g_r = -dt * (beta_dot - b * r_dot / vx)
+        # gradients of g_f, g_r with respect to (r, F_yf, F_yr)
+        gf0, gf1, gf2 = dt, -dt * (cf / mvx + a * kf / (iz * vx)), -dt * (cr / mvx + a * kr / (iz * vx))
+        gr0, gr1, gr2 = dt, -dt * (cf / mvx - b * kf / (iz * vx)), -dt * (cr / mvx - b * kr / (iz * vx))
+        (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, _, _), \
+            (l40, l41, l42, _, _) = chol
+        # Q(u_k) per column k of U; u_k is zero above row k, so Q(u_3) = Q(u_4) = 0
+        qf0 = l30 * (gf0 * l00 + gf1 * l10 + gf2 * l20)
+        qf1 = l31 * (gf1 * l11 + gf2 * l21)
+        qf2 = l32 * (gf2 * l22)
+        qr0 = l40 * (gr0 * l00 + gr1 * l10 + gr2 * l20)
+        qr1 = l41 * (gr1 * l11 + gr2 * l21)
+        qr2 = l42 * (gr2 * l22)
+        sq_f = 2.0 * w * (qf0 + qf1 + qf2)
+        sq_r = 2.0 * w * (qr0 + qr1 + qr2)
+        m_f = x1 + x3 * g_f + sq_f
+        m_h = x2 + x4 * g_r + sq_r
+        df, dr = -sq_f, -sq_r                                     # f(x) - mean
+        ef0, ef1, ef2 = qf0 + df, qf1 + df, qf2 + df
+        er0, er1, er2 = qr0 + dr, qr1 + dr, qr2 + dr
+        c_ff = wc0 * df * df + 2.0 * w * (ef0 * ef0 + ef1 * ef1 + ef2 * ef2 + 2.0 * df * df)
+        c_fr = wc0 * df * dr + 2.0 * w * (ef0 * er0 + ef1 * er1 + ef2 * er2 + 2.0 * df * dr)
+        c_rr = wc0 * dr * dr + 2.0 * w * (er0 * er0 + er1 * er1 + er2 * er2 + 2.0 * dr * dr)
+        # Jacobian rows of F_yf+ and F_yr+ at the mean
+        b10, b11, b12, b13 = x3 * gf0, 1.0 + x3 * gf1, x3 * gf2, g_f
+        b20, b21, b22, b24 = x4 * gr0, x4 * gr1, 1.0 + x4 * gr2, g_r
+    else:
+        m_f, m_h = x1, x2
+        c_ff = c_fr = c_rr = 0.0
+        b10, b11, b12, b13 = 0.0, 1.0, 0.0, 0.0
+        b20, b21, b22, b24 = 0.0, 0.0, 1.0, 0.0
+    m_r, m_cf, m_cr = x0 + dt * r_dot, x3, x4
+    # J P: rows r+, F_yf+, F_yr+ (the stiffness rows of J are unit rows)
+    a00, a01, a02, a03, a04 = (p0[0] + j01 * p1[0] + j02 * p2[0], p0[1] + j01 * p1[1] + j02 * p2[1],
+                               p0[2] + j01 * p1[2] + j02 * p2[2], p0[3] + j01 * p1[3] + j02 * p2[3],
+                               p0[4] + j01 * p1[4] + j02 * p2[4])
+    a10, a11, a12, a13, a14 = (b10 * p0[0] + b11 * p1[0] + b12 * p2[0] + b13 * p3[0],
+                               b10 * p0[1] + b11 * p1[1] + b12 * p2[1] + b13 * p3[1],
+                               b10 * p0[2] + b11 * p1[2] + b12 * p2[2] + b13 * p3[2],
+                               b10 * p0[3] + b11 * p1[3] + b12 * p2[3] + b13 * p3[3],
+                               b10 * p0[4] + b11 * p1[4] + b12 * p2[4] + b13 * p3[4])
+    a20, a21, a22, a24 = (b20 * p0[0] + b21 * p1[0] + b22 * p2[0] + b24 * p4[0],
+                          b20 * p0[1] + b21 * p1[1] + b22 * p2[1] + b24 * p4[1],
+                          b20 * p0[2] + b21 * p1[2] + b22 * p2[2] + b24 * p4[2],
+                          b20 * p0[4] + b21 * p1[4] + b22 * p2[4] + b24 * p4[4])
+    a23 = b20 * p0[3] + b21 * p1[3] + b22 * p2[3] + b24 * p4[3]
+    # (J P) J', upper triangle, plus the quadratic terms' block
+    p00 = a00 + j01 * a01 + j02 * a02
+    p01 = b10 * a00 + b11 * a01 + b12 * a02 + b13 * a03
+    p02 = b20 * a00 + b21 * a01 + b22 * a02 + b24 * a04
+    p03, p04 = a03, a04
+    p11 = b10 * a10 + b11 * a11 + b12 * a12 + b13 * a13 + c_ff
+    p12 = b20 * a10 + b21 * a11 + b22 * a12 + b24 * a14 + c_fr
+    p13, p14 = a13, a14
+    p22 = b20 * a20 + b21 * a21 + b22 * a22 + b24 * a24 + c_rr
+    p23, p24 = a23, a24
+    p33, p34, p44 = p3[3], p3[4], p4[4]
+    p00 += q00
+    p11 += q11
+    p12 += q12
+    p22 += q22
+    p33 += q33
+    p44 += q44
+    xp = (m_r, m_f, m_h, m_cf, m_cr)
+    if not (_finite5(xp) and _finite5((p00, p01, p02, p03, p04))
+            and _finite5((p11, p12, p13, p14, p22)) and _finite5((p23, p24, p33, p34, p44))):
+        return False, x, p, math.nan
+    # 4. Update, z = [a_y, r]. The measurement model is linear in the state
+    #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented
+    #    transform of the redrawn sigma points is exact and equals its closed form:
+    #    z^ = H x-, S = H P- H' + R, P_xz = P- H'; then K = P_xz S^-1, x+ = x- + K (z - z^),
+    #    P+ = P- - K S K'. (Checked against filterpy's sigma-point update in the tests.)
+    hf, hr = cf / mass, cr / mass
+    zp0 = hf * m_f + hr * m_h + fy0 / mass
+    zp1 = m_r
+    s00 = hf * hf * p11 + 2.0 * hf * hr * p12 + hr * hr * p22 + r_acc
+    s01 = hf * p01 + hr * p02
+    s11 = p00 + r_gyro
+    c00, c01 = hf * p01 + hr * p02, p00                 # P_xz, row by row
+    c10, c11 = hf * p11 + hr * p12, p01
+    c20, c21 = hf * p12 + hr * p22, p02
+    c30, c31 = hf * p13 + hr * p23, p03
+    c40, c41 = hf * p14 + hr * p24, p04
+    det = s00 * s11 - s01 * s01
+    if not (math.isfinite(det) and det != 0.0):
+        return False, x, p, math.nan
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det       # S^-1 (symmetric)
+    y0, y1 = ay - zp0, yaw_rate - zp1
+    k00, k01 = c00 * i00 + c01 * i01, c00 * i01 + c01 * i11
+    k10, k11 = c10 * i00 + c11 * i01, c10 * i01 + c11 * i11
+    k20, k21 = c20 * i00 + c21 * i01, c20 * i01 + c21 * i11
+    k30, k31 = c30 * i00 + c31 * i01, c30 * i01 + c31 * i11
+    k40, k41 = c40 * i00 + c41 * i01, c40 * i01 + c41 * i11
+    xn = (m_r + (k00 * y0 + k01 * y1), m_f + (k10 * y0 + k11 * y1), m_h + (k20 * y0 + k21 * y1),
+          m_cf + (k30 * y0 + k31 * y1), m_cr + (k40 * y0 + k41 * y1))
+    a0, b0 = s00 * k00 + s01 * k01, s01 * k00 + s11 * k01       # S K', column by column
+    a1, b1 = s00 * k10 + s01 * k11, s01 * k10 + s11 * k11
+    a2, b2 = s00 * k20 + s01 * k21, s01 * k20 + s11 * k21
+    a3, b3 = s00 * k30 + s01 * k31, s01 * k30 + s11 * k31
+    a4, b4 = s00 * k40 + s01 * k41, s01 * k40 + s11 * k41
+    n00 = p00 - (k00 * a0 + k01 * b0)
+    n01 = p01 - (k00 * a1 + k01 * b1)
+    n02 = p02 - (k00 * a2 + k01 * b2)
+    n03 = p03 - (k00 * a3 + k01 * b3)
+    n04 = p04 - (k00 * a4 + k01 * b4)
+    n11 = p11 - (k10 * a1 + k11 * b1)
+    n12 = p12 - (k10 * a2 + k11 * b2)
+    n13 = p13 - (k10 * a3 + k11 * b3)
+    n14 = p14 - (k10 * a4 + k11 * b4)
+    n22 = p22 - (k20 * a2 + k21 * b2)
+    n23 = p23 - (k20 * a3 + k21 * b3)
+    n24 = p24 - (k20 * a4 + k21 * b4)
+    n33 = p33 - (k30 * a3 + k31 * b3)
+    n34 = p34 - (k30 * a4 + k31 * b4)
+    n44 = p44 - (k40 * a4 + k41 * b4)
+    pn = ((n00, n01, n02, n03, n04), (n01, n11, n12, n13, n14), (n02, n12, n22, n23, n24),
+          (n03, n13, n23, n33, n34), (n04, n14, n24, n34, n44))
+    # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
+    nis = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
+    return True, xn, pn, nis
+
+
+def _lateral_step(x: Row5, p: Mat5, chol: Mat5, chol_ok: bool, started: bool, delta_prev: float,
+                  shares: tuple, prm: tuple, ay: float, yaw_rate: float, vx: float, d: tuple,
+                  fx: tuple, fz: tuple, mass: float, valid: bool, dt: float, dt_c: float,
+                  q: tuple) -> tuple:
+    """One sample of `LateralForceEstimator.step` (a kernel, `vehcan.filters.jit`). d, fx, fz: (4,)
+    tuples; dt as given, dt_c clamped; q: the dt-only terms of Q (Q_ff, Q_fr, Q_rr, Q_CfCf, Q_CrCr).
+    Returns (code bits `_OUT_*`, x, P, chol, chol_ok, started, delta_prev, shares, nis)."""
+    isfinite = math.isfinite
+    scale, max_var, iz0, m_nom, m_noise, p0 = prm[9], prm[10], prm[11], prm[12], prm[13], prm[14]
+    # every input finite (one sum: see `_finite5`)
+    ok = (valid and isfinite(ay + yaw_rate + vx + mass + dt + d[0] + d[1] + d[2] + d[3])
+          and isfinite(fx[0] + fx[1] + fx[2] + fx[3] + fz[0] + fz[1] + fz[2] + fz[3])
+          and mass > 0.0 and dt > 0.0)
+    iz = iz0 * (mass / m_nom if ok else 1.0)
+    m = m_noise * dt_c / iz
+    q00 = m * m
+    q11, q12, q22, q33, q44 = q
+    nan = math.nan
+    if not ok:
+        code = 0
+        if started:
+            # Without data the forces are as uncertain as their random walk makes them.
+            r0, r1, r2, r3, r4 = p
+            p = ((r0[0] + q00, r0[1], r0[2], r0[3], r0[4]),
+                 (r1[0], r1[1] + q11, r1[2] + q12, r1[3], r1[4]),
+                 (r2[0], r2[1] + q12, r2[2] + q22, r2[3], r2[4]),
+                 (r3[0], r3[1], r3[2], r3[3] + q33, r3[4]),
+                 (r4[0], r4[1], r4[2], r4[3], r4[4] + q44))
+            healthy, chol_ok, chol = _healthy(x, p, scale, max_var)
+            if not healthy:
+                x, p, chol_ok, started, code = _ZERO5, p0, False, False, _OUT_RESET
+        return code, x, p, chol, chol_ok, started, nan, shares, nan     # no steer rate across a gap
+    delta_front = 0.5 * (d[0] + d[1])
+    d_delta = delta_front - delta_prev if isfinite(delta_prev) else 0.0
+    shares = _split(fz)                                   # 1. left/right shares from the loads
+    if not started:
+        # Initialise from the measurements: r from the gyro, the axle forces from m a_y split by
+        # the static moment balance (b/L front, a/L rear: geometry, not a tyre model).
+        a, b = prm[0], prm[1]
+        total = mass * ay
+        x = (yaw_rate, total * b / (a + b), total * a / (a + b), 0.0, 0.0)
+        return _OUT_OK, x, p0, chol, False, True, delta_front, shares, nan
+    if not chol_ok:
+        chol_ok, chol = _cholesky(p, scale)
+    nis = nan
+    good = chol_ok
+    if good:
+        good, x, p, nis = _predict_update(x, p, chol, prm, ay, yaw_rate, vx, d, fx, shares, mass,
+                                          dt_c, d_delta, iz, (q00, q11, q12, q22, q33, q44))
+    if not good:
+        x = (nan, nan, nan, nan, nan)                     # let the health check reset
+    # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
+    healthy, chol_ok, chol = _healthy(x, p, scale, max_var)
+    if not healthy:
+        return _OUT_RESET, _ZERO5, p0, chol, False, False, delta_front, shares, nan
+    return _OUT_OK, x, p, chol, chol_ok, True, delta_front, shares, nis
 
 
 class LateralForceEstimator:
@@ -247,29 +518,35 @@ class LateralForceEstimator:
                 raise VehcanError(f"{name} = {value!r} must be a variance in 1e-12..1e3")
         self.geometry = geometry
         self.config = config
-        g = geometry
-        self._xw = np.array([g.cg_to_front_axle, g.cg_to_front_axle,
-                             -g.cg_to_rear_axle, -g.cg_to_rear_axle])            # m
-        self._yw = np.array([g.track_front, -g.track_front, g.track_rear, -g.track_rear]) / 2.0
-        self._xw_l, self._yw_l = self._xw.tolist(), self._yw.tolist()
-        self._R = np.diag([float(accel_var), float(gyro_var)])
-        self._r_acc, self._r_gyro = float(accel_var), float(gyro_var)
-        # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
+        g, c = geometry, config
         a, b = g.cg_to_front_axle, g.cg_to_rear_axle
+        r_acc, r_gyro = float(accel_var), float(gyro_var)
+        self._R = np.diag([r_acc, r_gyro])
+        # Axle forces from (total force, yaw moment): F_yf = (b F + M)/L, F_yr = (a F - M)/L.
         self._to_axles = np.array([[b, 1.0], [a, -1.0]]) / (a + b)
-        self._scale, self._wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
-        self._wc = wc[:, None]           # column, to weight the rows of a sigma-point stack
-        self._wm_l, self._wc_l = self._wm.tolist(), wc.tolist()
-        self._max_var = config.max_force_std * config.max_force_std
-        # The filter's own state: plain lists, x (5,) and P (5 rows of 5); see ``x`` and ``P``.
-        self._x = [0.0] * _N_X
-        self._P = self._p0()
-        self._chol: list[list[float]] | None = None   # cholesky(scale P) of the current P, from _healthy
+        self._scale, wm, wc = _merwe_weights(_N_X, config.sigma_alpha, 2.0, 3.0 - _N_X)
+        diag = [r_gyro] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2
+        self._p0: Mat5 = tuple(tuple(diag[i] if i == j else 0.0 for j in range(_N_X))
+                               for i in range(_N_X))
+        # the kernel's constants: geometry, R, sigma-point weights, limits, P0 (see `_lateral_step`)
+        self._prm = (float(a), float(b), (float(a), float(a), -float(b), -float(b)),
+                     tuple((np.array([g.track_front, -g.track_front, g.track_rear,
+                                      -g.track_rear]) / 2.0).tolist()),
+                     r_acc, r_gyro, tuple(wm.tolist()), tuple(wc.tolist()),
+                     float(c.slip_rate_vx_min), float(self._scale),
+                     float(c.max_force_std * c.max_force_std), float(g.yaw_inertia),
+                     float(g.mass_nominal), float(c.yaw_moment_noise), self._p0)
+        self._kernel = kernel(_lateral_step)
         self._q_cache: dict[float, np.ndarray] = {}
         self._q_float: dict[float, tuple[float, ...]] = {}
+        # the filter's own state (tuples, see `_lateral_step`)
+        self._x: Row5 = _ZERO5
+        self._P: Mat5 = self._p0
+        self._chol: Mat5 = _ZERO55
+        self._chol_ok = False
         self._started = False       # the first valid sample initialises the state
-        self._shares = [0.5] * 4
         self._delta_prev = math.nan  # rad, front steer of the last valid sample (NaN: none)
+        self._shares = (0.5, 0.5, 0.5, 0.5)
         self.nis = math.nan
         self.resets = 0
 
@@ -282,49 +559,11 @@ class LateralForceEstimator:
     def P(self) -> np.ndarray:
         return np.array(self._P)
 
-    def _p0(self) -> list[list[float]]:
-        """Covariance at (re)start: gyro variance, force and stiffness spreads (rows of a 5x5)."""
-        c = self.config
-        diag = [self._r_gyro] + [c.initial_force_std ** 2] * 2 + [c.stiffness_std ** 2] * 2
-        return [[diag[i] if i == j else 0.0 for j in range(_N_X)] for i in range(_N_X)]
-
     def reset(self) -> None:
         """Forget the estimate; the next valid sample restarts the filter."""
         self._started = False
-        self._x = [0.0] * _N_X
-        self._P = self._p0()
-        self._chol = None
+        self._x, self._P, self._chol_ok = _ZERO5, self._p0, False
         self.resets += 1
-
-    def _start(self, ay: float, yaw_rate: float, mass: float) -> None:
-        """Initialise from the measurements: r from the gyro, the axle forces from m a_y split by the
-        static moment balance (b/L front, a/L rear: geometry, not a tyre model)."""
-        a, b = self.geometry.cg_to_front_axle, self.geometry.cg_to_rear_axle
-        total = mass * ay
-        self._x = [float(yaw_rate), total * b / (a + b), total * a / (a + b), 0.0, 0.0]
-        self._P = self._p0()
-        self._chol = None
-        self._started = True
-
-    def _healthy(self) -> bool:
-        """Finite state, symmetric positive-definite covariance, force spread below the limit.
-        P is exactly symmetric by construction (every update writes its upper triangle to both
-        halves, and Q is symmetric). The Cholesky factor of the PD test (of scale * P, as positive
-        definite as P) is kept as the square root of the next prediction's sigma points."""
-        x, p = self._x, self._P
-        self._chol = None
-        isfinite = math.isfinite
-        if not (all(map(isfinite, x)) and all(map(isfinite, p[0])) and all(map(isfinite, p[1]))
-                and all(map(isfinite, p[2])) and all(map(isfinite, p[3]))
-                and all(map(isfinite, p[4]))):
-            return False
-        chol = _cholesky(p, self._scale)
-        if chol is None or not (all(map(isfinite, chol[1])) and all(map(isfinite, chol[2]))
-                                and all(map(isfinite, chol[3])) and all(map(isfinite, chol[4]))
-                                and isfinite(chol[0][0])):
-            return False
-        self._chol = chol
-        return max(p[1][1], p[2][2]) < self._max_var
 
     def _q_base(self, dt: float) -> np.ndarray:
         """The force and stiffness blocks of Q: they depend on dt only and are cached per exact dt."""
@@ -347,18 +586,17 @@ class LateralForceEstimator:
         q[S.R, S.R] = (self.config.yaw_moment_noise * dt / iz) ** 2
         return q
 
-    def _q_terms(self, dt: float, iz: float) -> tuple[float, ...]:
-        """The non-zero entries of `_q` as floats: Q_rr, Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf,
-        Q_CrCr (indices (0,0), (1,1), (1,2), (2,2), (3,3), (4,4))."""
-        base = self._q_base(dt)
+    def _q_terms(self, dt: float) -> tuple[float, ...]:
+        """The dt-only entries of `_q` as floats: Q_ff, Q_fr (= Q_rf), Q_rr_axle, Q_CfCf, Q_CrCr
+        (indices (1,1), (1,2), (2,2), (3,3), (4,4)); Q_rr follows the mass (in the kernel)."""
         q = self._q_float.get(dt)
         if q is None:
+            base = self._q_base(dt)
+            if len(self._q_float) >= 32:
+                self._q_float.clear()
             q = self._q_float[dt] = (float(base[1, 1]), float(base[1, 2]), float(base[2, 2]),
                                      float(base[3, 3]), float(base[4, 4]))
-            if len(self._q_float) > 32:
-                self._q_float.clear()
-        m = self.config.yaw_moment_noise * dt / iz
-        return (m * m,) + q
+        return q
 
     # -- the 100 Hz step --------------------------------------------------------------------------
     def step(self, *, ay: float, yaw_rate: float, vx: float, delta: np.ndarray, fx: np.ndarray,
@@ -368,224 +606,57 @@ class LateralForceEstimator:
 
         ay: m/s^2 lateral acceleration of the CG in the road frame (g sin(roll) already removed);
         yaw_rate: rad/s measured (variance gyro_var); vx: m/s longitudinal velocity estimate, a
-        known input to the slip-angle rates (module docstring); delta: (4,) rad road-wheel steer angles, + left; fx: (4,) N
-        longitudinal tyre forces in the wheel frames; fz: (4,) N vertical loads (left/right split);
-        mass: kg estimated vehicle mass; valid: all inputs fresh; dt: s since the last sample.
+        known input to the slip-angle rates (module docstring); delta: (4,) rad road-wheel steer
+        angles, + left; fx: (4,) N longitudinal tyre forces in the wheel frames; fz: (4,) N
+        vertical loads (left/right split); mass: kg estimated vehicle mass; valid: all inputs
+        fresh; dt: s since the last sample.
 
         The (4,) inputs may be arrays or lists. Returns (fy (4,) N in each wheel's frame, + left;
         fy_std (4,) N; fy_valid (4,) bool), arrays.
         Bad data never raises: the state is held, its covariance grows by Q, the output is flagged
         invalid (and stays finite); a covariance that outgrows ``max_force_std`` resets the filter.
+
+        Steps (the kernel `_lateral_step`): 1. left/right shares of each axle force from the
+        loads; 2. the yaw-plane model's coefficients for this sample's inputs; 3. predict with
+        Merwe sigma points; 4. update with z = [a_y, r] in closed form; 5. NIS; 6. health check.
         """
-        isfinite = math.isfinite
-        if (type(delta) is list and len(delta) == 4 and type(fx) is list and len(fx) == 4
-                and type(fz) is list and len(fz) == 4):     # lists of four: no arrays needed
-            shapes_ok = True
-            d_l, fx_l, fz_l = [float(v) for v in delta], [float(v) for v in fx], [float(v) for v in fz]
-        else:
-            delta = np.asarray(delta, float)
-            fx = np.asarray(fx, float)
-            fz = np.asarray(fz, float)
-            shapes_ok = delta.shape == (4,) and fx.shape == (4,) and fz.shape == (4,)
-            if shapes_ok:
-                d_l, fx_l, fz_l = delta.tolist(), fx.tolist(), fz.tolist()
-        ok = (bool(valid) and shapes_ok
-              and all(isfinite(v) for v in (ay, yaw_rate, vx, mass, dt))
-              and all(map(isfinite, d_l)) and all(map(isfinite, fx_l)) and all(map(isfinite, fz_l))
-              and mass > 0.0 and dt > 0.0)
-        dt = min(max(dt, _DT_MIN), _DT_MAX) if isfinite(dt) else 0.01
-        iz = self.geometry.yaw_inertia * (mass / self.geometry.mass_nominal if ok else 1.0)
-
-        if not ok:
-            if self._started:
-                # Without data the forces are as uncertain as their random walk makes them.
-                q00, q11, q12, q22, q33, q44 = self._q_terms(dt, iz)
-                p = [row[:] for row in self._P]
-                p[0][0] += q00
-                p[1][1] += q11
-                p[1][2] += q12
-                p[2][1] += q12
-                p[2][2] += q22
-                p[3][3] += q33
-                p[4][4] += q44
-                self._P = p
-                if not self._healthy():
-                    self.reset()
-            self.nis = math.nan
-            self._delta_prev = math.nan        # no steer rate across a gap
-            return self._output(False)
-
-        delta_front = 0.5 * (d_l[0] + d_l[1])
-        d_delta = delta_front - self._delta_prev if isfinite(self._delta_prev) else 0.0
-        self._delta_prev = delta_front
-        if not self._started:
-            self._shares = self._split(fz_l)
-            self._start(ay, yaw_rate, mass)
-            self.nis = math.nan
-            return self._output(True)
-
-        # 1. Left/right shares of each axle force from the vertical loads.
-        s_l = self._split(fz_l)
-        self._shares = s_l
-        # 2. Linear coefficients of the yaw-plane model for this sample's inputs (see module doc).
-        #    Four wheels: plain float arithmetic.
-        sd = [math.sin(v) for v in d_l]
-        cd = [math.cos(v) for v in d_l]
-        xw, yw = self._xw_l, self._yw_l
-        ay_coef = [s_l[i] * cd[i] for i in range(4)]                         # d(F_y,veh,i)/d(F_axle)
-        mz_coef = [xw[i] * s_l[i] * cd[i] + yw[i] * s_l[i] * sd[i] for i in range(4)]   # N m / N
-        fy0 = fx_l[0] * sd[0] + fx_l[1] * sd[1] + fx_l[2] * sd[2] + fx_l[3] * sd[3]   # lateral Fx, N
-        m0 = (sum(xw[i] * fx_l[i] * sd[i] for i in range(4))
-              - sum(yw[i] * fx_l[i] * cd[i] for i in range(4)))               # their yaw moment, N m
-        cf, cr = ay_coef[0] + ay_coef[1], ay_coef[2] + ay_coef[3]
-        kf, kr = mz_coef[0] + mz_coef[1], mz_coef[2] + mz_coef[3]
-        # 3. Predict: sigma points through r+ = r + dt M_z / I_z, F+ = F + C d(alpha) (module doc,
-        #    `_fx` written out per point); P- = sum W (..)(..)' + Q.
-        q00, q11, q12, q22, q33, q44 = self._q_terms(dt, iz)
-        g = self.geometry
-        a, b = g.cg_to_front_axle, g.cg_to_rear_axle
-        wm, wc = self._wm_l, self._wc_l
-        scale = self._scale
         try:
-            chol = self._chol
-            if chol is None:
-                chol = _cholesky(self._P, scale)
-                if chol is None:
-                    raise ValueError("covariance not positive definite")
-            pts = []
-            if vx >= self.config.slip_rate_vx_min:
-                mvx = mass * vx
-                for r, fyf, fyr, c_f, c_r in self._sigmas(self._x, chol):
-                    r_dot = (kf * fyf + kr * fyr + m0) / iz
-                    beta_dot = (cf * fyf + cr * fyr + fy0) / mvx - r   # (a_y - r v_x)/v_x
-                    pts.append((r + dt * r_dot,
-                                fyf + c_f * (d_delta - dt * (beta_dot + a * r_dot / vx)),
-                                fyr + c_r * (-dt * (beta_dot - b * r_dot / vx)), c_f, c_r))
-            else:
-                for r, fyf, fyr, c_f, c_r in self._sigmas(self._x, chol):
-                    pts.append((r + dt * ((kf * fyf + kr * fyr + m0) / iz), fyf, fyr, c_f, c_r))
-            m_r = m_f = m_h = m_cf = m_cr = 0.0
-            for w, (r, fyf, fyr, c_f, c_r) in zip(wm, pts):
-                m_r += w * r
-                m_f += w * fyf
-                m_h += w * fyr
-                m_cf += w * c_f
-                m_cr += w * c_r
-            p00 = p01 = p02 = p03 = p04 = p11 = p12 = p13 = p14 = 0.0
-            p22 = p23 = p24 = p33 = p34 = p44 = 0.0
-            for w, (r, fyf, fyr, c_f, c_r) in zip(wc, pts):
-                d0, d1, d2, d3, d4 = r - m_r, fyf - m_f, fyr - m_h, c_f - m_cf, c_r - m_cr
-                e0, e1, e2, e3, e4 = w * d0, w * d1, w * d2, w * d3, w * d4
-                p00 += d0 * e0
-                p01 += d0 * e1
-                p02 += d0 * e2
-                p03 += d0 * e3
-                p04 += d0 * e4
-                p11 += d1 * e1
-                p12 += d1 * e2
-                p13 += d1 * e3
-                p14 += d1 * e4
-                p22 += d2 * e2
-                p23 += d2 * e3
-                p24 += d2 * e4
-                p33 += d3 * e3
-                p34 += d3 * e4
-                p44 += d4 * e4
-            p00 += q00
-            p11 += q11
-            p12 += q12
-            p22 += q22
-            p33 += q33
-            p44 += q44
-            x = [m_r, m_f, m_h, m_cf, m_cr]
-            p = [[p00, p01, p02, p03, p04], [p01, p11, p12, p13, p14], [p02, p12, p22, p23, p24],
-                 [p03, p13, p23, p33, p34], [p04, p14, p24, p34, p44]]
-            if not (all(map(isfinite, x)) and all(isfinite(v) for row in p for v in row)):
-                raise ValueError("non-finite prediction")
-            # 4. Update, z = [a_y, r]. The measurement model is linear in the state
-            #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented
-            #    transform of the redrawn sigma points is exact and equals its closed form:
-            #    z^ = H x-, S = H P- H' + R, P_xz = P- H'; then K = P_xz S^-1, x+ = x- + K (z - z^),
-            #    P+ = P- - K S K'. (Checked against filterpy's sigma-point update in the tests.)
-            hf, hr = cf / mass, cr / mass
-            zp0 = hf * x[1] + hr * x[2] + fy0 / mass
-            zp1 = x[0]
-            p0, p1, p2, p3, p4 = p
-            s00 = hf * hf * p1[1] + 2.0 * hf * hr * p1[2] + hr * hr * p2[2]
-            s01 = hf * p1[0] + hr * p2[0]
-            s11 = p0[0]
-            c00, c01 = hf * p0[1] + hr * p0[2], p0[0]
-            c10, c11 = hf * p1[1] + hr * p1[2], p1[0]
-            c20, c21 = hf * p2[1] + hr * p2[2], p2[0]
-            c30, c31 = hf * p3[1] + hr * p3[2], p3[0]
-            c40, c41 = hf * p4[1] + hr * p4[2], p4[0]
-            s00 += self._r_acc
-            s11 += self._r_gyro
-            det = s00 * s11 - s01 * s01
-            if not (isfinite(det) and det != 0.0):
-                raise ValueError("singular innovation covariance")
-            i00, i01, i11 = s11 / det, -s01 / det, s00 / det       # S^-1 (symmetric)
-            y0, y1 = ay - zp0, yaw_rate - zp1
-            kg = [(c00 * i00 + c01 * i01, c00 * i01 + c01 * i11),
-                  (c10 * i00 + c11 * i01, c10 * i01 + c11 * i11),
-                  (c20 * i00 + c21 * i01, c20 * i01 + c21 * i11),
-                  (c30 * i00 + c31 * i01, c30 * i01 + c31 * i11),
-                  (c40 * i00 + c41 * i01, c40 * i01 + c41 * i11)]
-            self._x = [xi + (k0 * y0 + k1 * y1) for xi, (k0, k1) in zip(x, kg)]
-            sk = [(s00 * k0 + s01 * k1, s01 * k0 + s11 * k1) for k0, k1 in kg]   # S K'
-            new_p = [row[:] for row in p]
-            for i, j in _PAIRS:
-                ki, skj = kg[i], sk[j]
-                new_p[i][j] = new_p[j][i] = p[i][j] - (ki[0] * skj[0] + ki[1] * skj[1])
-            self._P = new_p
-            # 5. Normalised innovation squared y' S^-1 y, the tuning check (mean = dim z = 2).
-            self.nis = (y0 * i00 + y1 * i01) * y0 + (y0 * i01 + y1 * i11) * y1
-        except (ValueError, ZeroDivisionError, OverflowError):
-            self._x = [math.nan] * _N_X               # let the health check reset
-        self._chol = None
-        # 6. Health: finite, symmetric positive definite, bounded; otherwise reset and say so.
-        if not self._healthy():
-            self.reset()
-            self.nis = math.nan
-            return self._output(False)
-        return self._output(True)
-
-    @staticmethod
-    def _sigmas(x: list[float], chol: list[list[float]]) -> list[tuple[float, ...]]:
-        """Merwe sigma points (2n + 1 tuples of n) from the mean and the lower Cholesky factor of
-        scale * P, ordered x, x + U[k], x - U[k] with U = chol' (filterpy's order)."""
-        x0, x1, x2, x3, x4 = x
-        (l00, _, _, _, _), (l10, l11, _, _, _), (l20, l21, l22, _, _), (l30, l31, l32, l33, _), \
-            (l40, l41, l42, l43, l44) = chol
-        return [(x0, x1, x2, x3, x4),
-                (x0 + l00, x1 + l10, x2 + l20, x3 + l30, x4 + l40),
-                (x0, x1 + l11, x2 + l21, x3 + l31, x4 + l41),
-                (x0, x1, x2 + l22, x3 + l32, x4 + l42),
-                (x0, x1, x2, x3 + l33, x4 + l43),
-                (x0, x1, x2, x3, x4 + l44),
-                (x0 - l00, x1 - l10, x2 - l20, x3 - l30, x4 - l40),
-                (x0, x1 - l11, x2 - l21, x3 - l31, x4 - l41),
-                (x0, x1, x2 - l22, x3 - l32, x4 - l42),
-                (x0, x1, x2, x3 - l33, x4 - l43),
-                (x0, x1, x2, x3, x4 - l44)]
-
-    @staticmethod
-    def _split(fz) -> list[float]:
-        """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
-        nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
-        load = [max(v, 0.0) for v in (fz.tolist() if isinstance(fz, np.ndarray) else fz)]
-        out = [0.5] * 4
-        for i in (0, 2):
-            total = load[i] + load[i + 1]
-            if total > 1.0:
-                out[i], out[i + 1] = load[i] / total, load[i + 1] / total
-        return out
+            d_t, fx_t, fz_t = _four(delta), _four(fx), _four(fz)
+            shapes_ok = True
+        except (TypeError, ValueError):     # malformed input is bad data, not a crash
+            d_t = fx_t = fz_t = (0.0, 0.0, 0.0, 0.0)
+            shapes_ok = False
+        try:
+            ay, yaw_rate, vx, mass, dt = float(ay), float(yaw_rate), float(vx), float(mass), float(dt)
+        except (TypeError, ValueError):
+            ay = yaw_rate = vx = mass = dt = math.nan
+        # clamped, and to the nanosecond: sample-time differences carry ~1e-11 s of float round-off
+        dt_c = round(min(max(dt, _DT_MIN), _DT_MAX), 9) if math.isfinite(dt) else 0.01
+        (code, self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
+         self._shares, self.nis) = self._kernel(
+            self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
+            self._shares, self._prm, ay, yaw_rate, vx, d_t, fx_t, fz_t, mass,
+            bool(valid) and shapes_ok, dt, dt_c, self._q_terms(dt_c))
+        if code & _OUT_RESET:
+            self.resets += 1
+        return self._output(bool(code & _OUT_OK))
 
     def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
         x, p, s = self._x, self._P, self._shares
         ff, fr = x[S.FYF], x[S.FYR]
         sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
-        fy = np.array([s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr])
-        fy_std = np.array([s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr])
-        return fy, fy_std, np.full(4, bool(ok and self._started))
+        fy = np.array((s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr))
+        fy_std = np.array((s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr))
+        return fy, fy_std, np.array((ok, ok, ok, ok))
+
+
+def _four(values) -> tuple[float, float, float, float]:
+    """A (4,) input as a tuple of four floats (ValueError / TypeError when it is not one)."""
+    if type(values) is list and len(values) == 4:
+        return tuple(map(float, values))
+    arr = np.asarray(values, float)
+    if arr.shape != (4,):
+        raise ValueError("expected 4 values")
+    a, b, c, d = arr.tolist()
+    return a, b, c, d

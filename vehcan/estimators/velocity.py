@@ -20,6 +20,9 @@ not valid fall back to their baseline term (and the baseline's drop rule). Every
 weight: the step does not receive the slip filter's standard deviations, and the filter's validity
 flag already withholds poorly converged wheels.
 
+The per-sample arithmetic is one kernel (`_velocity_step`, plain Python or compiled,
+`vehcan.filters.jit`).
+
 The yaw transfer neglects the lateral velocity component along a steered wheel's heading
 (v_cy sin delta): it is exact in a kinematic (zero slip angle) turn and second order otherwise.
 """
@@ -31,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import VehcanError
+from ..filters.jit import helper, kernel
 
 _G = 9.80665  # m/s^2
 
@@ -70,31 +74,6 @@ class VelocityConfig:
         _check("VelocityConfig", "max_slip", self.max_slip, 0.01, 0.9)
 
 
-def _floats(values, kind: type, n: int) -> list:
-    """``values`` as a list of n Python floats (or bools): np.asarray(values, kind).reshape(n),
-    listed; a list of n is converted element by element (the same values, without the array)."""
-    if type(values) is list and len(values) == n:
-        return [kind(v) for v in values]
-    return np.asarray(values, kind).reshape(n).tolist()
-
-
-class _Hold:
-    """Last good value of one estimate, with the time it has been held."""
-
-    def __init__(self) -> None:
-        self.value = 0.0       # m/s; 0 before the first estimate (flagged invalid), never NaN
-        self.age = math.inf    # s since the value was last refreshed
-
-    def update(self, terms: list[float], dt: float, hold_time: float) -> tuple[float, bool]:
-        if terms:
-            mean = math.fsum(terms) / len(terms)
-            if math.isfinite(mean):
-                self.value, self.age = mean, 0.0
-                return mean, True
-        self.age += dt
-        return self.value, self.age <= hold_time
-
-
 class VelocityEstimator:
     """Baseline and slip-aware longitudinal CG velocity. Arrays (4,), order FL FR RL RR.
 
@@ -110,27 +89,27 @@ class VelocityEstimator:
             raise VehcanError("geometry must be a VelocityGeometry")
         self.geometry = geometry
         self.config = config
-        g = geometry
-        self._y = (g.track_front / 2, -g.track_front / 2, g.track_rear / 2, -g.track_rear / 2)  # m
-        self._baseline = _Hold()
-        self._slip_aware = _Hold()
-        self.used_baseline = np.zeros(4, dtype=bool)   # wheels in the last baseline average
-        self.used_slip = np.zeros(4, dtype=bool)       # wheels corrected by their slip estimate
+        g, c = geometry, config
+        # kernel constants: r, y (4,) lateral wheel positions (m), the drop rule, hold time, max slip
+        self._prm = (float(g.wheel_radius),
+                     (g.track_front / 2, -g.track_front / 2, g.track_rear / 2, -g.track_rear / 2),
+                     float(c.max_wheel_accel), float(c.max_accel_deviation), float(c.hold_time),
+                     float(c.max_slip))
+        # last good value (m/s; 0 before the first estimate, flagged invalid, never NaN) and the
+        # time it has been held (s), baseline then slip-aware
+        self._hold = (0.0, math.inf, 0.0, math.inf)
+        self._used = ((False,) * 4, (False,) * 4)
+        self._kernel = kernel(_velocity_step)
 
-    def _kept(self, omega: list[float], omega_dot: list[float], usable: list[bool]) -> list[bool]:
-        """The baseline's drop rule on circumferential acceleration w_dot r (paper section 2.2).
-        Per-wheel lists (4): the median of at most four values is taken on a sorted list (the mean
-        of the middle two for an even count, as np.median)."""
-        c = self.config
-        r = self.geometry.wheel_radius
-        acc = [wd * r for wd in omega_dot]
-        keep = [u and math.isfinite(a) and abs(a) <= c.max_wheel_accel for u, a in zip(usable, acc)]
-        kept = sorted(a for a, k in zip(acc, keep) if k)
-        n = len(kept)
-        if n:
-            median = kept[n // 2] if n % 2 else (kept[n // 2 - 1] + kept[n // 2]) / 2.0
-            keep = [k and abs(a - median) <= c.max_accel_deviation for k, a in zip(keep, acc)]
-        return keep
+    @property
+    def used_baseline(self) -> np.ndarray:
+        """(4,) bool, the wheels in the last baseline average."""
+        return np.array(self._used[0], dtype=bool)
+
+    @property
+    def used_slip(self) -> np.ndarray:
+        """(4,) bool, the wheels corrected by their slip estimate in the last sample."""
+        return np.array(self._used[1], dtype=bool)
 
     def step(self, omega: np.ndarray, omega_dot: np.ndarray, yaw_rate: float,
              delta_front: np.ndarray, slip: np.ndarray, slip_valid: np.ndarray,
@@ -143,9 +122,8 @@ class VelocityEstimator:
 
         Returns (vx, vx_valid, vx_baseline, vx_baseline_valid), m/s. Never raises on data and never
         returns NaN: with no usable wheel the last value is held (0 before the first estimate).
+        The arithmetic is the kernel `_velocity_step`.
         """
-        c = self.config
-        r = self.geometry.wheel_radius
         try:
             w = _floats(omega, float, 4)
             wd = _floats(omega_dot, float, 4)
@@ -155,35 +133,127 @@ class VelocityEstimator:
             delta = _floats(delta_front, float, 2)
             rz, dt = float(yaw_rate), float(dt)
         except (TypeError, ValueError):   # malformed input is bad data: hold both estimates
-            w = wd = lam = [0.0] * 4
-            lam_ok = w_ok = [False] * 4
-            delta, rz, dt = [0.0, 0.0], math.nan, math.nan
-        # A hold with unknown elapsed time is treated as expired rather than as fresh.
-        dt = dt if (math.isfinite(dt) and dt >= 0.0) else math.inf
-
-        # Heading factor per wheel (cos delta at the front, 1 at the rear).
-        cos_d = [math.cos(delta[0]), math.cos(delta[1]), 1.0, 1.0] \
-            if (math.isfinite(delta[0]) and math.isfinite(delta[1])) else [math.nan, math.nan, 1.0, 1.0]
-        rz_ok = math.isfinite(rz)
-        usable = [w_ok[i] and math.isfinite(w[i]) and math.isfinite(cos_d[i]) and rz_ok
-                  for i in range(4)]
-
-        # Baseline: u_i = w_i r cos(delta_i) + r_z y_i over the wheels that pass the drop rule.
-        keep = self._kept(w, wd, usable)
-        base = [w[i] * r * cos_d[i] + rz * self._y[i] for i in range(4)]
-        base_terms = [base[i] for i in range(4) if keep[i]]
-        vb, vb_ok = self._baseline.update(base_terms, dt, c.hold_time)
-        self.used_baseline = np.array(keep, dtype=bool)
-
-        # Slip-aware: ground speed w_i r / (1 + lambda_i) (eq. 2), else the wheel's baseline term.
-        corrected = [usable[i] and lam_ok[i] and math.isfinite(lam[i]) and abs(lam[i]) <= c.max_slip
-                     for i in range(4)]
-        terms = []
-        for i in range(4):
-            if corrected[i]:
-                terms.append(w[i] * r / (1.0 + lam[i]) * cos_d[i] + rz * self._y[i])
-            elif keep[i]:
-                terms.append(base[i])
-        vx, vx_ok = self._slip_aware.update(terms, dt, c.hold_time)
-        self.used_slip = np.array(corrected, dtype=bool)
+            w = wd = lam = (0.0,) * 4
+            lam_ok = w_ok = (False,) * 4
+            delta, rz, dt = (0.0, 0.0), math.nan, math.nan
+        vx, vx_ok, vb, vb_ok, self._hold, keep, corrected = self._kernel(
+            self._prm, self._hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt)
+        self._used = (keep, corrected)
         return vx, vx_ok, vb, vb_ok
+
+
+def _floats(values, kind: type, n: int) -> tuple:
+    """``values`` as a tuple of n Python floats (or bools): np.asarray(values, kind).reshape(n),
+    listed; a list of n is converted element by element (the same values, without the array)."""
+    if type(values) is list and len(values) == n:
+        return tuple(map(kind, values))
+    return tuple(np.asarray(values, kind).reshape(n).tolist())
+
+
+def _fsum_port(values):   # no annotations: numba compares them with its typing stub
+    """math.fsum of finite values: Shewchuk's exact partials, then the correctly rounded sum
+    (round-half-even across the partials), as CPython computes it; the compiled kernels' fsum."""
+    partials = [0.0] * 0
+    for x in values:
+        i = 0
+        for y in partials[:]:
+            if abs(x) < abs(y):
+                x, y = y, x
+            hi = x + y
+            lo = y - (hi - x)
+            if lo != 0.0:
+                partials[i] = lo
+                i += 1
+            x = hi
+        del partials[i:]
+        partials.append(x)
+    n = len(partials)
+    if n == 0:
+        return 0.0
+    n -= 1
+    hi = partials[n]
+    lo = 0.0
+    while n > 0:
+        x = hi
+        n -= 1
+        y = partials[n]
+        hi = x + y
+        yr = hi - x
+        lo = y - yr
+        if lo != 0.0:
+            break
+    if n > 0 and ((lo < 0.0 and partials[n - 1] < 0.0) or (lo > 0.0 and partials[n - 1] > 0.0)):
+        y = lo * 2.0
+        x = hi + y
+        yr = x - hi
+        if y == yr:
+            hi = x
+    return hi
+
+
+@helper
+def _hold_update(value: float, age: float, terms: list, dt: float, hold_time: float
+                 ) -> tuple[float, bool, float, float]:
+    """Mean of the terms if there are any (and it is finite), else the held value, valid while it
+    has been held no longer than hold_time. Returns (estimate, valid, new value, new age)."""
+    if len(terms):
+        mean = _exact_sum(terms) / len(terms)
+        if math.isfinite(mean):
+            return mean, True, mean, 0.0
+    age += dt
+    return value, age <= hold_time, value, age
+
+
+def _velocity_step(prm, hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt):
+    """Both estimates of `VelocityEstimator.step` (a kernel, `vehcan.filters.jit`); per-wheel
+    tuples of 4 in. Returns (vx, vx_ok, vx_baseline, vx_baseline_ok, hold state (4,), wheels in
+    the baseline (4,), wheels corrected by their slip (4,))."""
+    r, y, max_acc, max_dev, hold_time, max_slip = prm
+    isfinite = math.isfinite
+    # A hold with unknown elapsed time is treated as expired rather than as fresh.
+    dt = dt if (isfinite(dt) and dt >= 0.0) else math.inf
+    # Heading factor per wheel (cos delta at the front, 1 at the rear).
+    if isfinite(delta[0]) and isfinite(delta[1]):
+        cos_d = (math.cos(delta[0]), math.cos(delta[1]), 1.0, 1.0)
+    else:
+        cos_d = (math.nan, math.nan, 1.0, 1.0)
+    rz_ok = isfinite(rz)
+    usable = [w_ok[i] and isfinite(w[i]) and isfinite(cos_d[i]) and rz_ok for i in range(4)]
+
+    # The baseline's drop rule on circumferential acceleration w_dot r (paper section 2.2): the
+    # median of at most four values on a sorted list (the mean of the middle two for an even
+    # count, as np.median).
+    acc = [wd[i] * r for i in range(4)]
+    keep = [usable[i] and isfinite(acc[i]) and abs(acc[i]) <= max_acc for i in range(4)]
+    kept = sorted([acc[i] for i in range(4) if keep[i]])
+    n = len(kept)
+    if n:
+        median = kept[n // 2] if n % 2 else (kept[n // 2 - 1] + kept[n // 2]) / 2.0
+        keep = [keep[i] and abs(acc[i] - median) <= max_dev for i in range(4)]
+
+    # Baseline: u_i = w_i r cos(delta_i) + r_z y_i over the wheels that pass the drop rule.
+    base = [w[i] * r * cos_d[i] + rz * y[i] for i in range(4)]
+    terms = [base[i] for i in range(4) if keep[i]]
+    vb, vb_ok, b_value, b_age = _hold_update(hold[0], hold[1], terms, dt, hold_time)
+
+    # Slip-aware: ground speed w_i r / (1 + lambda_i) (eq. 2), else the wheel's baseline term.
+    corrected = [usable[i] and lam_ok[i] and isfinite(lam[i]) and abs(lam[i]) <= max_slip
+                 for i in range(4)]
+    terms = [0.0] * 0
+    for i in range(4):
+        if corrected[i]:
+            terms.append(w[i] * r / (1.0 + lam[i]) * cos_d[i] + rz * y[i])
+        elif keep[i]:
+            terms.append(base[i])
+    vx, vx_ok, s_value, s_age = _hold_update(hold[2], hold[3], terms, dt, hold_time)
+    return (vx, vx_ok, vb, vb_ok, (b_value, b_age, s_value, s_age),
+            (keep[0], keep[1], keep[2], keep[3]),
+            (corrected[0], corrected[1], corrected[2], corrected[3]))
+
+
+def _exact_sum(values: list) -> float:
+    """math.fsum (Python); compiled kernels use `_fsum_port`, the same correctly rounded sum."""
+    return math.fsum(values)
+
+
+helper(_exact_sum, compiled=_fsum_port)

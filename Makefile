@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,plot]'
+	$(BIN)/pip install --quiet -e '.[test,plot,bench]'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -29,7 +29,10 @@ validate: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# Benchmarks (not tests): the service path, then the plant beside CommonRoad's multi-body model.
 bench: $(STAMP)
+	@mkdir -p out
+	$(BIN)/vehcan bench --json out/vehcan-bench.json
 	$(BIN)/sim-ecu bench --json out/sim-bench.json
 
 clean:

@@ -144,3 +144,17 @@ def test_implausible_flags_unsigned_all_ones_field():
     raw = int.from_bytes(data, "little") | ((1 << length) - 1) << start
     bad = bytes(protect(bytearray(raw.to_bytes(8, "little")), spec.data_id, 2))
     assert CODEC.implausible(spec, bad, CODEC.decode(spec, bad)) == "Mass"
+
+
+def test_decode_checked_equals_decode_then_implausible():
+    rng = np.random.default_rng(5)
+    for spec in CODEC.by_id.values():
+        for _ in range(300):
+            data = bytes(protect(bytearray(rng.integers(0, 256, 8, dtype=np.uint8).tobytes()),
+                                 spec.data_id, 0))
+            values = CODEC.decode(spec, data)
+            got = CODEC.decode_checked(spec, data)
+            if CODEC.implausible(spec, data, values):
+                assert got is None
+            else:
+                assert got == [values[n] for n in spec.signals]

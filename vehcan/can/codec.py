@@ -41,6 +41,7 @@ class MessageSpec:
                                       # DBC max, raw lo, raw hi) per payload signal (`_encoder`);
                                       # empty: encode with cantools' generic path
     signal_set: frozenset = frozenset()   # the payload signals, for the strict key check
+    checked: tuple = ()               # (layout, limits) per payload signal, for `decode_checked`
 
 
 _IDENTITY, _LINEAR, _OTHER = 0, 1, 2    # how a signal's physical value becomes its raw code
@@ -117,7 +118,8 @@ class Codec:
                                ranges={s.name: (s.minimum, s.maximum) for s in m.signals},
                                layout=tuple(layout), limits=tuple(limits),
                                payload_mask=payload_mask, encoder=_encoder(m, payload),
-                               signal_set=frozenset(payload))
+                               signal_set=frozenset(payload),
+                               checked=tuple(zip(layout, limits)))
             self.by_id[m.frame_id] = spec
             self.by_name[m.name] = spec
             self._msg[m.name] = m
@@ -201,6 +203,28 @@ class Codec:
             if signed and v >> (length - 1):
                 v -= 1 << length
             out[name] = v * scale + offset
+        return out
+
+    @staticmethod
+    def decode_checked(spec: MessageSpec, data: bytes) -> list[float] | None:
+        """`decode` and `implausible` in one pass, for the receive path: the payload values in
+        physical units in the order of ``spec.signals``, or None if the frame cannot be a
+        measurement (the rules of `implausible`)."""
+        raw = int.from_bytes(data, "little")
+        mask = spec.payload_mask
+        if raw & mask == mask:
+            return None
+        out = []
+        for (_, start, length, signed, scale, offset), (_, _, _, na, lo, hi) in spec.checked:
+            v = (raw >> start) & ((1 << length) - 1)
+            if v == na:
+                return None
+            if signed and v >> (length - 1):
+                v -= 1 << length
+            x = v * scale + offset
+            if not lo <= x <= hi:
+                return None
+            out.append(x)
         return out
 
     @staticmethod

@@ -15,23 +15,33 @@ DBC range or a 'not available' code (`Codec.implausible`). A message whose healt
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..estimators.types import SensorSample
-from .codec import Codec
+from .codec import Codec, CodecError
+from .e2e import frame_crc
 from .health import MessageHealth
+
+decode_checked = Codec.decode_checked
 
 INPUTS = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates", "Steering")
 PERIOD_S = 0.01
 
 
-@dataclass
-class _Pending:
-    counter: int
-    index: int
-    values: dict[str, dict[str, float]] = field(default_factory=dict)
+#: the signal order each input message must have in the DBC (the sample is built by position)
+_ORDER = {"WheelSpeedsFront": ("WheelSpeed_FL", "WheelSpeed_FR"),
+          "WheelSpeedsRear": ("WheelSpeed_RL", "WheelSpeed_RR"),
+          "MotorTorques": tuple(f"MotorTorque_{w}" for w in ("FL", "FR", "RL", "RR")),
+          "ImuAccel": ("AccelX", "AccelY", "AccelZ"), "ImuRates": ("RateX", "RateY", "RateZ"),
+          "Steering": ("SteeringWheelAngle",)}
+_N_INPUTS = len(INPUTS)
+_NAN2, _NAN3, _NAN4 = [math.nan] * 2, [math.nan] * 3, [math.nan] * 4
+_TRUE4, _FALSE4 = np.ones(4, bool), np.zeros(4, bool)
+_VALID_WHEELS = {(f, r): np.array([f, f, r, r]) for f in (False, True) for r in (False, True)}
+for _a in (_TRUE4, _FALSE4, *_VALID_WHEELS.values()):
+    _a.flags.writeable = False       # shared by every sample: nobody may write into them
 
 
 @dataclass
@@ -51,7 +61,13 @@ class Ingest:
         self.codec = codec or Codec()
         self.health = {name: MessageHealth(period_s=self.codec.by_name[name].cycle_s) for name in INPUTS}
         self._ids = {self.codec.by_name[name].frame_id: name for name in INPUTS}
-        self._pending: dict[int, _Pending] = {}
+        for name, order in _ORDER.items():
+            if self.codec.by_name[name].signals != order:
+                raise CodecError(f"{name}: the DBC's signals are {self.codec.by_name[name].signals}; "
+                                 f"vehcan's ingest expects {order}")
+        self._inputs = {self.codec.by_name[n].frame_id: (n, self.codec.by_name[n], self.health[n])
+                        for n in INPUTS}
+        self._pending: dict[int, dict[str, list[float]]] = {}
         self._last_counter: int | None = None
         self._last_stamp = 0.0
         self._index = -1
@@ -89,54 +105,56 @@ class Ingest:
         receiver's monotonic time (health timeouts); ``stamp_s``: the frame's bus timestamp (any
         clock; driver or kernel receive time, which a stalled receiver does not distort), used
         only to number samples across gaps. Defaults to ``t_s``."""
-        self.stats.frames += 1
+        stats = self.stats
+        stats.frames += 1
         if is_error:
-            self.stats.error_frames += 1
+            stats.error_frames += 1
             self.last_junk_s = t_s
             return []
-        name = self._ids.get(frame_id)
-        if name is None:
-            self.stats.unknown_ids += 1
+        entry = self._inputs.get(frame_id)
+        if entry is None:
+            stats.unknown_ids += 1
             if frame_id not in self.codec.by_id:      # another ECU's known frame is not junk
                 self.last_junk_s = t_s
             return []
-        spec, reason = self.codec.check(frame_id, bytes(data))
-        health = self.health[name]
-        if reason:
-            health.reject(reason)
-            self.stats.rejected += 1
+        name, spec, health = entry
+        if len(data) != spec.length or data[0] != frame_crc(data, spec.data_id):
+            health.reject("dlc" if len(data) != spec.length else "crc")
+            stats.rejected += 1
             return []
-        counter = self.codec.counter(data)
+        counter = data[1] & 0x0F
         stamp = t_s if stamp_s is None else stamp_s
         if not health.accept(counter, t_s, stamp):
-            self.stats.repeated += 1
+            stats.repeated += 1
             return []
-        values = self.codec.decode(spec, data)
-        if self.codec.implausible(spec, data, values):
+        values = decode_checked(spec, data)
+        if values is None:
             health.reject("range")
-            self.stats.rejected += 1
-            self.stats.implausible += 1
+            stats.rejected += 1
+            stats.implausible += 1
             return []
         index = self._index_of(counter, stamp)
         if index <= self._released:
-            self.stats.late += 1           # its sample has gone out already (flagged incomplete)
+            stats.late += 1                # its sample has gone out already (flagged incomplete)
             return []
         pending = self._pending.get(index)
         if pending is None:
-            pending = self._pending[index] = _Pending(counter=counter, index=index)
-        pending.values[name] = values
+            pending = self._pending[index] = {}
+        pending[name] = values
+        if len(pending) < _N_INPUTS and min(self._pending) > self._index - 2:
+            return []                      # nothing to release yet (the common case)
         out = []
         for idx in sorted(self._pending):
             p = self._pending[idx]
-            if len(p.values) == len(INPUTS) or idx <= self._index - 2:
-                if len(p.values) < len(INPUTS):
-                    self.stats.incomplete_samples += 1
+            if len(p) == _N_INPUTS or idx <= self._index - 2:
+                if len(p) < _N_INPUTS:
+                    stats.incomplete_samples += 1
                     for missing in INPUTS:
-                        if missing not in p.values:
+                        if missing not in p:
                             self.health[missing].miss()
-                for got in [n for n in p.values if not self.health[n].usable]:
-                    del p.values[got]             # recovering: not trusted yet
-                out.append(self._sample(p))
+                for got in [n for n in p if not self.health[n].usable]:
+                    del p[got]                    # recovering: not trusted yet
+                out.append(self._sample(idx, p))
                 self._released = idx
                 del self._pending[idx]
             else:
@@ -155,27 +173,17 @@ class Ingest:
         return now_s - self.last_junk_s <= 10 * PERIOD_S
 
     @staticmethod
-    def _sample(p: _Pending) -> SensorSample:
-        v = p.values
-        nan4 = np.full(4, math.nan)
+    def _sample(index: int, v: dict[str, list[float]]) -> SensorSample:
+        """The SensorSample of one sample index from its messages' values (each in the order of
+        its DBC signals: FL FR / RL RR, FL..RR, X Y Z, angle: checked in __init__)."""
         front, rear = v.get("WheelSpeedsFront"), v.get("WheelSpeedsRear")
-        omega = nan4.copy()
-        omega_valid = np.zeros(4, bool)
-        if front:
-            omega[:2] = front["WheelSpeed_FL"], front["WheelSpeed_FR"]
-            omega_valid[:2] = True
-        if rear:
-            omega[2:] = rear["WheelSpeed_RL"], rear["WheelSpeed_RR"]
-            omega_valid[2:] = True
-        tq = v.get("MotorTorques")
-        torque = np.array([tq[f"MotorTorque_{w}"] for w in ("FL", "FR", "RL", "RR")]) if tq else nan4
-        acc = v.get("ImuAccel")
-        accel = np.array([acc["AccelX"], acc["AccelY"], acc["AccelZ"]]) if acc else np.full(3, math.nan)
-        rates = v.get("ImuRates")
-        gyro = np.array([rates["RateX"], rates["RateY"], rates["RateZ"]]) if rates else np.full(3, math.nan)
-        steer = v.get("Steering")
+        tq, acc, rates, steer = v.get("MotorTorques"), v.get("ImuAccel"), v.get("ImuRates"), v.get("Steering")
         return SensorSample(
-            t=p.index * PERIOD_S, torque=torque, omega=omega,
-            steer_wheel_angle=steer["SteeringWheelAngle"] if steer else math.nan,
-            accel=accel, gyro=gyro, torque_valid=np.full(4, tq is not None), omega_valid=omega_valid,
+            t=index * PERIOD_S,
+            torque=np.array(tq if tq else _NAN4),
+            omega=np.array((front if front else _NAN2) + (rear if rear else _NAN2)),
+            steer_wheel_angle=steer[0] if steer else math.nan,
+            accel=np.array(acc if acc else _NAN3), gyro=np.array(rates if rates else _NAN3),
+            torque_valid=_TRUE4 if tq else _FALSE4,
+            omega_valid=_VALID_WHEELS[front is not None, rear is not None],
             steer_valid=steer is not None, accel_valid=acc is not None, gyro_valid=rates is not None)

@@ -77,12 +77,15 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer, faults=
         time.sleep(1.5)                      # the daemon is up (imports, bus) before the plant plays
         plant = subprocess.Popen(plant_cmd, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + m.duration + 15.0
-        while time.monotonic() < deadline:
+        next_poll = 0.0
+        while (now := time.monotonic()) < deadline:
             msg = probe.recv(timeout=0.05)
             if msg is not None:
                 recorder.on_message(msg)
-            elif plant.poll() is not None and time.monotonic() > deadline - 13.0:
-                break
+            if now >= next_poll:             # the daemon never stops publishing: ask the plant
+                if plant.poll() is not None:
+                    break
+                next_poll = now + 0.05
         plant.wait(timeout=10)
         tail_end = time.monotonic() + TAIL_S
         while time.monotonic() < tail_end:

@@ -43,24 +43,38 @@ def row_of(e, counter: int) -> str:
                           e.pitch_valid, counter)
 
 
+#: s: a gap in the sensor frames longer than this is a restart of the bus and of the daemon with
+#: it (ignition off and on; the sensor ECUs and vehcan come up together): the replay starts a fresh
+#: estimator there, as a daemon started without saved state would (`sim-ecu hil` runs one daemon
+#: per manoeuvre). Shorter gaps are a silent bus that the running estimator steps over.
+RESTART_GAP_S = 2.0
+
+
 def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
-           compiled: bool | None = None) -> int:
+           compiled: bool | None = None, restart_gap_s: float = RESTART_GAP_S) -> int:
     """Returns the number of samples written. ``compiled``: the strategy on compiled kernels
     (True) or the daemon's interpreted ones (False: the same results); None (default) decides by
-    the log's size (`COMPILE_ABOVE_BYTES`)."""
-    ingest = Ingest()
+    the log's size (`COMPILE_ABOVE_BYTES`). ``restart_gap_s``: see `RESTART_GAP_S` (inf: one
+    estimator for the whole log)."""
     if compiled is None:
         try:
             compiled = Path(log).stat().st_size > COMPILE_ABOVE_BYTES
         except OSError:
             compiled = False          # read_log names the missing file
-    was = jit.compiled_in_use()
-    jit.use_compiled(compiled)
-    try:
-        strategy = Strategy(config)
-    finally:
-        jit.use_compiled(was)
+
+    def fresh() -> Strategy:
+        was = jit.compiled_in_use()
+        jit.use_compiled(compiled)
+        try:
+            return Strategy(config)
+        finally:
+            jit.use_compiled(was)
+
+    ingest = Ingest()
+    strategy = fresh()
     last_t = None
+    first_frame_t = last_frame_t = None
+    offset = 0.0                  # s: sample time of the current estimator's index 0 in the log
     n = 0
     try:
         fh = open(out, "w", newline="")
@@ -69,10 +83,18 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
     with fh:
         fh.write(",".join(COLUMNS) + "\n")
         for t, frame_id, data, is_error in read_log(log, ids=set(ingest.input_ids)):
+            if first_frame_t is None:
+                first_frame_t = t
+            elif t - last_frame_t > restart_gap_s:
+                ingest, strategy, last_t = Ingest(), fresh(), None
+                offset = round((t - first_frame_t) / 0.01) * 0.01
+            last_frame_t = t
             for sample in ingest.feed(frame_id, data, t, is_error=is_error):
                 dt = 0.01 if last_t is None else sample.t - last_t
                 last_t = sample.t
                 e = strategy.step(sample, dt)
+                if offset:
+                    e.t = offset + sample.t
                 fh.write(row_of(e, round(sample.t / 0.01) & 0x0F))
                 n += 1
     return n

@@ -167,3 +167,28 @@ def test_sample_numbering_survives_a_silent_gap(dlc, gap):
     assert [round(s.t, 2) for s in out] == [round(0.01 * k, 2) for k in ks]
     # after the gap every message needs two frames in sequence before it is trusted again
     assert [k for k, s in zip(ks, out) if not s.accel_valid] == [20 + gap, 21 + gap]
+
+
+def test_replay_starts_a_fresh_estimator_after_a_long_gap(dlc, tmp_path):
+    """Two drives in one log, 5 s apart (the bus and vehcan restarted in between, as in
+    `sim-ecu hil --manoeuvre all`): the second replays exactly as if it were alone."""
+    one, two, out1, out2 = (tmp_path / n for n in ("one.log", "two.log", "one.csv", "two.csv"))
+    write_log(dlc, one, truth=False)
+    lines = one.read_text().splitlines(keepends=True)
+    shift = dlc.n * 0.01 + 5.0
+    with open(two, "w") as fh:
+        fh.writelines(lines)
+        for line in lines:
+            stamp, rest = line.split(")", 1)
+            fh.write(f"({float(stamp[1:]) + shift:.6f}){rest}")
+    assert replay(one, out1) == dlc.n
+    assert replay(two, out2) == 2 * dlc.n
+    first = list(csv.DictReader(open(out1)))
+    both = list(csv.DictReader(open(out2)))
+    for a, b in zip(first, both[dlc.n:]):
+        assert float(b["t"]) == pytest.approx(float(a["t"]) + round(shift, 2), abs=1e-6)
+        assert {k: v for k, v in a.items() if k != "t"} == {k: v for k, v in b.items() if k != "t"}
+    # without the restart the second drive starts from the first one's learned state
+    replay(two, out2, restart_gap_s=math.inf)
+    carried = list(csv.DictReader(open(out2)))[dlc.n:]
+    assert any(a["mass"] != b["mass"] for a, b in zip(first, carried))

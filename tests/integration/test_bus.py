@@ -1,5 +1,6 @@
 """Bus-level tests: the service on python-can's virtual bus (fake clock, no sleeping), and the
 HIL command end to end in separate processes (real time: one full paper manoeuvre)."""
+import csv
 import json
 import os
 import shutil
@@ -14,6 +15,7 @@ from sim_ecu.ecu import sample_frames
 from vehcan.can.bus import BusError, open_bus, socketcan_available
 from vehcan.can.codec import DEFAULT_DBC, Codec
 from vehcan.daemon.loop import RateKeeper, Service
+from vehcan.replay import replay
 
 CODEC = Codec()
 
@@ -124,6 +126,45 @@ def test_hil_end_to_end_one_paper_manoeuvre(tmp_path):
         last[msg.arbitration_id] = c
         n += 1
     assert n > 15 * 100 * 10
+    # replaying the log reproduces what the daemon published, within one DBC resolution step
+    csv_out = tmp_path / "e.csv"
+    assert replay(log, csv_out) == 1501
+    rows = list(csv.DictReader(open(csv_out)))
+    assert _worst_published_vs_replayed(log, rows) <= 1.0
+
+
+def _worst_published_vs_replayed(log, rows) -> float:
+    """Largest |published - replayed| in DBC resolution steps over every estimate the daemon
+    flagged valid, each matched to the replayed row of the sample it used (SampleSeq, unwrapped)."""
+    codec = Codec()
+    names = {codec.by_name[n].frame_id: n for n in ("EstFx", "EstFy", "EstFz", "EstMassVelocity",
+                                                    "VehcanStatus")}
+    steps = {"Fx": 5.0, "Fy": 5.0, "Fz": 5.0}
+    tick, index, worst, compared = {}, -1, 0.0, 0
+    for msg in can.LogReader(str(log)):
+        name = names.get(msg.arbitration_id)
+        if name is None:
+            continue
+        tick[name] = codec.decode(codec.by_name[name], bytes(msg.data))
+        if name != "VehcanStatus":
+            continue
+        seq, done, tick = int(tick[name]["SampleSeq"]), tick, {}
+        if "EstFx" not in done or (index < 0 and not done["VehcanStatus"]["Mod_LongForce_Ok"]):
+            continue
+        index = seq if index < 0 else index + ((seq - index) & 0xFF)
+        row = rows[index]
+        for q, steps_q in steps.items():
+            for w in ("FL", "FR", "RL", "RR"):
+                if done[f"Est{q}"][f"{q}_{w}_Valid"]:
+                    worst = max(worst, abs(float(row[f"{q}_{w}"]) - done[f"Est{q}"][f"{q}_{w}"]) / steps_q)
+        mv = done["EstMassVelocity"]
+        if mv["Vx_Valid"]:
+            worst = max(worst, abs(float(row["Vx"]) - mv["Vx"]) / 0.01)
+        if mv["Mass_Valid"]:
+            worst = max(worst, abs(float(row["mass"]) - mv["Mass"]) / 1.0)
+        compared += 1
+    assert compared > 1400
+    return worst
 
 
 def test_vehcan_demo_zero_setup(tmp_path):

@@ -13,7 +13,10 @@ strategy against this table, input by input.
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
+
+import numpy as np
 
 WHEELS = ("FL", "FR", "RL", "RR")
 
@@ -107,10 +110,6 @@ _SCALARS = {"Roll_Valid": "roll", "Pitch_Valid": "pitch", "Vx_Valid": "vx",
 def mask(e, lost: list[str]):
     """A copy of the `Estimates` ``e`` with every output that depends on one of the ``lost``
     input messages flagged invalid (and its value NaN), per `TABLE`."""
-    import dataclasses
-
-    import numpy as np
-
     names = set()
     for message in lost:
         names.update(TABLE[message].invalid)

@@ -144,3 +144,16 @@ def test_a_silent_gap_restarts_every_module_cleanly(dlc, nominal):
     back = next(k for k in after if all(flags_of(run[k]).values()))
     assert back - after[0] <= 50
     assert all(all(flags_of(run[k]).values()) for k in after if back <= k < back + 200)
+
+
+def test_mask_clears_exactly_the_table_bits(nominal):
+    from vehcan.degradation import mask
+
+    e = nominal[LOST[0]]
+    for message, row in TABLE.items():
+        flags = flags_of(mask(e, [message]))
+        assert [o for o in OUTPUTS if not flags[o]] == [o for o in OUTPUTS if o in row.invalid]
+    both = flags_of(mask(e, ["ImuAccel", "Steering"]))
+    assert not any(both[o] for o in set(TABLE["ImuAccel"].invalid) | set(TABLE["Steering"].invalid))
+    masked = mask(e, ["MotorTorques"])
+    assert np.all(np.isnan(masked.fx)) and np.all(np.isfinite(e.fx)), "a copy, the original untouched"

@@ -630,25 +630,30 @@ class LateralForceEstimator:
             ay, yaw_rate, vx, mass, dt = float(ay), float(yaw_rate), float(vx), float(mass), float(dt)
         except (TypeError, ValueError):
             ay = yaw_rate = vx = mass = dt = math.nan
+        fy, fy_std, ok = self.step_values(ay, yaw_rate, vx, d_t, fx_t, fz_t, mass,
+                                          bool(valid) and shapes_ok, dt)
+        return np.array(fy), np.array(fy_std), np.array((ok, ok, ok, ok))
+
+    def step_values(self, ay: float, yaw_rate: float, vx: float, delta: tuple[float, ...],
+                    fx: tuple[float, ...], fz: tuple[float, ...], mass: float, valid: bool,
+                    dt: float) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
+        """`step` on Python floats and tuples of four floats, already checked by the caller (the
+        strategy's path: no arrays). Returns (fy (4,) N, fy_std (4,) N, valid) as tuples / a bool."""
         # clamped, and to the nanosecond: sample-time differences carry ~1e-11 s of float round-off
         dt_c = round(min(max(dt, _DT_MIN), _DT_MAX), 9) if math.isfinite(dt) else 0.01
         (code, self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
          self._shares, self.nis) = self._kernel(
             self._x, self._P, self._chol, self._chol_ok, self._started, self._delta_prev,
-            self._shares, self._prm, ay, yaw_rate, vx, d_t, fx_t, fz_t, mass,
-            bool(valid) and shapes_ok, dt, dt_c, self._q_terms(dt_c))
+            self._shares, self._prm, ay, yaw_rate, vx, delta, fx, fz, mass,
+            valid, dt, dt_c, self._q_terms(dt_c))
         if code & _OUT_RESET:
             self.resets += 1
-        return self._output(bool(code & _OUT_OK))
-
-    def _output(self, ok: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)."""
+        # per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)
         x, p, s = self._x, self._P, self._shares
         ff, fr = x[S.FYF], x[S.FYR]
         sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
-        fy = np.array((s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr))
-        fy_std = np.array((s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr))
-        return fy, fy_std, np.array((ok, ok, ok, ok))
+        return ((s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr),
+                (s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr), bool(code & _OUT_OK))
 
 
 def _four(values) -> tuple[float, float, float, float]:

@@ -97,6 +97,11 @@ class LongitudinalForceObserver:
         """(4,) bool, per wheel."""
         return np.array(self._valid, dtype=bool)
 
+    @property
+    def valid_values(self) -> tuple[bool, bool, bool, bool]:
+        """`valid` as a tuple of four bools (no array)."""
+        return self._valid
+
     def reset(self) -> None:
         self._w_hat = self._force = (0.0, 0.0, 0.0, 0.0)
         self._valid = (False, False, False, False)
@@ -138,13 +143,6 @@ class LongitudinalForceObserver:
         A wheel whose inputs are missing or non-finite holds its estimate and is flagged invalid;
         when its inputs return it restarts from the measured speed (a fresh, converging estimate).
         """
-        if not (0.0 < dt <= 0.1):
-            dt = min(max(dt, 1e-4), 0.1)
-        # To the nanosecond: differences of sample times (index x 10 ms) carry float round-off of
-        # up to ~1e-11 s, which would make a "new" dt (a matrix exponential) every few samples.
-        dt = round(dt, 9)
-        if dt != self._cache_dt:
-            self._discretise(dt)
         t_in = tuple(np.asarray(torque, float).tolist())
         w_in = tuple(np.asarray(omega, float).tolist())
         if len(t_in) != 4 or len(w_in) != 4:
@@ -155,11 +153,24 @@ class LongitudinalForceObserver:
             ok = tuple(map(bool, valid))
         else:
             ok = tuple(np.asarray(valid, bool).reshape(4).tolist())
+        return np.array(self.step_values(t_in, w_in, dt, ok))
+
+    def step_values(self, torque: tuple[float, ...], omega: tuple[float, ...], dt: float,
+                    valid: tuple[bool, ...]) -> tuple[float, float, float, float]:
+        """`step` on tuples (or lists) of four Python floats / bools, already checked by the
+        caller (the strategy's path: no arrays). Returns Fx_hat as a tuple of four floats, N."""
+        if not (0.0 < dt <= 0.1):
+            dt = min(max(dt, 1e-4), 0.1)
+        # To the nanosecond: differences of sample times (index x 10 ms) carry float round-off of
+        # up to ~1e-11 s, which would make a "new" dt (a matrix exponential) every few samples.
+        dt = round(dt, 9)
+        if dt != self._cache_dt:
+            self._discretise(dt)
         (self._w_hat, self._force, self._valid, self._last_t, self._last_w,
-         resets) = self._kernel(self._coef, t_in, w_in, ok, self._w_hat, self._force, self._valid,
-                                self._last_t, self._last_w)
+         resets) = self._kernel(self._coef, tuple(torque), tuple(omega), tuple(valid),
+                                self._w_hat, self._force, self._valid, self._last_t, self._last_w)
         self.resets += resets
-        return np.array(self._force)
+        return self._force
 
     def wheel_acceleration(self) -> np.ndarray:
         """The observer's wheel acceleration, rad/s^2: dw_hat/dt = (T - r Fx_hat)/I + L1 (w - w_hat)

@@ -248,7 +248,6 @@ class SlipEstimator:
         ``min_speed`` a wheel holds lambda = 0 with the initial variance and is flagged invalid.
         The filter steps themselves are `_step_wheel` (compiled), numbered as in the module doc.
         """
-        c = self.config
         if (type(valid) is list and len(valid) == 4 and type(torque) is list and len(torque) == 4
                 and type(omega) is list and len(omega) == 4 and type(omega_dot) is list
                 and len(omega_dot) == 4 and type(fz) is list and len(fz) == 4):
@@ -275,15 +274,24 @@ class SlipEstimator:
             ax_f, dt_f = float(ax), float(dt)
         except (TypeError, ValueError):
             ax_f, dt_f = math.nan, math.nan
-        common = math.isfinite(ax_f) and math.isfinite(dt_f) and dt_f > 0.0
-        dt_f = min(dt_f, c.max_dt) if common else 0.0
+        slip, std, valid_out = self.step_values(t, w, wd, f, ax_f, ok_in, dt_f)
+        return np.array(slip), np.array(std), np.array(valid_out, dtype=bool)
+
+    def step_values(self, torque: tuple[float, ...], omega: tuple[float, ...],
+                    omega_dot: tuple[float, ...], fz: tuple[float, ...], ax: float,
+                    valid: tuple[bool, ...], dt: float
+                    ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[bool, ...]]:
+        """`step` on tuples of four Python floats / bools and float ``ax``, ``dt``, already checked
+        by the caller (the strategy's path: no arrays). Returns (slip, slip_std, slip_valid),
+        tuples of four."""
+        common = math.isfinite(ax) and math.isfinite(dt) and dt > 0.0
+        dt = min(dt, self.config.max_dt) if common else 0.0
         (self._slip, self._var, self._valid, self._gated, self._nis, resets) = self._kernel(
-            self._slip, self._var, self._valid, self._gated, self._nis, self._prm, t, w, wd, f,
-            ok_in, ax_f, dt_f, common)
+            self._slip, self._var, self._valid, self._gated, self._nis, self._prm, torque, omega,
+            omega_dot, fz, valid, ax, dt, common)
         self.resets += resets
         sqrt, var = math.sqrt, self._var
-        return (np.array(self._slip), np.array((sqrt(var[0]), sqrt(var[1]), sqrt(var[2]), sqrt(var[3]))),
-                np.array(self._valid, dtype=bool))
+        return self._slip, (sqrt(var[0]), sqrt(var[1]), sqrt(var[2]), sqrt(var[3])), self._valid
 
 
 # Kernel constants (`SlipEstimator._params`).

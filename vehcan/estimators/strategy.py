@@ -94,8 +94,9 @@ class Strategy:
         self._vx = 0.0
         self._slip = [0.0] * 4          # last valid slip per wheel (0 where invalid)
         # static loads at the nominal mass until the first vertical-force estimate
-        self._fz = np.array([v.cg_to_rear_axle, v.cg_to_rear_axle, v.cg_to_front_axle,
-                             v.cg_to_front_axle]) * v.mass_nominal * G / (2 * v.wheelbase)
+        self._fz = tuple((np.array([v.cg_to_rear_axle, v.cg_to_rear_axle, v.cg_to_front_axle,
+                                    v.cg_to_front_axle]) * v.mass_nominal * G
+                          / (2 * v.wheelbase)).tolist())
         self.steps = 0
         self._roll_driven = self._pitch_driven = True     # the observers start at their priors
         # the body angles restart from quasi-static values and settle with the body's own
@@ -115,41 +116,41 @@ class Strategy:
         return self._step(sample, dt)
 
     def _step(self, sample: SensorSample, dt: float) -> Estimates:
-        # Per-wheel quantities are lists of four Python floats (numpy's per-call cost dominates at
-        # this size); the output arrays are built once at the end. What is used when an input is
-        # missing follows vehcan.degradation.TABLE (the tests hold the two together).
+        # Per-wheel quantities are lists / tuples of four Python floats end to end (numpy's
+        # per-call cost dominates at this size; the modules' ``step_values`` take and return them)
+        # and the output arrays are built once at the end. What is used when an input is missing
+        # follows vehcan.degradation.TABLE (the tests hold the two together).
         v = self.vehicle
         s = sample
         isfinite = math.isfinite
         dt = min(max(float(dt), 1e-3), 0.05)
-        torque = np.asarray(s.torque, float)
-        omega = np.asarray(s.omega, float)
-        t_l, w_l = torque.tolist(), omega.tolist()
-        omega_ok = [bool(ok) and isfinite(w) for ok, w in
-                    zip(np.asarray(s.omega_valid, bool).tolist(), w_l)]
+        t_l = _floats(s.torque)
+        w_l = _floats(s.omega)
+        omega_ok = [bool(ok) and isfinite(w) for ok, w in zip(_bools(s.omega_valid), w_l)]
         wheel_ok = [bool(ok) and isfinite(t) and wo for ok, t, wo in
-                    zip(np.asarray(s.torque_valid, bool).tolist(), t_l, omega_ok)]
-        accel = np.asarray(s.accel, float).tolist()
-        gyro = np.asarray(s.gyro, float).tolist()
-        imu_ok = bool(s.accel_valid and all(map(isfinite, accel)))
-        gyro_ok = bool(s.gyro_valid and all(map(isfinite, gyro)))
-        steer_ok = bool(s.steer_valid and isfinite(s.steer_wheel_angle))
+                    zip(_bools(s.torque_valid), t_l, omega_ok)]
+        accel = _floats(s.accel)
+        gyro = _floats(s.gyro)
         ax_m, ay_m, az_m = accel
         p_rate, q_rate, yaw_rate = gyro
+        imu_ok = bool(s.accel_valid) and isfinite(ax_m) and isfinite(ay_m) and isfinite(az_m)
+        gyro_ok = bool(s.gyro_valid) and isfinite(p_rate) and isfinite(q_rate) and isfinite(yaw_rate)
+        steer_ok = bool(s.steer_valid and isfinite(s.steer_wheel_angle))
         delta = s.steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
         d_fl, d_fr = ackermann(delta, v.wheelbase, v.track_front)
-        cos_d = [math.cos(d_fl), math.cos(d_fr), 1.0, 1.0]
+        cos_fl, cos_fr = math.cos(d_fl), math.cos(d_fr)
+        cos_d = (cos_fl, cos_fr, 1.0, 1.0)
 
         # 1. longitudinal forces (wheel dynamics only). The observer estimates the tyre's moment
         # about the wheel centre; it becomes a force through the loaded radius at the current load
         # (last step's Fz), less the rolling-resistance moment that the wheel also feels.
         r_l = v.wheel_radius_loaded
-        moment = [f * r_l for f in self.fx.step(torque, omega, dt, valid=wheel_ok).tolist()]
-        fx_valid = self.fx.valid.tolist()
+        moment = [f * r_l for f in self.fx.step_values(t_l, w_l, dt, wheel_ok)]
+        fx_valid = self.fx.valid_values
         all_fx_valid = all(fx_valid)
         r0, kz = v.tyre_unloaded_radius, v.tyre_vertical_stiffness
         crr_r0 = v.rolling_resistance_coefficient * r0
-        fz_prev = [max(f, 0.0) for f in self._fz.tolist()]
+        fz_prev = [max(f, 0.0) for f in self._fz]
         fx = [(mo - crr_r0 * f * math.tanh(w / 2.0)) / (r0 - f / kz)      # r0 - f / kz: loaded_radius
               for mo, f, w in zip(moment, fz_prev, w_l)]
         fx_used = [f if ok else 0.0 for f, ok in zip(fx, fx_valid)]
@@ -199,48 +200,55 @@ class Strategy:
         mass = self.mass.mass
 
         # 3. vertical forces
-        fz = self.fz.step(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road, roll=roll,
-                          roll_rate=roll_rate, pitch_accel=self.pitch.acceleration)
-        fz_l = fz.tolist()
-        fz_ok = imu_ok and angles_ok and all(map(isfinite, fz_l))
+        fz = self.fz.step_values(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road,
+                                 roll=roll, roll_rate=roll_rate,
+                                 pitch_accel=self.pitch.acceleration)
+        fz_ok = imu_ok and angles_ok and all(map(isfinite, fz))
         if fz_ok:
             self._fz = fz
 
         # 6. slip ratio per wheel, 7. longitudinal velocity. Without the steering angle the front
         # wheels' heading is unknown: the speed comes from the rear wheels alone.
-        slip, slip_std, slip_valid = self.slip.step(t_l, w_l, omega_dot, fz_l, ax_road,
-                                                    [ok and fz_ok for ok in wheel_ok], dt)
-        slip_l = slip.tolist()
-        slip_valid_l = [self._warm_slip[i](ok) for i, ok in enumerate(slip_valid.tolist())]
-        speed_wheels = [ok and (steer_ok or i >= 2) for i, ok in enumerate(omega_ok)]
+        slip_in_ok = (wheel_ok[0] and fz_ok, wheel_ok[1] and fz_ok, wheel_ok[2] and fz_ok,
+                      wheel_ok[3] and fz_ok)
+        slip, slip_std, slip_valid = self.slip.step_values(
+            tuple(t_l), tuple(w_l), tuple(omega_dot), fz, ax_road, slip_in_ok, dt)
+        warm = self._warm_slip
+        slip_valid_l = [warm[0](slip_valid[0]), warm[1](slip_valid[1]), warm[2](slip_valid[2]),
+                        warm[3](slip_valid[3])]
+        speed_wheels = [omega_ok[0] and steer_ok, omega_ok[1] and steer_ok, omega_ok[2],
+                        omega_ok[3]]
         vx, vx_ok, vxb, vxb_ok = self.velocity.step(w_l, omega_dot, yaw_rate if gyro_ok else 0.0,
-                                                    [d_fl, d_fr], slip_l, slip_valid_l,
+                                                    [d_fl, d_fr], list(slip), slip_valid_l,
                                                     speed_wheels, dt)
         if vx_ok:
             self._vx = vx
-        self._slip = [x if ok else 0.0 for x, ok in zip(slip_l, slip_valid_l)]
+        self._slip = [x if ok else 0.0 for x, ok in zip(slip, slip_valid_l)]
 
         # 4. lateral forces
-        fy, fy_std, fy_valid = self.lateral.step(
-            ay=ay_road, yaw_rate=yaw_rate, vx=vx, delta=[d_fl, d_fr, 0.0, 0.0],
-            fx=fx_used, fz=fz_l, mass=mass,
-            valid=imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid, dt=dt)
-        fy_ok = self._warm_fy(bool(fy_valid.all()))
-        fx_out = [self._warm_fx[i](ok) for i, ok in enumerate(fx_valid)]
+        fy, fy_std, fy_valid = self.lateral.step_values(
+            float(ay_road), float(yaw_rate), float(vx), (d_fl, d_fr, 0.0, 0.0), tuple(fx_used),
+            fz, float(mass), imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid,
+            dt)
+        fy_ok = self._warm_fy(fy_valid)
+        warm = self._warm_fx
+        fx_out = (warm[0](fx_valid[0]), warm[1](fx_valid[1]), warm[2](fx_valid[2]),
+                  warm[3](fx_valid[3]))
 
         self.steps += 1
         nan = math.nan
-        mass_std = self.mass.std
+        # all per-wheel outputs in one array each for the floats and the flags (views of them)
+        out = np.array((*[f if ok else nan for f, ok in zip(fx, fx_out)],
+                        *(fy if fy_ok else _NAN4), *(fz if fz_ok else _NAN4),
+                        *[x if ok else nan for x, ok in zip(slip, slip_valid_l)],
+                        *fy_std, *slip_std))
+        flags = np.array((*fx_out, fy_ok, fy_ok, fy_ok, fy_ok, fz_ok, fz_ok, fz_ok, fz_ok,
+                          *slip_valid_l), dtype=bool)
         return Estimates(
-            t=s.t,
-            fx=np.array([f if ok else nan for f, ok in zip(fx, fx_out)]),
-            fx_valid=np.array(fx_out, dtype=bool),
-            fy=fy if fy_ok else np.full(4, nan),
-            fy_valid=np.full(4, fy_ok), fy_std=fy_std,
-            fz=fz if fz_ok else np.full(4, nan), fz_valid=np.full(4, fz_ok),
-            slip=np.array([x if ok else nan for x, ok in zip(slip_l, slip_valid_l)]),
-            slip_valid=np.array(slip_valid_l, dtype=bool), slip_std=slip_std,
-            mass=mass, mass_valid=True, mass_std=mass_std, mass_converged=self.mass.converged,
+            t=s.t, fx=out[0:4], fx_valid=flags[0:4], fy=out[4:8], fy_valid=flags[4:8],
+            fy_std=out[16:20], fz=out[8:12], fz_valid=flags[8:12], slip=out[12:16],
+            slip_valid=flags[12:16], slip_std=out[20:24],
+            mass=mass, mass_valid=True, mass_std=self.mass.std, mass_converged=self.mass.converged,
             vx=vx if vx_ok else nan, vx_valid=bool(vx_ok),
             vx_baseline=vxb if vxb_ok else nan, vx_baseline_valid=bool(vxb_ok),
             roll=roll if roll_valid else nan, roll_valid=roll_valid, roll_std=roll_std,
@@ -258,6 +266,27 @@ class Strategy:
     def restore_learned(self, estimator: dict, *, new_journey: bool) -> None:
         """Continue from ``learned_state()['estimator']``; raises VehcanError if it is unusable."""
         self.mass.restore(estimator, new_journey=new_journey)
+
+
+_NAN4 = (math.nan,) * 4
+
+
+def _floats(values) -> list[float]:
+    """A sample's array as a list of Python floats (``np.asarray(values, float).tolist()``; an
+    array of float64, what ingest gives, is listed directly)."""
+    if type(values) is np.ndarray and values.dtype is _F8:
+        return values.tolist()
+    return np.asarray(values, float).tolist()
+
+
+def _bools(values) -> list[bool]:
+    """A sample's flags as a list of Python bools (``np.asarray(values, bool).tolist()``)."""
+    if type(values) is np.ndarray and values.dtype is _B1:
+        return values.tolist()
+    return np.asarray(values, bool).tolist()
+
+
+_F8, _B1 = np.dtype(float), np.dtype(bool)
 
 
 class _Warmup:

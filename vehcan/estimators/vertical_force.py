@@ -22,6 +22,8 @@ import numpy as np
 
 from ..config import VehicleConfig
 
+_NAN4 = (math.nan,) * 4
+
 
 class VerticalForceEstimator:
     """Stateless: each call maps the current accelerations, angles and mass to four loads."""
@@ -42,7 +44,14 @@ class VerticalForceEstimator:
     def step(self, *, mass: float, ax_road: float, ay_road: float, az: float, roll: float,
              roll_rate: float, pitch_accel: float) -> np.ndarray:
         """Loads (4,) N, FL FR RL RR. Accelerations m/s^2 (az: measured specific force), angles rad.
-        Written out per axle (the same operations in the same order as a loop over the axles)."""
+        All four NaN when an input is not finite."""
+        return np.array(self.step_values(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az,
+                                         roll=roll, roll_rate=roll_rate, pitch_accel=pitch_accel))
+
+    def step_values(self, *, mass: float, ax_road: float, ay_road: float, az: float, roll: float,
+                    roll_rate: float, pitch_accel: float) -> tuple[float, float, float, float]:
+        """`step` as a tuple of four floats, N (the strategy's path: no array). Written out per
+        axle (the same operations in the same order as a loop over the axles)."""
         v = self.v
         length = self.length
         m_s = mass - 4.0 * v.unsprung_mass
@@ -63,5 +72,5 @@ class VerticalForceEstimator:
         rr = max(0.5 * fz_rear + transfer, 0.0)
         isfinite = math.isfinite
         if not (isfinite(fl) and isfinite(fr) and isfinite(rl) and isfinite(rr)):
-            return np.full(4, math.nan)     # max(nan, 0.0) is nan: NaN inputs land here
-        return np.array([fl, fr, rl, rr])
+            return _NAN4                    # max(nan, 0.0) is nan: NaN inputs land here
+        return fl, fr, rl, rr

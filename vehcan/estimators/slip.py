@@ -246,7 +246,7 @@ class SlipEstimator:
         a wheel with missing or non-finite inputs holds its slip, its variance grows by the random
         walk dt sigma_rw^2 (capped at the initial variance), and it is flagged invalid. Below
         ``min_speed`` a wheel holds lambda = 0 with the initial variance and is flagged invalid.
-        The filter steps themselves are `_step_wheel` (compiled), numbered as in the module doc.
+        The filter steps themselves are `_wheel` (compiled), numbered as in the module doc.
         """
         if (type(valid) is list and len(valid) == 4 and type(torque) is list and len(torque) == 4
                 and type(omega) is list and len(omega) == 4 and type(omega_dot) is list
@@ -315,13 +315,22 @@ def _r_torque(prm: tuple, f_norm: float, fz: float) -> float:
 
 
 @helper
-def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque: float,
-                omega: float, omega_dot: float, fz: float, ax: float, dt: float
-                ) -> tuple[bool, float, float, bool, bool, float]:
-    """Steps 1-6 of the UKF for one wheel from (slip m, variance p); returns (healthy, slip, var,
-    valid, gated, nis); not healthy if the result was not finite (the caller restarts the wheel)."""
+def _wheel(prm: tuple, m: float, p: float, flag: bool, gated: bool, nis: float, torque: float,
+           omega: float, omega_dot: float, fz: float, ok: bool, ax: float, dt: float, common: bool
+           ) -> tuple[float, float, bool, bool, float, int]:
+    """One wheel of `SlipEstimator.step` from (slip m, variance p): (slip, var, valid, gated, nis,
+    resets). One function for the whole wheel (a call per wheel costs more than its branches)."""
     (radius, lever, inertia, k_slip, mu, _, trust, min_slope, _, _, rw_var, wd_var, acc_std, p0,
-     max_var, _, limit, min_fz) = prm                 # the `_K_*` layout
+     max_var, min_speed, limit, min_fz) = prm                 # the `_K_*` layout
+    if not (common and ok and math.isfinite(torque + omega + omega_dot + fz)):  # NaN / inf: sum
+        # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
+        if dt > 0.0:
+            p = min(p + dt * rw_var, p0)
+        return m, p, False, True, nis, 0
+    if abs(omega) * radius < min_speed:
+        # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later
+        # (`reset` of this wheel).
+        return 0.0, p0, False, True, nis, 0
     sign = 1.0 if omega >= 0.0 else -1.0
     w = sign * max(abs(omega), _OMEGA_FLOOR)   # eq. 3 divides by w
 
@@ -339,7 +348,8 @@ def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque:
     accel = (1.0 + m) * acc_std / radius
     p += dt * rw_var + g * g * (wd_var + accel * accel)
     if not (math.isfinite(m) and math.isfinite(p)):
-        return False, m, p, False, gated, nis
+        # restart the wheel from lambda = 0 (`reset` of this wheel) and count it
+        return 0.0, p0, False, gated, nis, 1
     m = min(max(m, -limit), limit)
 
     # 2. Trust gate: the modal curve says nothing near the (unknown) peak, nor at lift-off.
@@ -366,35 +376,13 @@ def _step_wheel(prm: tuple, m: float, p: float, gated: bool, nis: float, torque:
         m += k * innov
         p -= k * k * pyy
         nis = innov * innov / pyy
-    # 6. Health: a NaN never enters the state (checked before clipping, which would hide it).
+    # 6. Health: a NaN never enters the state (checked before clipping, which would hide it);
+    #    an unhealthy wheel restarts from lambda = 0 (`reset` of this wheel), counted.
     if not (math.isfinite(m) and math.isfinite(p)):
-        return False, m, p, False, gated, nis
+        return 0.0, p0, False, gated, nis, 1
     m = min(max(m, -limit), limit)
     p = min(max(p, _P_FLOOR), p0)   # a gated filter's variance grows, but not past P0
-    return True, m, p, p <= max_var, gated, nis
-
-
-@helper
-def _wheel(prm: tuple, m: float, p: float, flag: bool, gated: bool, nis: float, t: float, w: float,
-           wd: float, f: float, ok: bool, ax: float, dt: float, common: bool
-           ) -> tuple[float, float, bool, bool, float, int]:
-    """One wheel of `SlipEstimator.step`: (slip, var, valid, gated, nis, resets)."""
-    p0 = prm[_K_P0]
-    wheel_ok = common and ok and math.isfinite(t + w + wd + f)    # NaN / inf make the sum so
-    if not wheel_ok:
-        # Missing data: hold lambda, let the variance grow as an unobserved prediction would.
-        if dt > 0.0:
-            p = min(p + dt * prm[_K_RW_VAR], p0)
-        return m, p, False, True, nis, 0
-    if abs(w) * prm[_K_RADIUS] < prm[_K_MIN_SPEED]:
-        # Eq. 2 is 0/0 near standstill and eq. 3 stiff: hold lambda = 0 and re-acquire later
-        # (`reset` of this wheel).
-        return 0.0, p0, False, True, nis, 0
-    healthy, m1, p1, valid, gated, nis = _step_wheel(prm, m, p, gated, nis, t, w, wd, f, ax, dt)
-    if not healthy:
-        # restart the wheel from lambda = 0 (`reset` of this wheel) and count it
-        return 0.0, p0, False, gated, nis, 1
-    return m1, p1, valid, gated, nis, 0
+    return m, p, p <= max_var, gated, nis, 0
 
 
 def _slip_step(slip, var, valid, gated, nis, prm, t, w, wd, f, ok, ax, dt, common):

@@ -154,7 +154,8 @@ class Strategy:
         fx = [(mo - crr_r0 * f * math.tanh(w / 2.0)) / (r0 - f / kz)      # r0 - f / kz: loaded_radius
               for mo, f, w in zip(moment, fz_prev, w_l)]
         fx_used = [f if ok else 0.0 for f, ok in zip(fx, fx_valid)]
-        omega_dot = [a if ok else 0.0 for a, ok in zip(self.fx.wheel_acceleration_list(), wheel_ok)]
+        omega_dot = tuple([a if ok else 0.0 for a, ok in
+                           zip(self.fx.wheel_acceleration_list(), wheel_ok)])
 
         # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate. Pitch is driven
         # by the sum of the wheel forces, or by m a_x while a wheel's force is unknown. A plane
@@ -211,16 +212,17 @@ class Strategy:
         # wheels' heading is unknown: the speed comes from the rear wheels alone.
         slip_in_ok = (wheel_ok[0] and fz_ok, wheel_ok[1] and fz_ok, wheel_ok[2] and fz_ok,
                       wheel_ok[3] and fz_ok)
+        w_t = tuple(w_l)
         slip, slip_std, slip_valid = self.slip.step_values(
-            tuple(t_l), tuple(w_l), tuple(omega_dot), fz, ax_road, slip_in_ok, dt)
+            tuple(t_l), w_t, omega_dot, fz, ax_road, slip_in_ok, dt)
         warm = self._warm_slip
         slip_valid_l = [warm[0](slip_valid[0]), warm[1](slip_valid[1]), warm[2](slip_valid[2]),
                         warm[3](slip_valid[3])]
-        speed_wheels = [omega_ok[0] and steer_ok, omega_ok[1] and steer_ok, omega_ok[2],
-                        omega_ok[3]]
-        vx, vx_ok, vxb, vxb_ok = self.velocity.step(w_l, omega_dot, yaw_rate if gyro_ok else 0.0,
-                                                    [d_fl, d_fr], list(slip), slip_valid_l,
-                                                    speed_wheels, dt)
+        speed_wheels = (omega_ok[0] and steer_ok, omega_ok[1] and steer_ok, omega_ok[2],
+                        omega_ok[3])
+        vx, vx_ok, vxb, vxb_ok = self.velocity.step_values(
+            w_t, omega_dot, yaw_rate if gyro_ok else 0.0, (float(d_fl), float(d_fr)), slip,
+            tuple(slip_valid_l), speed_wheels, dt)
         if vx_ok:
             self._vx = vx
         self._slip = [x if ok else 0.0 for x, ok in zip(slip, slip_valid_l)]

@@ -136,8 +136,17 @@ class VelocityEstimator:
             w = wd = lam = (0.0,) * 4
             lam_ok = w_ok = (False,) * 4
             delta, rz, dt = (0.0, 0.0), math.nan, math.nan
+        return self.step_values(w, wd, rz, delta, lam, lam_ok, w_ok, dt)
+
+    def step_values(self, omega: tuple[float, ...], omega_dot: tuple[float, ...], yaw_rate: float,
+                    delta_front: tuple[float, float], slip: tuple[float, ...],
+                    slip_valid: tuple[bool, ...], omega_valid: tuple[bool, ...], dt: float
+                    ) -> tuple[float, bool, float, bool]:
+        """`step` on tuples of Python floats / bools (four, two for ``delta_front``) and floats,
+        already checked by the caller (the strategy's path: no arrays)."""
         vx, vx_ok, vb, vb_ok, self._hold, keep, corrected = self._kernel(
-            self._prm, self._hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt)
+            self._prm, self._hold, omega, omega_dot, yaw_rate, delta_front, slip, slip_valid,
+            omega_valid, dt)
         self._used = (keep, corrected)
         return vx, vx_ok, vb, vb_ok
 
@@ -212,43 +221,84 @@ def _velocity_step(prm, hold, w, wd, rz, delta, lam, lam_ok, w_ok, dt):
     isfinite = math.isfinite
     # A hold with unknown elapsed time is treated as expired rather than as fresh.
     dt = dt if (isfinite(dt) and dt >= 0.0) else math.inf
-    # Heading factor per wheel (cos delta at the front, 1 at the rear).
+    # Heading factor per wheel (cos delta at the front, 1 at the rear). Per-wheel expressions are
+    # written out for the four wheels: loops over four cost more than their arithmetic here.
     if isfinite(delta[0]) and isfinite(delta[1]):
-        cos_d = (math.cos(delta[0]), math.cos(delta[1]), 1.0, 1.0)
+        c0, c1 = math.cos(delta[0]), math.cos(delta[1])
     else:
-        cos_d = (math.nan, math.nan, 1.0, 1.0)
+        c0 = c1 = math.nan
     rz_ok = isfinite(rz)
-    usable = [w_ok[i] and isfinite(w[i]) and isfinite(cos_d[i]) and rz_ok for i in range(4)]
+    u0 = w_ok[0] and isfinite(w[0]) and isfinite(c0) and rz_ok
+    u1 = w_ok[1] and isfinite(w[1]) and isfinite(c1) and rz_ok
+    u2 = w_ok[2] and isfinite(w[2]) and rz_ok
+    u3 = w_ok[3] and isfinite(w[3]) and rz_ok
 
     # The baseline's drop rule on circumferential acceleration w_dot r (paper section 2.2): the
     # median of at most four values on a sorted list (the mean of the middle two for an even
     # count, as np.median).
-    acc = [wd[i] * r for i in range(4)]
-    keep = [usable[i] and isfinite(acc[i]) and abs(acc[i]) <= max_acc for i in range(4)]
-    kept = sorted([acc[i] for i in range(4) if keep[i]])
+    a0, a1, a2, a3 = wd[0] * r, wd[1] * r, wd[2] * r, wd[3] * r
+    k0 = u0 and isfinite(a0) and abs(a0) <= max_acc
+    k1 = u1 and isfinite(a1) and abs(a1) <= max_acc
+    k2 = u2 and isfinite(a2) and abs(a2) <= max_acc
+    k3 = u3 and isfinite(a3) and abs(a3) <= max_acc
+    kept = [0.0] * 0
+    if k0:
+        kept.append(a0)
+    if k1:
+        kept.append(a1)
+    if k2:
+        kept.append(a2)
+    if k3:
+        kept.append(a3)
+    kept.sort()
     n = len(kept)
     if n:
         median = kept[n // 2] if n % 2 else (kept[n // 2 - 1] + kept[n // 2]) / 2.0
-        keep = [keep[i] and abs(acc[i] - median) <= max_dev for i in range(4)]
+        k0 = k0 and abs(a0 - median) <= max_dev
+        k1 = k1 and abs(a1 - median) <= max_dev
+        k2 = k2 and abs(a2 - median) <= max_dev
+        k3 = k3 and abs(a3 - median) <= max_dev
 
     # Baseline: u_i = w_i r cos(delta_i) + r_z y_i over the wheels that pass the drop rule.
-    base = [w[i] * r * cos_d[i] + rz * y[i] for i in range(4)]
-    terms = [base[i] for i in range(4) if keep[i]]
+    b0 = w[0] * r * c0 + rz * y[0]
+    b1 = w[1] * r * c1 + rz * y[1]
+    b2 = w[2] * r * 1.0 + rz * y[2]
+    b3 = w[3] * r * 1.0 + rz * y[3]
+    terms = [0.0] * 0
+    if k0:
+        terms.append(b0)
+    if k1:
+        terms.append(b1)
+    if k2:
+        terms.append(b2)
+    if k3:
+        terms.append(b3)
     vb, vb_ok, b_value, b_age = _hold_update(hold[0], hold[1], terms, dt, hold_time)
 
     # Slip-aware: ground speed w_i r / (1 + lambda_i) (eq. 2), else the wheel's baseline term.
-    corrected = [usable[i] and lam_ok[i] and isfinite(lam[i]) and abs(lam[i]) <= max_slip
-                 for i in range(4)]
+    s0 = u0 and lam_ok[0] and isfinite(lam[0]) and abs(lam[0]) <= max_slip
+    s1 = u1 and lam_ok[1] and isfinite(lam[1]) and abs(lam[1]) <= max_slip
+    s2 = u2 and lam_ok[2] and isfinite(lam[2]) and abs(lam[2]) <= max_slip
+    s3 = u3 and lam_ok[3] and isfinite(lam[3]) and abs(lam[3]) <= max_slip
     terms = [0.0] * 0
-    for i in range(4):
-        if corrected[i]:
-            terms.append(w[i] * r / (1.0 + lam[i]) * cos_d[i] + rz * y[i])
-        elif keep[i]:
-            terms.append(base[i])
+    if s0:
+        terms.append(w[0] * r / (1.0 + lam[0]) * c0 + rz * y[0])
+    elif k0:
+        terms.append(b0)
+    if s1:
+        terms.append(w[1] * r / (1.0 + lam[1]) * c1 + rz * y[1])
+    elif k1:
+        terms.append(b1)
+    if s2:
+        terms.append(w[2] * r / (1.0 + lam[2]) * 1.0 + rz * y[2])
+    elif k2:
+        terms.append(b2)
+    if s3:
+        terms.append(w[3] * r / (1.0 + lam[3]) * 1.0 + rz * y[3])
+    elif k3:
+        terms.append(b3)
     vx, vx_ok, s_value, s_age = _hold_update(hold[2], hold[3], terms, dt, hold_time)
-    return (vx, vx_ok, vb, vb_ok, (b_value, b_age, s_value, s_age),
-            (keep[0], keep[1], keep[2], keep[3]),
-            (corrected[0], corrected[1], corrected[2], corrected[3]))
+    return vx, vx_ok, vb, vb_ok, (b_value, b_age, s_value, s_age), (k0, k1, k2, k3), (s0, s1, s2, s3)
 
 
 def _exact_sum(values: list) -> float:

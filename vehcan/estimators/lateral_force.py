@@ -251,14 +251,27 @@ def _healthy(x: Row5, p: Mat5, scale: float, max_var: float) -> tuple[bool, bool
     """(healthy, chol ok, chol): finite state, symmetric positive-definite covariance (its
     Cholesky factor, of scale * P, is kept as the square root of the next prediction's sigma
     points), force spread below the limit. P is exactly symmetric by construction."""
-    if not (_finite5(x) and _finite5(p[0]) and _finite5(p[1]) and _finite5(p[2]) and _finite5(p[3])
-            and _finite5(p[4])):
+    # `_finite5` of x and of each row, written out (a call per row costs more than the sum)
+    isfinite = math.isfinite
+    p0, p1, p2, p3, p4 = p
+    if not (isfinite(x[0] + x[1] + x[2] + x[3] + x[4])
+            and isfinite(p0[0] + p0[1] + p0[2] + p0[3] + p0[4])
+            and isfinite(p1[0] + p1[1] + p1[2] + p1[3] + p1[4])
+            and isfinite(p2[0] + p2[1] + p2[2] + p2[3] + p2[4])
+            and isfinite(p3[0] + p3[1] + p3[2] + p3[3] + p3[4])
+            and isfinite(p4[0] + p4[1] + p4[2] + p4[3] + p4[4])):
         return False, False, _ZERO55
     ok, chol = _cholesky(p, scale)
-    if not (ok and _finite5(chol[0]) and _finite5(chol[1]) and _finite5(chol[2])
-            and _finite5(chol[3]) and _finite5(chol[4])):
+    if not ok:
         return False, False, _ZERO55
-    return max(p[1][1], p[2][2]) < max_var, True, chol
+    c0, c1, c2, c3, c4 = chol
+    if not (isfinite(c0[0] + c0[1] + c0[2] + c0[3] + c0[4])
+            and isfinite(c1[0] + c1[1] + c1[2] + c1[3] + c1[4])
+            and isfinite(c2[0] + c2[1] + c2[2] + c2[3] + c2[4])
+            and isfinite(c3[0] + c3[1] + c3[2] + c3[3] + c3[4])
+            and isfinite(c4[0] + c4[1] + c4[2] + c4[3] + c4[4])):
+        return False, False, _ZERO55
+    return max(p1[1], p2[2]) < max_var, True, chol
 
 
 @helper
@@ -380,9 +393,9 @@ def _predict_update(x: Row5, p: Mat5, chol: Mat5, prm: tuple, ay: float, yaw_rat
     p22 += q22
     p33 += q33
     p44 += q44
-    xp = (m_r, m_f, m_h, m_cf, m_cr)
-    if not (_finite5(xp) and _finite5((p00, p01, p02, p03, p04))
-            and _finite5((p11, p12, p13, p14, p22)) and _finite5((p23, p24, p33, p34, p44))):
+    isfinite = math.isfinite     # `_finite5` of each group of five, written out
+    if not (isfinite(m_r + m_f + m_h + m_cf + m_cr) and isfinite(p00 + p01 + p02 + p03 + p04)
+            and isfinite(p11 + p12 + p13 + p14 + p22) and isfinite(p23 + p24 + p33 + p34 + p44)):
         return False, x, p, math.nan
     # 4. Update, z = [a_y, r]. The measurement model is linear in the state
     #    (h = H x + [fy0/m, 0], H = [[0, cf/m, cr/m, 0, 0], [1, 0, 0, 0, 0]]), so the unscented

@@ -220,6 +220,11 @@ class MassEstimator:
     def converged(self) -> bool:
         return self.std < self.config.converged_std
 
+    def std_converged(self) -> tuple[float, bool]:
+        """(`std`, `converged`) with one evaluation of ``std``."""
+        std = self.std
+        return std, std < self.config.converged_std
+
     def _share_correction(self, moments: Sequence[float], loads: Sequence[float]) -> float:
         """m/s^2 to take off the acceleration so that sum M_i = k (a - correction) holds when the
         wheels carry unequal shares of the force. With R_i = R_bar (1 - x_i),

@@ -192,13 +192,12 @@ class Strategy:
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
         # Any input missing: the estimate is held (and stays valid: it is learned, not measured).
-        self.mass.step(ax=ax_road, moments=[(mo if ok else 0.0) * c for mo, ok, c in
+        mass = self.mass.step(ax=ax_road, moments=[(mo if ok else 0.0) * c for mo, ok, c in
                                             zip(moment, fx_valid, cos_d)],
                        loads=fz_prev, speed=self._vx, ay=ay_road,
                        yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                        max_abs_slip=max(abs(x) for x in self._slip),
                        valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
-        mass = self.mass.mass
 
         # 3. vertical forces
         fz = self.fz.step_values(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road,
@@ -238,6 +237,7 @@ class Strategy:
                   warm[3](fx_valid[3]))
 
         self.steps += 1
+        mass_std, mass_converged = self.mass.std_converged()
         nan = math.nan
         # all per-wheel outputs in one array each for the floats and the flags (views of them)
         out = np.array((*[f if ok else nan for f, ok in zip(fx, fx_out)],
@@ -250,7 +250,7 @@ class Strategy:
             t=s.t, fx=out[0:4], fx_valid=flags[0:4], fy=out[4:8], fy_valid=flags[4:8],
             fy_std=out[16:20], fz=out[8:12], fz_valid=flags[8:12], slip=out[12:16],
             slip_valid=flags[12:16], slip_std=out[20:24],
-            mass=mass, mass_valid=True, mass_std=self.mass.std, mass_converged=self.mass.converged,
+            mass=mass, mass_valid=True, mass_std=mass_std, mass_converged=mass_converged,
             vx=vx if vx_ok else nan, vx_valid=bool(vx_ok),
             vx_baseline=vxb if vxb_ok else nan, vx_baseline_valid=bool(vxb_ok),
             roll=roll if roll_valid else nan, roll_valid=roll_valid, roll_std=roll_std,

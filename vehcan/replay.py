@@ -31,6 +31,9 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
 COMPILE_ABOVE_BYTES = 10_000_000
 
 _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
+#: the CSV's columns but the sample counter are the first values of `Strategy.step_values`
+#: (`VALUE_FIELDS`, the same names in lower case; tested)
+_N_COLUMNS = len(COLUMNS) - 1
 
 
 def row_of(e, counter: int) -> str:
@@ -92,9 +95,9 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
             for sample in ingest.feed(frame_id, data, t, is_error=is_error):
                 dt = 0.01 if last_t is None else sample.t - last_t
                 last_t = sample.t
-                e = strategy.step(sample, dt)
+                values = strategy.step_values(sample, dt)[:_N_COLUMNS]
                 if offset:
-                    e.t = offset + sample.t
-                fh.write(row_of(e, round(sample.t / 0.01) & 0x0F))
+                    values = (offset + sample.t,) + values[1:]
+                fh.write(_ROW_FORMAT % (*values, round(sample.t / 0.01) & 0x0F))
                 n += 1
     return n

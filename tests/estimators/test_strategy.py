@@ -64,3 +64,38 @@ def test_validity_drops_with_nan_or_missing_inputs_and_recovers():
         e = s.step(_sample(2.02 + k * 0.01), 0.01)
     assert np.all(e.fx_valid) and np.all(e.fz_valid) and e.roll_valid and e.vx_valid
     assert math.isfinite(e.mass) and e.mass_valid
+
+
+def test_step_values_are_the_estimates_in_value_fields_order():
+    """`Strategy.step_values` (replay's path) and `Strategy.step` give the same outputs, field by
+    field, through lost inputs, a silent gap and recovery; and replay's CSV columns are the first
+    `VALUE_FIELDS`."""
+    from vehcan.estimators.strategy import VALUE_FIELDS
+    from vehcan.replay import COLUMNS
+
+    assert [c.lower() for c in COLUMNS[:-1]] == [f.lower() for f in VALUE_FIELDS[:len(COLUMNS) - 1]]
+    rng = np.random.default_rng(0)
+    a, b = Strategy(), Strategy()
+    checked_invalid = 0
+    for k in range(400):
+        over = {}
+        if 150 <= k < 160:
+            over["omega"] = np.array([40.0, math.nan, 40.0, 40.0])
+        if 200 <= k < 210:
+            over.update(accel_valid=False, steer_valid=False)
+        over["torque"] = 100.0 + 20.0 * rng.standard_normal(4)
+        sample = _sample(k * 0.01, **over)
+        dt = 0.2 if k == 300 else 0.01            # a silent gap (stepped over first)
+        e, v = a.step(sample, dt), b.step_values(sample, dt)
+        assert len(v) == len(VALUE_FIELDS)
+        for i, name in enumerate(VALUE_FIELDS):
+            if name in ("vx_baseline", "vx_baseline_valid", "mass_valid", "mass_std", "roll_valid",
+                        "pitch_valid", "roll_std", "pitch_std", "mass_converged", "vx_valid",
+                        "t", "mass", "vx", "roll", "pitch"):
+                got = getattr(e, name)
+            else:
+                base, w, *rest = name.split("_")
+                got = getattr(e, base + ("_" + rest[0] if rest else ""))[WHEELS.index(w)]
+            assert got == v[i] or (math.isnan(got) and math.isnan(v[i])), (k, name)
+        checked_invalid += not all(e.fx_valid)
+    assert checked_invalid >= 10            # the lost wheel speed was seen

@@ -110,12 +110,17 @@ class Strategy:
         bus was silent) is first stepped over as one sample with every input missing, so that
         each module restarts from fresh data exactly as after a lost input (and its outputs wait
         out their warm-up), instead of integrating stale states across the gap."""
+        return _estimates(self.step_values(sample, dt))
+
+    def step_values(self, sample: SensorSample, dt: float) -> tuple:
+        """`step`, its outputs as one flat tuple of Python floats and bools in the order of
+        `VALUE_FIELDS` (no arrays: what a throughput job such as replay's CSV writer wants)."""
         if dt > GAP_S:
             self._step(_NOTHING, GAP_S)
             dt = PERIOD_S
         return self._step(sample, dt)
 
-    def _step(self, sample: SensorSample, dt: float) -> Estimates:
+    def _step(self, sample: SensorSample, dt: float) -> tuple:
         # Per-wheel quantities are lists / tuples of four Python floats end to end (numpy's
         # per-call cost dominates at this size; the modules' ``step_values`` take and return them)
         # and the output arrays are built once at the end. What is used when an input is missing
@@ -239,24 +244,20 @@ class Strategy:
         self.steps += 1
         mass_std, mass_converged = self.mass.std_converged()
         nan = math.nan
-        # all per-wheel outputs in one array each for the floats and the flags (views of them)
-        out = np.array((*[f if ok else nan for f, ok in zip(fx, fx_out)],
-                        *(fy if fy_ok else _NAN4), *(fz if fz_ok else _NAN4),
-                        *[x if ok else nan for x, ok in zip(slip, slip_valid_l)],
-                        *fy_std, *slip_std))
-        flags = np.array((*fx_out, fy_ok, fy_ok, fy_ok, fy_ok, fz_ok, fz_ok, fz_ok, fz_ok,
-                          *slip_valid_l), dtype=bool)
-        return Estimates(
-            t=s.t, fx=out[0:4], fx_valid=flags[0:4], fy=out[4:8], fy_valid=flags[4:8],
-            fy_std=out[16:20], fz=out[8:12], fz_valid=flags[8:12], slip=out[12:16],
-            slip_valid=flags[12:16], slip_std=out[20:24],
-            mass=mass, mass_valid=True, mass_std=mass_std, mass_converged=mass_converged,
-            vx=vx if vx_ok else nan, vx_valid=bool(vx_ok),
-            vx_baseline=vxb if vxb_ok else nan, vx_baseline_valid=bool(vxb_ok),
-            roll=roll if roll_valid else nan, roll_valid=roll_valid, roll_std=roll_std,
-            pitch=pitch if pitch_valid else nan, pitch_valid=pitch_valid,
-            pitch_std=pitch_std,
-        )
+        fy_o = fy if fy_ok else _NAN4
+        fz_o = fz if fz_ok else _NAN4
+        sl0, sl1, sl2, sl3 = slip_valid_l
+        return (s.t,
+                fx[0] if fx_out[0] else nan, fx[1] if fx_out[1] else nan,
+                fx[2] if fx_out[2] else nan, fx[3] if fx_out[3] else nan,
+                fy_o[0], fy_o[1], fy_o[2], fy_o[3], fz_o[0], fz_o[1], fz_o[2], fz_o[3],
+                slip[0] if sl0 else nan, slip[1] if sl1 else nan, slip[2] if sl2 else nan,
+                slip[3] if sl3 else nan,
+                mass, vx if vx_ok else nan, vxb if vxb_ok else nan,
+                roll if roll_valid else nan, pitch if pitch_valid else nan,
+                *fx_out, fy_ok, fy_ok, fy_ok, fy_ok, fz_ok, fz_ok, fz_ok, fz_ok, sl0, sl1, sl2, sl3,
+                True, bool(vx_ok), bool(vxb_ok), roll_valid, pitch_valid,
+                *fy_std, *slip_std, mass_std, roll_std, pitch_std, mass_converged)
 
     # -- persistence (the daemon saves and restores this) -----------------------------------------
     def learned_state(self) -> dict:
@@ -271,6 +272,31 @@ class Strategy:
 
 
 _NAN4 = (math.nan,) * 4
+_WHEELS = ("FL", "FR", "RL", "RR")
+
+#: The outputs of `Strategy.step_values`, in order: the sample time, the per-wheel values (four
+#: each, FL FR RL RR) and the scalars of `Estimates`, then their validity flags, then the 1-sigma
+#: values and the mass's converged flag. The first 43 are replay's CSV columns.
+VALUE_FIELDS = (("t",) + tuple(f"{q}_{w}" for q in ("fx", "fy", "fz", "slip") for w in _WHEELS)
+                + ("mass", "vx", "vx_baseline", "roll", "pitch")
+                + tuple(f"{q}_{w}_valid" for q in ("fx", "fy", "fz", "slip") for w in _WHEELS)
+                + ("mass_valid", "vx_valid", "vx_baseline_valid", "roll_valid", "pitch_valid")
+                + tuple(f"{q}_{w}_std" for q in ("fy", "slip") for w in _WHEELS)
+                + ("mass_std", "roll_std", "pitch_std", "mass_converged"))
+
+
+def _estimates(v: tuple) -> Estimates:
+    """`Estimates` from a `VALUE_FIELDS` tuple: the per-wheel arrays are views of one float and
+    one flag array (two arrays built instead of ten)."""
+    out = np.array(v[1:17] + v[43:51])
+    flags = np.array(v[22:38], dtype=bool)
+    return Estimates(
+        t=v[0], fx=out[0:4], fy=out[4:8], fz=out[8:12], slip=out[12:16], mass=v[17], vx=v[18],
+        vx_baseline=v[19], roll=v[20], pitch=v[21], fx_valid=flags[0:4], fy_valid=flags[4:8],
+        fz_valid=flags[8:12], slip_valid=flags[12:16], mass_valid=v[38], vx_valid=v[39],
+        vx_baseline_valid=v[40], roll_valid=v[41], pitch_valid=v[42], fy_std=out[16:20],
+        slip_std=out[20:24], mass_std=v[51], roll_std=v[52], pitch_std=v[53],
+        mass_converged=v[54])
 
 
 def _floats(values) -> list[float]:

@@ -99,6 +99,7 @@ class S(IntEnum):
 
 
 _N_X, _N_Z = 5, 2
+_FYF, _FYR = int(S.FYF), int(S.FYR)     # plain ints for the per-sample path (IntEnum indexing is slow)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -663,8 +664,8 @@ class LateralForceEstimator:
             self.resets += 1
         # per-wheel forces and 1-sigma from the axle states and the shares (held when not ok)
         x, p, s = self._x, self._P, self._shares
-        ff, fr = x[S.FYF], x[S.FYR]
-        sf, sr = math.sqrt(max(p[S.FYF][S.FYF], 0.0)), math.sqrt(max(p[S.FYR][S.FYR], 0.0))
+        ff, fr = x[_FYF], x[_FYR]
+        sf, sr = math.sqrt(max(p[_FYF][_FYF], 0.0)), math.sqrt(max(p[_FYR][_FYR], 0.0))
         return ((s[0] * ff, s[1] * ff, s[2] * fr, s[3] * fr),
                 (s[0] * sf, s[1] * sf, s[2] * sr, s[3] * sr), bool(code & _OUT_OK))
 

@@ -283,7 +283,7 @@ class MassEstimator:
             self._base_n, self._base_acc, self._base_moment = 0, 0.0, 0.0
             return self.mass
         accel = ax_lag
-        if all(math.isfinite(f) for f in loads):
+        if all(map(math.isfinite, loads)):
             accel -= self._share_correction(moments, loads)
         moment = moment_total - self._half_rho_cda * speed * abs(speed) * self._r_bar0
         if not self._armed:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+from operator import mul
 
 import numpy as np
 
@@ -110,8 +111,8 @@ class ColouredNoiseSum:
         if not self._fresh:
             return 0.0
         v = self._v
-        vpv = sum(vi * sum(pij * vj for pij, vj in zip(row, v)) for vi, row in zip(v, self._cov))
-        mean_err = sum(vi * zi for vi, zi in zip(v, self._z1)) ** 2 / self._baseline_n \
+        vpv = sum([vi * sum(map(mul, row, v)) for vi, row in zip(v, self._cov)])
+        mean_err = sum(map(mul, v, self._z1)) ** 2 / self._baseline_n \
             if self._baseline_n else 0.0
         return mean_err - vpv
 
@@ -146,13 +147,13 @@ class ColouredNoiseSum:
     def step(self, phi: float) -> None:
         if phi:
             self._cached = None
+        # sum(map(mul, x, y)): the products summed in order from 0, as sum(x * y for ...), in C
         s = self._s
-        cross = sum(ci * si for ci, si in zip(self._c, s))
+        cross = sum(map(mul, self._c, s))
         self._stationary += phi * (self.rho0 * phi + 2.0 * cross)
-        self._s = [sum(aij * sj for aij, sj in zip(row, s)) + ui * phi
-                   for row, ui in zip(self._a, self._u)]
+        self._s = [sum(map(mul, row, s)) + ui * phi for row, ui in zip(self._a, self._u)]
         if self._fresh:
             ca = self._ca                       # C A^i, i samples after the restart
             if phi:
                 self._v = [vi + phi * ci for vi, ci in zip(self._v, ca)]
-            self._ca = [sum(ci * aij for ci, aij in zip(ca, col)) for col in self._at]
+            self._ca = [sum(map(mul, ca, col)) for col in self._at]

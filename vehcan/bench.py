@@ -59,9 +59,11 @@ from .filters import jit
 
 PERIOD_S = 0.01
 #: estimator modules timed in the instrumented pass: (label, Strategy attribute, method)
-MODULES = (("longitudinal_force", "fx", "step"), ("roll", "roll", "step"), ("pitch", "pitch", "step"),
-           ("mass", "mass", "step"), ("vertical_force", "fz", "step"), ("slip", "slip", "step"),
-           ("velocity", "velocity", "step"), ("lateral_force", "lateral", "step"))
+#: (the strategy calls the modules' ``step_values``, their array-free form, where they have one)
+MODULES = (("longitudinal_force", "fx", "step_values"), ("roll", "roll", "step"),
+           ("pitch", "pitch", "step"), ("mass", "mass", "step"),
+           ("vertical_force", "fz", "step_values"), ("slip", "slip", "step_values"),
+           ("velocity", "velocity", "step_values"), ("lateral_force", "lateral", "step_values"))
 
 
 class ReferenceCodec(Codec):

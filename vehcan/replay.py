@@ -3,10 +3,11 @@ fast as the CPU allows, one CSV row per sensor sample.
 
 Throughput is the point here, so a long log runs the strategy on compiled kernels
 (`vehcan.filters.jit`: the same results bit for bit as the daemon's interpreted ones). Measured
-here on a 60 s log: 126 us a sample compiled against 156 interpreted, but the first compiled run
-in a process also imports numba and loads its cache, 0.33 s, which the compiled kernels earn back
-only after ~11000 samples (~2 minutes of driving); a shorter log runs interpreted
-(`COMPILE_ABOVE_BYTES`)."""
+here on a 60 s log (`vehcan bench`): 113 us a sample compiled against 140 interpreted, but the
+first compiled run in a process also imports numba and loads its cache, 0.26-0.33 s, which the
+compiled kernels earn back only after ~11000 samples (~2 minutes of driving); a shorter log runs
+interpreted (`COMPILE_ABOVE_BYTES`). The strategy's outputs go to the CSV as the flat tuple of
+`Strategy.step_values`, without building `Estimates` arrays."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,7 +28,7 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
 
 #: Logs larger than this replay on compiled kernels. A sample is 6 sensor frames, often with 4
 #: truth and 7 estimate frames, at ~49 bytes a candump line: 0.3-0.85 kB a sample, so 10 MB is
-#: >= 12000 samples, past the ~11000-sample break-even of the module docstring for any such log.
+#: >= 12000 samples, at or past the ~11000-sample break-even of the module docstring.
 COMPILE_ABOVE_BYTES = 10_000_000
 
 _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"

@@ -143,8 +143,7 @@ class Strategy:
         steer_ok = bool(s.steer_valid and isfinite(s.steer_wheel_angle))
         delta = s.steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
         d_fl, d_fr = ackermann(delta, v.wheelbase, v.track_front)
-        cos_fl, cos_fr = math.cos(d_fl), math.cos(d_fr)
-        cos_d = (cos_fl, cos_fr, 1.0, 1.0)
+        cos_d = (math.cos(d_fl), math.cos(d_fr), 1.0, 1.0)
 
         # 1. longitudinal forces (wheel dynamics only). The observer estimates the tyre's moment
         # about the wheel centre; it becomes a force through the loaded radius at the current load
@@ -198,11 +197,11 @@ class Strategy:
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
         # Any input missing: the estimate is held (and stays valid: it is learned, not measured).
         mass = self.mass.step(ax=ax_road, moments=[(mo if ok else 0.0) * c for mo, ok, c in
-                                            zip(moment, fx_valid, cos_d)],
-                       loads=fz_prev, speed=self._vx, ay=ay_road,
-                       yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
-                       max_abs_slip=max(abs(x) for x in self._slip),
-                       valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
+                                                   zip(moment, fx_valid, cos_d)],
+                              loads=fz_prev, speed=self._vx, ay=ay_road,
+                              yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
+                              max_abs_slip=max(abs(x) for x in self._slip),
+                              valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
 
         # 3. vertical forces
         fz = self.fz.step_values(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road,

@@ -220,6 +220,11 @@ class MassEstimator:
     def converged(self) -> bool:
         return self.std < self.config.converged_std
 
+    def std_converged(self) -> tuple[float, bool]:
+        """(`std`, `converged`) with one evaluation of ``std``."""
+        std = self.std
+        return std, std < self.config.converged_std
+
     def _share_correction(self, moments: Sequence[float], loads: Sequence[float]) -> float:
         """m/s^2 to take off the acceleration so that sum M_i = k (a - correction) holds when the
         wheels carry unequal shares of the force. With R_i = R_bar (1 - x_i),
@@ -278,7 +283,7 @@ class MassEstimator:
             self._base_n, self._base_acc, self._base_moment = 0, 0.0, 0.0
             return self.mass
         accel = ax_lag
-        if all(math.isfinite(f) for f in loads):
+        if all(map(math.isfinite, loads)):
             accel -= self._share_correction(moments, loads)
         moment = moment_total - self._half_rho_cda * speed * abs(speed) * self._r_bar0
         if not self._armed:

@@ -97,7 +97,6 @@ def _cmd_run(args) -> None:
     interface = args.interface or config.service.interface
     channel = args.channel or (config.service.channel if not args.interface else None)
     from .can.codec import DEFAULT_DBC, Codec
-
     from .daemon.state import StateStore, check_directory
 
     codec = Codec(config.service.dbc or DEFAULT_DBC)

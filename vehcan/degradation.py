@@ -74,8 +74,8 @@ TABLE: dict[str, Degradation] = {
 #: Bus-wide conditions that are not a single input's loss.
 BUS_CONDITIONS = {
     "silence": ("no complete sensor sample for 100 ms", OUTPUTS,
-                "every output goes invalid; the status frame keeps going out; the learned mass is "
-                "kept inside and valid again with the first sample"),
+                ("every output goes invalid; the status frame keeps going out; the learned mass is "
+                 "kept inside and valid again with the first sample")),
     "junk frames": ("frames with IDs not in the DBC, or error frames", (),
                     "counted and dropped before any decode (status bit RxJunk); nothing degrades"),
 }

@@ -2,6 +2,8 @@
 tick, bus silence invalidates everything, internal errors are contained."""
 from __future__ import annotations
 
+import itertools
+
 import can
 import pytest
 
@@ -52,7 +54,7 @@ def test_send_failures_back_off_exponentially_and_recover(refusing):
         attempts_at.append(bus.attempts - before)
     tried = [k for k, a in enumerate(attempts_at) if a]
     assert all(attempts_at[k] == 1 for k in tried), "one refused frame ends the tick's sending"
-    gaps = [b - a for a, b in zip(tried, tried[1:])]
+    gaps = [b - a for a, b in itertools.pairwise(tried)]
     assert gaps[:6] == [2, 3, 5, 9, 17, 33] and max(gaps) == loop.MAX_BACKOFF_TICKS + 1
     assert service.send_failures == len(tried)
     bus.refuse = False
@@ -136,7 +138,8 @@ def _sent_now(service, name):
         return orig(msg, timeout)
 
     bus.send = grab
-    service.clock = lambda t=service.clock(): t + 0.01
+    later = service.clock() + 0.01
+    service.clock = lambda: later
     service.tick()
     bus.send = orig
     return captured[CODEC.by_name[name].frame_id]

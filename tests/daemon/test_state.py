@@ -43,8 +43,8 @@ def learned(run_manoeuvre):
 
 
 def _state(learned, saved=None, **changes) -> MassState:
-    values = dict(mass_kg=learned["mass"], std_kg=learned["std"], estimator=learned["estimator"],
-                  mass_nominal_kg=NOMINAL, saved_unix_s=time.time() if saved is None else saved)
+    values = {"mass_kg": learned["mass"], "std_kg": learned["std"], "estimator": learned["estimator"],
+              "mass_nominal_kg": NOMINAL, "saved_unix_s": time.time() if saved is None else saved}
     values.update(changes)
     return MassState(**values)
 
@@ -59,10 +59,10 @@ def test_save_load_round_trip_leaves_no_temp_files(tmp_path, learned):
 
 
 @pytest.mark.parametrize("content", ["", "{", "[]", '{"format": 99}', '{"format": 1, "mass_kg": 1}',
-                                     '{"format": 1, "mass_kg": "x", "std_kg": 1, "estimator": {}, '
-                                     '"mass_nominal_kg": 1720, "saved_unix_s": 0}',
-                                     '{"format": 1, "mass_kg": 1800, "std_kg": 1, "estimator": [1], '
-                                     '"mass_nominal_kg": 1720, "saved_unix_s": 0}'])
+                                     ('{"format": 1, "mass_kg": "x", "std_kg": 1, "estimator": {}, '
+                                      '"mass_nominal_kg": 1720, "saved_unix_s": 0}'),
+                                     ('{"format": 1, "mass_kg": 1800, "std_kg": 1, "estimator": [1], '
+                                      '"mass_nominal_kg": 1720, "saved_unix_s": 0}')])
 def test_a_corrupt_file_is_ignored_with_a_warning(tmp_path, caplog, content):
     (tmp_path / FILE_NAME).write_text(content)
     with caplog.at_level(logging.WARNING, logger="vehcan"):

@@ -8,6 +8,7 @@ frames in sequence. Time is passed in (seconds, any monotonic clock); nothing he
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 TIMEOUT_PERIODS = 9         # a message not seen for 9 periods has timed out (detected by the
@@ -56,7 +57,7 @@ class MessageHealth:
             # the step the timestamps say it is, among step, step + 16, ... (whole wraps lost);
             # time since the last frame received at all, so that a stuck counter stays a repeat
             elapsed = (stamp - last_stamp) / self.period_s
-            if elapsed == elapsed and elapsed > step + 8:      # (not NaN)
+            if math.isfinite(elapsed) and elapsed > step + 8:
                 step += 16 * round((elapsed - step) / 16.0)
             if step == 0:                       # repeated: stale data, do not use, no timeout reset
                 self.counter_errors += 1

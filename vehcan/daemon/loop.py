@@ -23,9 +23,9 @@ from ..can.codec import Codec
 from ..can.health import TIMEOUT_PERIODS
 from ..can.ingest import INPUTS, Ingest
 from ..can.publish import OUTPUTS, Publisher
-from ..estimators.strategy import Strategy
 from ..degradation import mask
 from ..errors import VehcanError
+from ..estimators.strategy import Strategy
 from ..estimators.types import Estimates
 from .notify import Notifier
 from .state import MassState, StateStore

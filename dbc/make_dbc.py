@@ -107,6 +107,9 @@ MESSAGES = {
                        "Largest tick lateness since the last status frame, saturating"),
                       ("DroppedFrames", 8, False, 1.0, "", 0, 255,
                        "Input frames rejected (CRC, counter, DLC), wrapping count"),
+                      ("SampleKnown", 1, False, 1.0, "", 0, 1,
+                       "1 = SampleCounter / SampleSeq name the newest sensor sample these estimates "
+                       "used; 0 = no sample used yet (every estimate invalid)"),
                       ("RxJunk", 1, False, 1.0, "", 0, 1,
                        "1 = frames with unknown IDs or error frames arrived in the last 100 ms "
                        "(counted and dropped before any decode)")]),

@@ -84,6 +84,8 @@ class Recorder:
             self.output_log.append((msg.timestamp, name, values))
             # sent last in each tick: the tick's estimates are complete; SampleCounter names the
             # newest sensor sample they used
+            if not values["SampleKnown"]:
+                return                  # vehcan has not used a sample yet: nothing to score
             idx = self._truth_index(int(values["SampleCounter"]), int(values["SampleSeq"]))
             if idx is None or idx <= self._last_scored or not all(n in self._est for n in _EST):
                 return                  # each sample is scored once, by the first estimate using it

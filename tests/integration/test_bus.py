@@ -39,6 +39,12 @@ def test_service_ticks_publish_estimates_and_go_invalid_on_silence(run_manoeuvre
     clock = FakeClock()
     try:
         service = Service(dut, clock=clock, sleep=clock.sleep)
+        clock.t += 0.01
+        assert service.tick().samples == 0                  # up before the sensors
+        status = CODEC.by_name["VehcanStatus"]
+        first = [CODEC.decode(status, bytes(m.data)) for m in iter(lambda: probe.recv(timeout=0.0), None)
+                 if m.arbitration_id == status.frame_id]
+        assert first and first[-1]["SampleKnown"] == 0, "no sample used yet, and the status says so"
         for k in range(150):
             for frame_id, data in sample_frames(result, k, CODEC):
                 plant.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
@@ -149,7 +155,7 @@ def _worst_published_vs_replayed(log, rows) -> float:
         if name != "VehcanStatus":
             continue
         seq, done, tick = int(tick[name]["SampleSeq"]), tick, {}
-        if "EstFx" not in done or (index < 0 and not done["VehcanStatus"]["Mod_LongForce_Ok"]):
+        if "EstFx" not in done or not done["VehcanStatus"]["SampleKnown"]:
             continue
         index = seq if index < 0 else index + ((seq - index) & 0xFF)
         row = rows[index]

@@ -252,7 +252,8 @@ class Service:
         return TickResult(samples=samples, frames_in=n_in, frames_out=sent)
 
     def _status(self, now: float, e: Estimates, inputs_ok: dict[str, bool] | None = None) -> dict[str, float]:
-        status = {"SampleCounter": float(self.latest_counter),
+        status = {"SampleKnown": 1.0 if self._last_t is not None else 0.0,
+                  "SampleCounter": float(self.latest_counter),
                   "SampleSeq": float(self.latest_seq & 0xFF),
                   "LateTicks": float(self.rate.late_ticks % 256),
                   "MaxLagMs": float(min(255, round(self.rate.max_lag_s * 1000))),

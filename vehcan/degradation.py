@@ -1,6 +1,6 @@
 """What vehcan does when an input is lost: the degradation table, as data.
 
-An input message is *lost* while it is timed out (no frame for 10 periods), or while its frames are
+An input message is *lost* while it is timed out (no frame for 9 periods), or while its frames are
 rejected — bad CRC, wrong DLC, a repeated (stuck) or skipped counter, a physically implausible value
 (outside the DBC range, a 'not available' code) — until two in-sequence good frames have arrived
 again. A lost message's signals are not used; the outputs listed under ``invalid`` go out with
@@ -73,7 +73,7 @@ TABLE: dict[str, Degradation] = {
 
 #: Bus-wide conditions that are not a single input's loss.
 BUS_CONDITIONS = {
-    "silence": ("no complete sensor sample for 100 ms", OUTPUTS,
+    "silence": ("no complete sensor sample for 90 ms", OUTPUTS,
                 ("every output goes invalid; the status frame keeps going out; the learned mass is "
                  "kept inside and valid again with the first sample")),
     "junk frames": ("frames with IDs not in the DBC, or error frames", (),

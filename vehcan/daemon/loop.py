@@ -3,7 +3,8 @@
 Each tick (deadline based, 10 ms): drain every received frame; feed them to ingest (E2E check before
 decode), which releases complete sensor samples in order; step the strategy once per sample; publish
 the newest estimates and the status frame. A late tick is counted, never made up with a burst. With
-inputs silent for more than 10 periods the estimates go out with every validity bit cleared.
+inputs silent for more than TIMEOUT_PERIODS (9) periods the estimates go out with every validity bit
+cleared.
 
 A tick drains at most ``MAX_FRAMES_PER_TICK`` frames, so a flood of junk cannot hold the loop; the
 rest waits in the receive buffer. When the bus refuses frames (ENOBUFS, bus-off) the tick's

@@ -192,3 +192,19 @@ def test_replay_starts_a_fresh_estimator_after_a_long_gap(dlc, tmp_path):
     replay(two, out2, restart_gap_s=math.inf)
     carried = list(csv.DictReader(open(out2)))[dlc.n:]
     assert any(a["mass"] != b["mass"] for a, b in zip(first, carried))
+
+
+@pytest.mark.parametrize("jump_s", [-3600.0, -0.5, 3600.0])
+def test_a_clock_step_in_the_bus_timestamps_loses_no_sample(dlc, jump_s):
+    """The bus timestamps are wall-clock (kernel receive time): NTP may step them. A step back
+    must not make every later frame look old; a step forward is a gap the counters disagree with,
+    after which the data is trusted again within two frames."""
+    ingest = Ingest(CODEC)
+    out = []
+    for k in range(60):
+        stamp = 1e9 + 0.01 * k + (jump_s if k >= 30 else 0.0)
+        for frame_id, data in sample_frames(dlc, k, CODEC, truth=False):
+            out += ingest.feed(frame_id, data, 100.0 + 0.01 * k, stamp_s=stamp)
+    assert len(out) >= 59
+    assert sum(s.accel_valid for s in out) >= 56
+    assert out[-1].accel_valid and out[-1].gyro_valid and all(out[-1].omega_valid)

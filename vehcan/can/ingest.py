@@ -89,8 +89,8 @@ class Ingest:
             return 0
         step = (counter - self._last_counter) & 0x0F
         elapsed = (stamp_s - self._last_stamp) / PERIOD_S
-        if not math.isfinite(elapsed):
-            elapsed = 0.0
+        if not math.isfinite(elapsed) or elapsed < -8.0:
+            elapsed = 0.0      # no usable timestamps, or the clock stepped back: the counter rules
         delta = step + 16 * round((elapsed - step) / 16.0)
         if delta <= 0:
             return self._index + delta      # this sample or an older one

@@ -122,9 +122,11 @@ def check_directory(directory: Path | str) -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise VehcanError(f"state directory {path}: cannot create it ({exc.strerror}); set "
-                          "[service] state_directory to a writable place") from None
+        raise VehcanError(f"state directory {path}: cannot create it ({exc.strerror}); pass "
+                          "--state-dir DIR (or 'none') or set [service] state_directory to a "
+                          "writable place") from None
     if not os.access(path, os.W_OK | os.X_OK):
-        raise VehcanError(f"state directory {path} is not writable; set [service] state_directory "
-                          "to a writable place (systemd: StateDirectory=vehcan)")
+        raise VehcanError(f"state directory {path} is not writable; pass --state-dir DIR (or 'none') "
+                          "or set [service] state_directory to a writable place (systemd: "
+                          "StateDirectory=vehcan)")
     return path

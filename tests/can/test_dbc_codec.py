@@ -118,43 +118,60 @@ def test_health_counter_repeat_skip_and_timeout():
     assert (h.crc_errors, h.dlc_errors) == (1, 1)
 
 
-def test_implausible_flags_out_of_range_and_not_available_codes():
+def _plain(spec, data):
+    """Physical values in signal order, as decode gives them."""
+    values = CODEC.decode(spec, data)
+    return [values[n] for n in spec.signals]
+
+
+def test_decode_checked_refuses_out_of_range_and_not_available_codes():
     spec = CODEC.by_name["ImuAccel"]
     good = CODEC.encode("ImuAccel", {"AccelX": -0.005, "AccelY": 0.0, "AccelZ": 9.81}, 1)
-    assert CODEC.implausible(spec, good, CODEC.decode(spec, good)) == ""      # -1 LSB is a real value
+    assert CODEC.decode_checked(spec, good) == _plain(spec, good)    # -1 LSB is a real value
     # AccelX at its most negative raw code (-40.96 m/s^2): outside the DBC range of +-40
     raw = int.from_bytes(good, "little")
     start = next(s for s in spec.layout if s[0] == "AccelX")[1]
     raw = raw & ~(((1 << 14) - 1) << start) | (1 << 13) << start
     bad = bytes(protect(bytearray(raw.to_bytes(8, "little")), spec.data_id, 1))
     assert CODEC.check(spec.frame_id, bad)[1] == ""
-    assert CODEC.implausible(spec, bad, CODEC.decode(spec, bad)) == "AccelX"
+    assert CODEC.decode(spec, bad)["AccelX"] == pytest.approx(-40.96)
+    assert CODEC.decode_checked(spec, bad) is None
     # every payload bit set: the sender's 'not available' fill
     fill = bytes(protect(bytearray([0, 0xF1] + [0xFF] * 6), spec.data_id, 1))
-    assert CODEC.implausible(spec, fill, CODEC.decode(spec, fill)) == "all ones"
+    assert CODEC.decode_checked(spec, fill) is None
 
 
-def test_implausible_flags_unsigned_all_ones_field():
+def test_decode_checked_refuses_an_unsigned_all_ones_field():
     spec = CODEC.by_name["EstMassVelocity"]
     values = {n: 0.0 for n in spec.signals}
     values["Mass"] = 1500.0
     data = CODEC.encode("EstMassVelocity", values, 2)
-    assert CODEC.implausible(spec, data, CODEC.decode(spec, data)) == ""
+    assert CODEC.decode_checked(spec, data) == _plain(spec, data)
     start, length = next((s[1], s[2]) for s in spec.layout if s[0] == "Mass")
     raw = int.from_bytes(data, "little") | ((1 << length) - 1) << start
     bad = bytes(protect(bytearray(raw.to_bytes(8, "little")), spec.data_id, 2))
-    assert CODEC.implausible(spec, bad, CODEC.decode(spec, bad)) == "Mass"
+    assert CODEC.decode(spec, bad)["Mass"] == 4095.0               # inside no DBC range check here...
+    assert CODEC.decode_checked(spec, bad) is None                 # ...but the 'not available' code
 
 
-def test_decode_checked_equals_decode_then_implausible():
+def test_decode_checked_equals_decode_where_the_values_are_plausible():
+    """On random payloads: None exactly when a rule holds (checked here from the DBC's own signal
+    definitions via cantools), else the generic decode's values."""
+    db = cantools.database.load_file(str(DEFAULT_DBC), strict=True)
     rng = np.random.default_rng(5)
     for spec in CODEC.by_id.values():
+        msg = db.get_message_by_name(spec.name)
+        sigs = [s for s in msg.signals if s.name in spec.signals]
         for _ in range(300):
             data = bytes(protect(bytearray(rng.integers(0, 256, 8, dtype=np.uint8).tobytes()),
                                  spec.data_id, 0))
-            values = CODEC.decode(spec, data)
+            raw = msg.decode(data, decode_choices=False, scaling=False)
+            phys = msg.decode(data, decode_choices=False)
+            ones = all(raw[s.name] == (-1 if s.is_signed else (1 << s.length) - 1) for s in sigs)
+            bad = ones or any((not s.is_signed and raw[s.name] == (1 << s.length) - 1)
+                              or not s.minimum <= phys[s.name] <= s.maximum for s in sigs)
             got = CODEC.decode_checked(spec, data)
-            if CODEC.implausible(spec, data, values):
+            if bad:
                 assert got is None
             else:
-                assert got == [values[n] for n in spec.signals]
+                assert got == pytest.approx([phys[n] for n in spec.signals], abs=1e-9)

@@ -35,7 +35,7 @@ class MessageSpec:
     signals: tuple[str, ...]          # payload signals (without _CRC / _Counter)
     ranges: dict                      # name -> (min, max) physical
     layout: tuple = ()                # (name, start bit, length, signed, scale, offset) per payload signal
-    limits: tuple = ()                # (name, physical min, max, raw 'not available' code or -1) per signal
+    limits: tuple = ()                # (name, start bit, length, raw 'not available' code or -1, min, max)
     payload_mask: int = 0             # every payload signal's bits set
     encoder: tuple = ()               # (name, start, mask, kind, offset, scale, to_raw, lo, hi, DBC min,
                                       # DBC max, raw lo, raw hi) per payload signal (`_encoder`);
@@ -207,9 +207,12 @@ class Codec:
 
     @staticmethod
     def decode_checked(spec: MessageSpec, data: bytes) -> list[float] | None:
-        """`decode` and `implausible` in one pass, for the receive path: the payload values in
-        physical units in the order of ``spec.signals``, or None if the frame cannot be a
-        measurement (the rules of `implausible`)."""
+        """`decode` with the plausibility check, in one pass (the receive path): the payload
+        values in physical units in the order of ``spec.signals``, or None if the frame cannot be
+        a measurement: every payload bit set (a sender's 'data not available' fill), an unsigned
+        field of all ones (its 'not available' code; for a signed field all ones is -1 LSB, a real
+        value, so there the most negative code is caught by the range), or a physical value
+        outside the signal's DBC range."""
         raw = int.from_bytes(data, "little")
         mask = spec.payload_mask
         if raw & mask == mask:
@@ -226,21 +229,6 @@ class Codec:
                 return None
             out.append(x)
         return out
-
-    @staticmethod
-    def implausible(spec: MessageSpec, data: bytes, values: dict[str, float]) -> str:
-        """Why this frame's payload cannot be a measurement, or '' if it can: every payload bit
-        set (a sender's 'data not available' fill), an unsigned field of all ones (its 'not
-        available' code), or a physical value outside the signal's DBC range (NaN included).
-        Call after ``decode``; returns the offending signal's name."""
-        raw = int.from_bytes(data, "little")
-        if raw & spec.payload_mask == spec.payload_mask:
-            return "all ones"
-        for name, start, length, na, lo, hi in spec.limits:
-            v = values[name]
-            if not lo <= v <= hi or (na >= 0 and (raw >> start) & na == na):
-                return name
-        return ""
 
     @staticmethod
     def counter(data: bytes) -> int:

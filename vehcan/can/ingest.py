@@ -9,7 +9,7 @@ missing signal groups flagged invalid.
 
 A frame is checked in this order, each step before any work on its content: error frame, unknown
 ID, DLC and CRC, alive counter, then (after decode) physical plausibility — a value outside its
-DBC range or a 'not available' code (`Codec.implausible`). A message whose health is not
+DBC range or a 'not available' code (`Codec.decode_checked`). A message whose health is not
 ``usable`` (see `MessageHealth`) contributes nothing to a sample: its group is flagged invalid.
 """
 from __future__ import annotations

@@ -155,7 +155,9 @@ def test_message_faults_change_only_the_target_and_only_in_the_window(run_manoeu
         elif kind == "range":
             assert reason == "" and CODEC.counter(got) == k & 0x0F
             values = CODEC.decode(spec, got)
-            assert CODEC.implausible(spec, got, values) not in ("", "all ones")   # a signal's range
+            assert CODEC.decode_checked(spec, got) is None                     # refused on receipt,
+            mask = spec.payload_mask                                          # not as the fill:
+            assert int.from_bytes(got, "little") & mask != mask               # a signal's range
             assert all(not lo <= values[n] <= hi for n, (lo, hi) in spec.ranges.items() if n in values)
     assert inj.injected == len(FAULT_WINDOW)
 

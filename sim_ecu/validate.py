@@ -60,24 +60,32 @@ class Trace:
     pitch: np.ndarray
 
 
-def run_strategy(result: SimResult, config_path: Path | None = None) -> Trace:
-    from vehcan.config import load_config
-    from vehcan.estimators.strategy import Strategy
+def sensor_samples(result: SimResult):
+    """The run's sensor readings as the strategy's input, one `SensorSample` per 100 Hz sample
+    (every signal valid), in order."""
     from vehcan.estimators.types import SensorSample
 
-    strategy = Strategy(load_config(config_path) if config_path else None)
     c = result.columns
-    n = result.n
     torque = np.column_stack([c[f"T_m_{w}"] for w in WHEELS])
     omega = np.column_stack([c[f"omega_m_{w}"] for w in WHEELS])
     accel = np.column_stack([c["ax_m"], c["ay_m"], c["az_m"]])
     gyro = np.column_stack([c["wx_m"], c["wy_m"], c["wz_m"]])
+    t, steer = c["t"], c["delta_sw_m"]
+    for k in range(result.n):
+        yield SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
+                           steer_wheel_angle=float(steer[k]), accel=accel[k], gyro=gyro[k])
+
+
+def run_strategy(result: SimResult, config_path: Path | None = None) -> Trace:
+    from vehcan.config import load_config
+    from vehcan.estimators.strategy import Strategy
+
+    strategy = Strategy(load_config(config_path) if config_path else None)
+    n = result.n
     out = {k: np.full((n, 4), np.nan) for k in ("fx", "fy", "fz", "slip")}
     out.update({k: np.full(n, np.nan) for k in ("mass", "vx", "vx_baseline", "roll", "pitch")})
-    t = c["t"]
-    for k in range(n):
-        sample = SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
-                              steer_wheel_angle=float(c["delta_sw_m"][k]), accel=accel[k], gyro=gyro[k])
+    t = result.columns["t"]
+    for k, sample in enumerate(sensor_samples(result)):
         dt = float(t[k] - t[k - 1]) if k else 0.01
         e = strategy.step(sample, dt)
         out["fx"][k], out["fy"][k], out["fz"][k], out["slip"][k] = e.fx, e.fy, e.fz, e.slip

@@ -30,10 +30,10 @@ NOMINAL = Strategy().vehicle.mass_nominal
 @pytest.fixture(scope="module")
 def learned(run_manoeuvre):
     """A strategy's learned state after 8 s of the dry slalom (the mass has converged)."""
-    from tests.estimators.test_degradation import _samples
+    from sim_ecu.validate import sensor_samples
 
     strategy = Strategy()
-    for k, sample in enumerate(_samples(run_manoeuvre("slalom-dry", 0))):
+    for k, sample in enumerate(sensor_samples(run_manoeuvre("slalom-dry", 0))):
         strategy.step(sample, 0.01)
         if k == 800:
             break

@@ -9,22 +9,12 @@ import numpy as np
 import pytest
 
 from sim_ecu.params import WHEELS
+from sim_ecu.validate import sensor_samples
 from vehcan.degradation import OUTPUTS, TABLE, flags_of
 from vehcan.estimators.strategy import Strategy
 from vehcan.estimators.types import SensorSample
 
 LOST = (700, 760)          # samples: 7.0-7.6 s, in the middle of the lane change
-
-
-def _samples(result):
-    c = result.columns
-    torque = np.column_stack([c[f"T_m_{w}"] for w in WHEELS])
-    omega = np.column_stack([c[f"omega_m_{w}"] for w in WHEELS])
-    accel = np.column_stack([c["ax_m"], c["ay_m"], c["az_m"]])
-    gyro = np.column_stack([c["wx_m"], c["wy_m"], c["wz_m"]])
-    for k in range(result.n):
-        yield SensorSample(t=float(c["t"][k]), torque=torque[k], omega=omega[k],
-                           steer_wheel_angle=float(c["delta_sw_m"][k]), accel=accel[k], gyro=gyro[k])
 
 
 def _without(sample: SensorSample, message: str) -> SensorSample:
@@ -55,7 +45,7 @@ def dlc(run_manoeuvre):
 @pytest.fixture(scope="module")
 def nominal(dlc):
     strategy = Strategy()
-    return [strategy.step(s, 0.01) for s in _samples(dlc)]
+    return [strategy.step(s, 0.01) for s in sensor_samples(dlc)]
 
 
 @pytest.mark.parametrize("message", list(TABLE))
@@ -63,7 +53,7 @@ def test_losing_an_input_degrades_as_the_table_says(dlc, nominal, message):
     row = TABLE[message]
     strategy = Strategy()
     run = []
-    for k, s in enumerate(_samples(dlc)):
+    for k, s in enumerate(sensor_samples(dlc)):
         run.append(strategy.step(_without(s, message) if LOST[0] <= k < LOST[1] else s, 0.01))
     before = flags_of(nominal[LOST[0] - 1])
     assert all(before.values()), "every output is valid in the nominal run before the loss"
@@ -121,7 +111,7 @@ def test_a_silent_gap_restarts_every_module_cleanly(dlc, nominal):
     c = dlc.columns
     run = {}
     last_t = None
-    for k, s in enumerate(_samples(dlc)):
+    for k, s in enumerate(sensor_samples(dlc)):
         if LOST[0] <= k < LOST[0] + 30:
             continue
         run[k] = strategy.step(s, 0.01 if last_t is None else s.t - last_t)

@@ -18,15 +18,19 @@ Figures (all measured in this process or in child processes started here, none e
   cantools' generic ``Database.decode_message`` / ``encode_message`` per frame, nothing
   precompiled), and the ratio of the two p50s.
 - ``replay_x_realtime``: `vehcan.replay.replay` on the log in this process, as the CLI runs it
-  (log parsing, ingest, strategy, CSV; the codec load and the strategy's construction included, the
-  interpreter start and imports not), best of ``repeats``: steady state, since the first compiled
-  run in a process also imports numba and loads its cache (~0.5 s). The default decides the
-  kernels by the log's size (`vehcan.replay.COMPILE_ABOVE_BYTES`: a 60 s log runs interpreted);
-  ``replay_compiled_x_realtime`` / ``replay_interpreted_x_realtime`` force each, the compiled one
-  being the throughput on long logs; ``replay_x_realtime_cpu`` is per CPU second of this process
-  (less sensitive to other load; OpenBLAS's idle worker threads spin after numpy's few matrix
-  calls, so it can be lower than the wall-clock figure); ``replay_process_x_realtime`` is the
-  whole ``vehcan replay`` process (interpreter start and imports included), best of ``repeats``.
+  (log parsing, ingest, strategy, CSV; the codec load, the strategy's construction and, pipelined,
+  the worker's start included; the interpreter start and imports not), best of ``repeats``:
+  steady state, since the first compiled run in a process also imports numba and loads its cache
+  (~0.5 s). The default decides the processes (``replay_jobs``: two where two CPUs are usable and
+  the log is over `vehcan.replay.PIPELINE_ABOVE_BYTES`) and the kernels by the log's size
+  (`vehcan.replay.COMPILE_ABOVE_BYTES`: a 60 s log runs pipelined, interpreted);
+  ``replay_compiled_x_realtime`` / ``replay_interpreted_x_realtime`` force the kernels, the
+  compiled one being the throughput on long logs; ``replay_one_process_x_realtime`` (and
+  ``_compiled``) run it in one process (``jobs=1``); ``replay_x_realtime_cpu`` is per CPU second
+  of this process and its worker (less sensitive to other load; OpenBLAS's idle worker threads
+  spin after numpy's few matrix calls, so it can be lower than the wall-clock figure);
+  ``replay_process_x_realtime`` is the whole ``vehcan replay`` process (interpreter start and
+  imports included), best of ``repeats``.
 - ``rss_mb``: peak resident memory (the child's own VmHWM) of a child process that runs the
   daemon's `Service` on a virtual bus over the whole log, one sample per tick, i.e. the running
   daemon with the same imports, kernels, state and traffic (without sleeping between ticks).
@@ -43,6 +47,7 @@ import importlib
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -246,21 +251,28 @@ def _summary(timers: dict[str, list[float]], warmup: int) -> dict[str, dict[str,
     return out
 
 
+#: replay runs timed: (label, compiled, jobs); None is replay's own default for this log
+REPLAY_MODES = (("default", None, None), ("compiled", True, None), ("interpreted", False, None),
+                ("one_process", None, 1), ("one_process_compiled", True, 1))
+
+
 def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
-    """x real time of `vehcan.replay.replay` in this process, best of ``repeats`` per kernel mode
-    (the default decides by log size; compiled; interpreted), and of the whole CLI process."""
-    from .replay import replay
+    """x real time of `vehcan.replay.replay` in this process, best of ``repeats`` per mode
+    (`REPLAY_MODES`), per wall and per CPU second (this process and its workers), and of the
+    whole CLI process."""
+    from . import replay as replay_module
 
     out = workdir / "replay.csv"
     best: dict[str, float] = {}
     cpu: dict[str, float] = {}
     n = 0
-    for mode, compiled in (("default", None), ("compiled", True), ("interpreted", False)):
+    for mode, compiled, jobs in REPLAY_MODES:
         for _ in range(repeats):
-            t0, c0 = time.perf_counter(), time.process_time()
-            n = replay(log, out, compiled=compiled)
+            c0 = time.process_time() + _children_cpu_s()
+            t0 = time.perf_counter()
+            n = replay_module.replay(log, out, compiled=compiled, jobs=jobs)
             best[mode] = min(best.get(mode, math.inf), time.perf_counter() - t0)
-            cpu[mode] = min(cpu.get(mode, math.inf), time.process_time() - c0)
+            cpu[mode] = min(cpu.get(mode, math.inf), time.process_time() + _children_cpu_s() - c0)
     procs = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -268,13 +280,23 @@ def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
                        check=True, stdout=subprocess.DEVNULL)
         procs.append(time.perf_counter() - t0)
     driven = n * PERIOD_S
+    size = log.stat().st_size
+    jobs = 2 if (len(os.sched_getaffinity(0)) >= 2
+                 and size > replay_module.PIPELINE_ABOVE_BYTES) else 1
     doc = {"samples": n, "driven_s": driven, "process_wall_s": min(procs),
-           "replay_process_x_realtime": driven / min(procs)}
+           "replay_process_x_realtime": driven / min(procs), "default_jobs": jobs,
+           "default_compiled": float(size > replay_module.COMPILE_ABOVE_BYTES[jobs])}
     for mode, wall in best.items():
         doc[f"{mode}_wall_s"] = wall
         doc[f"{mode}_x_realtime"] = driven / wall
         doc[f"{mode}_x_realtime_cpu"] = driven / cpu[mode]
     return doc
+
+
+def _children_cpu_s() -> float:
+    """CPU seconds of this process's finished (joined) children: replay's pipeline worker."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def daemon_rss_mb(log: Path) -> float:
@@ -360,8 +382,11 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
                       "tick_cpu_us": ref.as_dict(),
                       "ratio_p50": round(ref.p50 / tick.p50, 2) if tick.p50 > 0 else math.nan},
         "replay_x_realtime": round(replay["default_x_realtime"], 1),
+        "replay_jobs": replay["default_jobs"],
         "replay_compiled_x_realtime": round(replay["compiled_x_realtime"], 1),
         "replay_interpreted_x_realtime": round(replay["interpreted_x_realtime"], 1),
+        "replay_one_process_x_realtime": round(replay["one_process_x_realtime"], 1),
+        "replay_one_process_compiled_x_realtime": round(replay["one_process_compiled_x_realtime"], 1),
         "replay_process_x_realtime": round(replay["replay_process_x_realtime"], 1),
         "replay_x_realtime_cpu": round(replay["default_x_realtime_cpu"], 1),
         "load_average": [round(v, 2) for v in os.getloadavg()],
@@ -391,10 +416,13 @@ def table(doc: dict) -> str:
         c = fast.get(label, {}).get("mean", math.nan)
         lines.append(f"  {label[:52]:52} {v['mean']:8.2f} {v['p99']:8.2f} {c:10.2f}")
     replay = (f"replay ({doc['log']['seconds']:.0f} s log): {doc['replay_x_realtime']:.0f}x real "
-              f"time in-process ({doc['replay_x_realtime_cpu']:.0f}x per CPU second); kernels "
-              f"compiled {doc['replay_compiled_x_realtime']:.0f}x, interpreted "
-              f"{doc['replay_interpreted_x_realtime']:.0f}x; "
-              f"{doc['replay_process_x_realtime']:.0f}x as a whole process")
+              f"time in-process, {doc['replay_jobs']} process(es) "
+              f"({doc['replay_x_realtime_cpu']:.0f}x per CPU second); kernels compiled "
+              f"{doc['replay_compiled_x_realtime']:.0f}x, interpreted "
+              f"{doc['replay_interpreted_x_realtime']:.0f}x; in one process "
+              f"{doc['replay_one_process_x_realtime']:.0f}x (compiled "
+              f"{doc['replay_one_process_compiled_x_realtime']:.0f}x); "
+              f"{doc['replay_process_x_realtime']:.0f}x as a whole CLI process")
     lines += [replay, f"daemon peak RSS: {doc['rss_mb']:.1f} MB",
               f"(load average during the run: {doc['load_average']}; 2 cores shared)"]
     return "\n".join(lines)

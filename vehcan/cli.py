@@ -1,7 +1,7 @@
 """``vehcan``: the estimator service's command line.
 
   vehcan run [--interface I --channel C] [--config FILE] [--state-dir DIR]   the 100 Hz daemon
-  vehcan replay FILE.log --out FILE.csv [--config FILE]   run the strategy over a recorded bus log
+  vehcan replay FILE.log --out FILE.csv [--config FILE] [--jobs N]   the strategy over a bus log
   vehcan check-config FILE                                 validate a configuration, do not start
   vehcan demo [--manoeuvre NAME] [--out DIR]               zero-setup demo on an in-process bus
   vehcan bench [--json FILE] [--log FILE.log]              CPU per tick, replay speed, daemon RSS
@@ -9,12 +9,19 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
 from . import __version__
 from .errors import VehcanError
+
+# One BLAS thread, set before a command imports numpy and scipy (which load OpenBLAS; an explicit
+# setting wins): the service's linear algebra is 2x2 to 16x16 matrices at construction, and the
+# worker threads that scipy's expm wakes for them then spin ~0.1 s of CPU each time (measured),
+# on the core that the other replay process or the daemon needs. The systemd unit sets the same.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("log", type=Path, metavar="FILE.log")
     rep.add_argument("--out", "-o", type=Path, required=True, metavar="FILE.csv")
     rep.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
+    rep.add_argument("--jobs", "-j", type=int, choices=(1, 2), default=None,
+                     help="processes: 1, or 2 (a pipeline over two cores, the same CSV); default: "
+                     "2 when this machine lets it use two CPUs and the log is over a few seconds")
     run = sub.add_parser("run", help="the 100 Hz estimator service on a CAN bus",
                          description="Run the estimator service: decode the sensor frames, estimate, "
                          "publish estimates and status every 10 ms. SIGINT / SIGTERM stop it cleanly.")
@@ -126,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
 
             config = load_config(args.config) if args.config else None
             t0 = time.perf_counter()
-            n = replay(args.log, args.out, config)
+            n = replay(args.log, args.out, config, jobs=args.jobs)
             wall = time.perf_counter() - t0
             speed = (n * 0.01 / wall) if wall > 0 else float("inf")
             print(f"{n} samples ({n * 0.01:.1f} s of driving) in {wall:.2f} s = {speed:.0f}x real time "

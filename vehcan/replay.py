@@ -1,16 +1,31 @@
 """Run the strategy over a recorded bus log (candump -L .log, or .asc / .blf via python-can) as
 fast as the CPU allows, one CSV row per sensor sample.
 
-Throughput is the point here, so a long log runs the strategy on compiled kernels
-(`vehcan.filters.jit`: the same results bit for bit as the daemon's interpreted ones). Measured
-here on a 60 s log (`vehcan bench`): 113 us a sample compiled against 140 interpreted, but the
-first compiled run in a process also imports numba and loads its cache, 0.26-0.33 s, which the
-compiled kernels earn back only after ~11000 samples (~2 minutes of driving); a shorter log runs
-interpreted (`COMPILE_ABOVE_BYTES`). The strategy's outputs go to the CSV as the flat tuple of
-`Strategy.step_values`, without building `Estimates` arrays."""
+Two processes where the machine has two CPUs (`_pipelined`): the strategy's hierarchy has one
+leaf, the lateral-force module, so a worker runs every other module while this process reads and
+ingests the log ahead of it and runs the leaf and the CSV behind it. Measured here on the 60 s
+bench log (`vehcan bench`, interpreted kernels): 85 us a sample against 140 in one process, where
+the worker's chain alone costs ~62 us; the rest is the two vCPUs slowing each other (~20 % each
+when both are busy, measured) and the idle one's ramp-up at the start (~40 ms). The same CSV
+byte for byte (tested).
+
+A long log runs the strategy on compiled kernels (`vehcan.filters.jit`: the same results bit for
+bit as the daemon's interpreted ones). The first compiled run in a process also imports numba and
+loads its cache, 0.3-0.5 s, which the kernels earn back only on long logs: in one process they
+save ~33 us a sample (107 against 140 us), i.e. after ~11000 samples (~2 minutes of driving);
+pipelined ~12 us (73 against 85 us), after ~33000 (`COMPILE_ABOVE_BYTES`). The strategy's
+outputs go to the CSV as the flat tuple of `Strategy.step_values`, without building `Estimates`
+arrays."""
 from __future__ import annotations
 
+import gc
+import multiprocessing
+import os
+from collections import deque
 from pathlib import Path
+from queue import Empty
+
+import numpy as np
 
 from .can.bus import read_log
 from .can.ingest import Ingest
@@ -26,10 +41,11 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
            + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"])
 
 
-#: Logs larger than this replay on compiled kernels. A sample is 6 sensor frames, often with 4
-#: truth and 7 estimate frames, at ~49 bytes a candump line: 0.3-0.85 kB a sample, so 10 MB is
-#: >= 12000 samples, at or past the ~11000-sample break-even of the module docstring.
-COMPILE_ABOVE_BYTES = 10_000_000
+#: Logs larger than this replay on compiled kernels, in one process and pipelined. A sample is 6
+#: sensor frames, often with 4 truth and 7 estimate frames, at ~49 bytes a candump line: 0.3-0.85
+#: kB a sample, so 10 MB is >= 12000 samples and 30 MB >= 35000, at or past the break-evens of the
+#: module docstring.
+COMPILE_ABOVE_BYTES = {1: 10_000_000, 2: 30_000_000}
 
 _ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
 #: the CSV's columns but the sample counter are the first values of `Strategy.step_values`
@@ -54,51 +70,240 @@ def row_of(e, counter: int) -> str:
 RESTART_GAP_S = 2.0
 
 
+#: Pipelined replay (``jobs=2``): samples per message between the processes (2.56 s of driving:
+#: the queues' per-message cost, ~50 us, vanishes against the 20 ms of work in a batch), and how
+#: many batches the log reader may run ahead of the chain (bounds the memory of a long log).
+BATCH = 256
+MAX_AHEAD = 4
+#: Logs smaller than this replay in one process: starting the worker costs ~40-50 ms (fork, the
+#: queues' threads, the idle vCPU's ramp-up), which the second core saves back only after ~1200
+#: samples (measured: 179 against 174 ms at 1224 samples, 227 against 283 ms at 2041). 1 MB is
+#: >= 1200 samples.
+PIPELINE_ABOVE_BYTES = 1_000_000
+_RESTART = None                 # in the sample stream: a fresh estimator from here on
+
+
 def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
-           compiled: bool | None = None, restart_gap_s: float = RESTART_GAP_S) -> int:
+           compiled: bool | None = None, restart_gap_s: float = RESTART_GAP_S,
+           jobs: int | None = None) -> int:
     """Returns the number of samples written. ``compiled``: the strategy on compiled kernels
     (True) or the daemon's interpreted ones (False: the same results); None (default) decides by
-    the log's size (`COMPILE_ABOVE_BYTES`). ``restart_gap_s``: see `RESTART_GAP_S` (inf: one
-    estimator for the whole log)."""
+    the log's size and ``jobs`` (`COMPILE_ABOVE_BYTES`). ``restart_gap_s``: see `RESTART_GAP_S` (inf: one
+    estimator for the whole log). ``jobs``: 1 runs everything in this process; 2 pipelines it
+    over two (`_pipelined`: the same CSV, byte for byte); None (default) takes 2 when this
+    process may run on two or more CPUs and the log is larger than `PIPELINE_ABOVE_BYTES`."""
+    try:
+        size = Path(log).stat().st_size
+    except OSError:
+        size = 0                  # read_log names the missing file
+    if jobs is None:
+        jobs = 2 if (len(os.sched_getaffinity(0)) >= 2 and size > PIPELINE_ABOVE_BYTES) else 1
+    if jobs not in (1, 2):
+        raise VehcanError(f"replay jobs must be 1 or 2, not {jobs}")
     if compiled is None:
-        try:
-            compiled = Path(log).stat().st_size > COMPILE_ABOVE_BYTES
-        except OSError:
-            compiled = False          # read_log names the missing file
-
-    def fresh() -> Strategy:
-        was = jit.compiled_in_use()
-        jit.use_compiled(compiled)
-        try:
-            return Strategy(config)
-        finally:
-            jit.use_compiled(was)
-
-    ingest = Ingest()
-    strategy = fresh()
-    last_t = None
-    first_frame_t = last_frame_t = None
-    offset = 0.0                  # s: sample time of the current estimator's index 0 in the log
-    n = 0
+        compiled = size > COMPILE_ABOVE_BYTES[jobs]
     try:
         fh = open(out, "w", newline="")
     except OSError as exc:
         raise VehcanError(f"cannot write {out}: {exc.strerror}") from None
     with fh:
         fh.write(",".join(COLUMNS) + "\n")
-        for t, frame_id, data, is_error in read_log(log, ids=set(ingest.input_ids)):
-            if first_frame_t is None:
-                first_frame_t = t
-            elif t - last_frame_t > restart_gap_s:
-                ingest, strategy, last_t = Ingest(), fresh(), None
-                offset = round((t - first_frame_t) / 0.01) * 0.01
-            last_frame_t = t
-            for sample in ingest.feed(frame_id, data, t, is_error=is_error):
-                dt = 0.01 if last_t is None else sample.t - last_t
-                last_t = sample.t
-                values = strategy.step_values(sample, dt)[:_N_COLUMNS]
-                if offset:
-                    values = (offset + sample.t,) + values[1:]
-                fh.write(_ROW_FORMAT % (*values, round(sample.t / 0.01) & 0x0F))
-                n += 1
+        stream = _sample_stream(log, restart_gap_s)
+        if jobs == 1:
+            return _sequential(stream, fh, config, compiled)
+        return _pipelined(stream, fh, config, compiled)
+
+
+def _strategy(config: EstimatorConfig | None, compiled: bool) -> Strategy:
+    was = jit.compiled_in_use()
+    jit.use_compiled(compiled)
+    try:
+        return Strategy(config)
+    finally:
+        jit.use_compiled(was)
+
+
+def _sample_stream(log: Path, restart_gap_s: float):
+    """The log's sensor samples as (sample, dt, offset) in order, with `_RESTART` where a new
+    estimator starts (a sensor gap longer than ``restart_gap_s``); ``offset``: s, the sample time
+    of the current estimator's index 0 in the log."""
+    ingest = Ingest()
+    last_t = None
+    first_frame_t = last_frame_t = None
+    offset = 0.0
+    for t, frame_id, data, is_error in read_log(log, ids=set(ingest.input_ids)):
+        if first_frame_t is None:
+            first_frame_t = t
+        elif t - last_frame_t > restart_gap_s:
+            ingest, last_t = Ingest(), None
+            offset = round((t - first_frame_t) / 0.01) * 0.01
+            yield _RESTART
+        last_frame_t = t
+        for sample in ingest.feed(frame_id, data, t, is_error=is_error):
+            dt = 0.01 if last_t is None else sample.t - last_t
+            last_t = sample.t
+            yield sample, dt, offset
+
+
+def _write(fh, values: tuple, t: float, offset: float) -> None:
+    """One CSV row from the first `_N_COLUMNS` of a `Strategy.step_values` tuple."""
+    if offset:
+        values = (offset + t,) + values[1:_N_COLUMNS]
+    fh.write(_ROW_FORMAT % (*values[:_N_COLUMNS], round(t / 0.01) & 0x0F))
+
+
+def _sequential(stream, fh, config: EstimatorConfig | None, compiled: bool) -> int:
+    strategy = _strategy(config, compiled)
+    n = 0
+    for item in stream:
+        if item is _RESTART:
+            strategy = _strategy(config, compiled)
+            continue
+        sample, dt, offset = item
+        _write(fh, strategy.step_values(sample, dt), sample.t, offset)
+        n += 1
     return n
+
+
+def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> int:
+    """Two processes, one stage each, overlapping in time. The strategy's hierarchy has one leaf,
+    the lateral-force module (`Strategy.leaf_values`): nothing reads its outputs. So a worker
+    process runs everything else (`Strategy.chain_values`) while this one reads and ingests the
+    log ahead of it and runs the leaf and the CSV behind it, every sample in order: the same rows
+    as one process, byte for byte (tested). The samples cross as arrays (`_Batch`): unpickling a
+    float array costs nothing, unpickling the same values as Python objects ~6 us a sample, in
+    the stage that is the bottleneck."""
+    ctx = multiprocessing.get_context("fork")      # the worker inherits config, codec, kernels
+    to_worker, from_worker = ctx.Queue(), ctx.Queue()
+    worker = ctx.Process(target=_chain_worker, args=(to_worker, from_worker, config, compiled),
+                         name="vehcan-replay-chain", daemon=True)
+    gc.freeze()      # the worker's collector would touch (and so copy) every inherited object
+    try:
+        worker.start()
+    finally:
+        gc.unfreeze()
+    ahead: deque[list | None] = deque()   # per message sent: (t, offset) per sample, or None
+    leaf = _strategy(config, compiled)
+    n = 0
+
+    def complete_one() -> None:
+        nonlocal leaf, n
+        meta = ahead.popleft()
+        if meta is None:                  # a restart: nothing comes back for it
+            leaf = _strategy(config, compiled)
+            return
+        for (t, offset), partials in zip(meta, _receive(from_worker, worker)):
+            for partial in partials:
+                values = leaf.leaf_values(partial)
+            _write(fh, values, t, offset)
+            n += 1
+
+    def send(batch: _Batch | None, meta: list | None) -> None:
+        to_worker.put(batch)
+        ahead.append(meta)
+        while len(ahead) > MAX_AHEAD:
+            complete_one()
+
+    try:
+        batch, meta = _Batch(), []
+        for item in stream:
+            if item is _RESTART:
+                if meta:
+                    send(batch, meta)
+                    batch, meta = _Batch(), []
+                send(None, None)
+                continue
+            sample, dt, offset = item
+            batch.add(sample, dt)
+            meta.append((sample.t, offset))
+            if len(meta) >= BATCH:
+                send(batch, meta)
+                batch, meta = _Batch(), []
+        if meta:
+            send(batch, meta)
+        to_worker.put(_END)
+        while ahead:
+            complete_one()
+        worker.join(timeout=10.0)
+    finally:
+        if worker.is_alive():
+            worker.terminate()
+            worker.join(timeout=5.0)
+        to_worker.cancel_join_thread()
+        to_worker.close()
+        from_worker.close()
+    return n
+
+
+_END = "end"                   # to the worker: no more batches (None: a restart)
+
+
+class _Batch:
+    """Samples on their way to the worker: their floats and flags as two arrays (`sample_row`'s
+    fields in order) and the dt of each."""
+
+    __slots__ = ("dts", "flags", "floats")
+
+    def __init__(self) -> None:
+        self.floats: list | np.ndarray = []
+        self.flags: list | np.ndarray = []
+        self.dts: list[float] = []
+
+    def add(self, s, dt: float) -> None:
+        self.floats.append([s.t, *s.torque.tolist(), *s.omega.tolist(), s.steer_wheel_angle,
+                            *s.accel.tolist(), *s.gyro.tolist()])
+        self.flags.append([*s.torque_valid.tolist(), *s.omega_valid.tolist(), s.steer_valid,
+                           s.accel_valid, s.gyro_valid])
+        self.dts.append(dt)
+
+    def __getstate__(self):
+        return np.array(self.floats, float), np.array(self.flags, bool), self.dts
+
+    def __setstate__(self, state) -> None:
+        self.floats, self.flags, self.dts = state
+
+    def rows(self):
+        """(`sample_row`, dt) of each sample, in order."""
+        for f, b, dt in zip(self.floats.tolist(), self.flags.tolist(), self.dts):
+            yield (f[0], f[1:5], f[5:9], f[9], f[10:13], f[13:16], b[0:4], b[4:8], b[8], b[9],
+                   b[10]), dt
+
+
+class _WorkerFailed:
+    """What the worker sends instead of a batch's results when it raised."""
+
+    def __init__(self, error: str) -> None:
+        self.error = error
+
+
+def _receive(queue, worker) -> list:
+    """The worker's next batch of results; VehcanError if it failed or died."""
+    while True:
+        try:
+            results = queue.get(timeout=1.0)
+        except Empty:
+            if not worker.is_alive():
+                raise VehcanError(f"replay's worker process died (exit code {worker.exitcode})"
+                                  ) from None
+            continue
+        if isinstance(results, _WorkerFailed):
+            raise VehcanError(f"replay's worker process failed: {results.error}")
+        return results
+
+
+def _chain_worker(inbox, outbox, config: EstimatorConfig | None, compiled: bool) -> None:
+    """The worker of `_pipelined`: ``Strategy.chain_values`` on every sample of every batch; a
+    None message restarts the estimator."""
+    try:
+        strategy = _strategy(config, compiled)
+        while (batch := inbox.get()) != _END:
+            if batch is None:
+                strategy = _strategy(config, compiled)
+                continue
+            chain = strategy.chain_values
+            outbox.put([chain(row, dt) for row, dt in batch.rows()])
+    except BaseException as exc:           # noqa: BLE001 - reported to the parent, which raises
+        outbox.put(_WorkerFailed(f"{type(exc).__name__}: {exc}"))
+    finally:
+        outbox.close()
+        outbox.join_thread()

@@ -35,11 +35,21 @@ TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": Angl
 AIR_DENSITY = 1.2   # kg/m^3, ISO standard atmosphere near sea level
 PERIOD_S = 0.01     # s, the sample period
 GAP_S = 0.055       # s: a longer step means more than four samples never arrived (silent bus)
-_NOTHING = SensorSample(t=math.nan, torque=np.full(4, math.nan), omega=np.full(4, math.nan),
-                        steer_wheel_angle=math.nan, accel=np.full(3, math.nan),
-                        gyro=np.full(3, math.nan), torque_valid=np.zeros(4, bool),
-                        omega_valid=np.zeros(4, bool), steer_valid=False, accel_valid=False,
-                        gyro_valid=False)
+
+
+def sample_row(s: SensorSample) -> tuple:
+    """A sample as `Strategy.chain_values` takes it: (t, torque, omega, steer_wheel_angle, accel,
+    gyro, torque_valid, omega_valid, steer_valid, accel_valid, gyro_valid), the arrays as lists of
+    Python floats / bools (what can cross a process boundary cheaply)."""
+    return (s.t, _floats(s.torque), _floats(s.omega), s.steer_wheel_angle, _floats(s.accel),
+            _floats(s.gyro), _bools(s.torque_valid), _bools(s.omega_valid), s.steer_valid,
+            s.accel_valid, s.gyro_valid)
+
+
+_NAN_3, _NAN_4 = (math.nan,) * 3, (math.nan,) * 4
+#: the all-missing sample a silent bus is stepped over as (``Strategy.step``)
+_NOTHING_ROW = (math.nan, _NAN_4, _NAN_4, math.nan, _NAN_3, _NAN_3, (False,) * 4, (False,) * 4,
+                False, False, False)
 
 
 class Strategy:
@@ -116,32 +126,51 @@ class Strategy:
         """`step`, its outputs as one flat tuple of Python floats and bools in the order of
         `VALUE_FIELDS` (no arrays: what a throughput job such as replay's CSV writer wants)."""
         if dt > GAP_S:
-            self._step(_NOTHING, GAP_S)
+            self.leaf_values(self._chain(*_NOTHING_ROW, GAP_S))
             dt = PERIOD_S
-        return self._step(sample, dt)
+        return self.leaf_values(self._chain(*sample_row(sample), dt))
 
-    def _step(self, sample: SensorSample, dt: float) -> tuple:
+    # -- the step in two parts: the chain, and the leaf of the hierarchy ---------------------------
+    # The lateral-force module (4) is the one leaf of Figure 1: nothing else reads its outputs, in
+    # this step or later. So a throughput job can run it one stage behind the rest, in another
+    # process (`vehcan.replay`): ``chain_values`` on one core, ``leaf_values`` on the other, in the
+    # same order, gives what ``step_values`` gives (tested).
+    def chain_values(self, row: tuple, dt: float) -> list[tuple]:
+        """Every module but the leaf, for one `sample_row`; returns the partial steps (two after a
+        silent bus, see ``step``) that ``leaf_values`` completes, oldest first."""
+        if dt > GAP_S:
+            return [self._chain(*_NOTHING_ROW, GAP_S), self._chain(*row, PERIOD_S)]
+        return [self._chain(*row, dt)]
+
+    def leaf_values(self, partial: tuple) -> tuple:
+        """The lateral-force module on one partial step of ``chain_values`` (on this or another
+        Strategy of the same configuration, fed every partial in order): the `step_values` tuple."""
+        lateral_in, head, middle, tail, end = partial
+        fy, fy_std, fy_valid = self.lateral.step_values(*lateral_in)
+        fy_ok = self._warm_fy(fy_valid)
+        return (head + (fy if fy_ok else _NAN4) + middle + (fy_ok, fy_ok, fy_ok, fy_ok) + tail
+                + fy_std + end)
+
+    def _chain(self, t: float, torque: list, omega: list, steer_wheel_angle: float, accel: list,
+               gyro: list, torque_valid: list, omega_valid: list, steer_valid: bool,
+               accel_valid: bool, gyro_valid: bool, dt: float) -> tuple:
         # Per-wheel quantities are lists / tuples of four Python floats end to end (numpy's
         # per-call cost dominates at this size; the modules' ``step_values`` take and return them)
         # and the output arrays are built once at the end. What is used when an input is missing
         # follows vehcan.degradation.TABLE (the tests hold the two together).
         v = self.vehicle
-        s = sample
         isfinite = math.isfinite
         dt = min(max(float(dt), 1e-3), 0.05)
-        t_l = _floats(s.torque)
-        w_l = _floats(s.omega)
-        omega_ok = [bool(ok) and isfinite(w) for ok, w in zip(_bools(s.omega_valid), w_l)]
+        t_l, w_l = torque, omega
+        omega_ok = [bool(ok) and isfinite(w) for ok, w in zip(omega_valid, w_l)]
         wheel_ok = [bool(ok) and isfinite(t) and wo for ok, t, wo in
-                    zip(_bools(s.torque_valid), t_l, omega_ok)]
-        accel = _floats(s.accel)
-        gyro = _floats(s.gyro)
+                    zip(torque_valid, t_l, omega_ok)]
         ax_m, ay_m, az_m = accel
         p_rate, q_rate, yaw_rate = gyro
-        imu_ok = bool(s.accel_valid) and isfinite(ax_m) and isfinite(ay_m) and isfinite(az_m)
-        gyro_ok = bool(s.gyro_valid) and isfinite(p_rate) and isfinite(q_rate) and isfinite(yaw_rate)
-        steer_ok = bool(s.steer_valid and isfinite(s.steer_wheel_angle))
-        delta = s.steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
+        imu_ok = bool(accel_valid) and isfinite(ax_m) and isfinite(ay_m) and isfinite(az_m)
+        gyro_ok = bool(gyro_valid) and isfinite(p_rate) and isfinite(q_rate) and isfinite(yaw_rate)
+        steer_ok = bool(steer_valid and isfinite(steer_wheel_angle))
+        delta = steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
         d_fl, d_fr = ackermann(delta, v.wheelbase, v.track_front)
         cos_d = (math.cos(d_fl), math.cos(d_fr), 1.0, 1.0)
 
@@ -230,12 +259,10 @@ class Strategy:
             self._vx = vx
         self._slip = [x if ok else 0.0 for x, ok in zip(slip, slip_valid_l)]
 
-        # 4. lateral forces
-        fy, fy_std, fy_valid = self.lateral.step_values(
-            float(ay_road), float(yaw_rate), float(vx), (d_fl, d_fr, 0.0, 0.0), tuple(fx_used),
-            fz, float(mass), imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid,
-            dt)
-        fy_ok = self._warm_fy(fy_valid)
+        # 4. lateral forces: the leaf (``leaf_values``), on these inputs
+        lateral_in = (float(ay_road), float(yaw_rate), float(vx), (d_fl, d_fr, 0.0, 0.0),
+                      tuple(fx_used), fz, float(mass),
+                      imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid, dt)
         warm = self._warm_fx
         fx_out = (warm[0](fx_valid[0]), warm[1](fx_valid[1]), warm[2](fx_valid[2]),
                   warm[3](fx_valid[3]))
@@ -243,20 +270,20 @@ class Strategy:
         self.steps += 1
         mass_std, mass_converged = self.mass.std_converged()
         nan = math.nan
-        fy_o = fy if fy_ok else _NAN4
         fz_o = fz if fz_ok else _NAN4
         sl0, sl1, sl2, sl3 = slip_valid_l
-        return (s.t,
-                fx[0] if fx_out[0] else nan, fx[1] if fx_out[1] else nan,
-                fx[2] if fx_out[2] else nan, fx[3] if fx_out[3] else nan,
-                fy_o[0], fy_o[1], fy_o[2], fy_o[3], fz_o[0], fz_o[1], fz_o[2], fz_o[3],
-                slip[0] if sl0 else nan, slip[1] if sl1 else nan, slip[2] if sl2 else nan,
-                slip[3] if sl3 else nan,
-                mass, vx if vx_ok else nan, vxb if vxb_ok else nan,
-                roll if roll_valid else nan, pitch if pitch_valid else nan,
-                *fx_out, fy_ok, fy_ok, fy_ok, fy_ok, fz_ok, fz_ok, fz_ok, fz_ok, sl0, sl1, sl2, sl3,
-                True, bool(vx_ok), bool(vxb_ok), roll_valid, pitch_valid,
-                *fy_std, *slip_std, mass_std, roll_std, pitch_std, mass_converged)
+        # the `VALUE_FIELDS` tuple around the leaf's fy, fy_valid and fy_std
+        return (lateral_in,
+                (t, fx[0] if fx_out[0] else nan, fx[1] if fx_out[1] else nan,
+                 fx[2] if fx_out[2] else nan, fx[3] if fx_out[3] else nan),
+                (fz_o[0], fz_o[1], fz_o[2], fz_o[3],
+                 slip[0] if sl0 else nan, slip[1] if sl1 else nan, slip[2] if sl2 else nan,
+                 slip[3] if sl3 else nan,
+                 mass, vx if vx_ok else nan, vxb if vxb_ok else nan,
+                 roll if roll_valid else nan, pitch if pitch_valid else nan, *fx_out),
+                (fz_ok, fz_ok, fz_ok, fz_ok, sl0, sl1, sl2, sl3,
+                 True, bool(vx_ok), bool(vxb_ok), roll_valid, pitch_valid),
+                (*slip_std, mass_std, roll_std, pitch_std, mass_converged))
 
     # -- persistence (the daemon saves and restores this) -----------------------------------------
     def learned_state(self) -> dict:

@@ -1,0 +1,163 @@
+"""Replay over two processes: the strategy split at its leaf, and the pipeline that runs the two
+parts on two cores, against the one-process results (the same values, the same CSV bytes)."""
+import dataclasses
+import math
+import multiprocessing
+import os
+
+import numpy as np
+import pytest
+
+from sim_ecu.ecu import write_log
+from sim_ecu.validate import sensor_samples
+from vehcan import replay as replay_module
+from vehcan.errors import VehcanError
+from vehcan.estimators.strategy import GAP_S, Strategy, sample_row
+from vehcan.replay import replay
+
+
+@pytest.fixture(scope="module")
+def slalom(run_manoeuvre):
+    return run_manoeuvre("slalom-wet", 1)
+
+
+def _degraded(result):
+    """The run's samples with what the bus does to them: every input group lost for a while in
+    turn, NaN in a wheel speed, and two silent stretches (one stepped over, one longer)."""
+    out = []
+    for k, s in enumerate(sensor_samples(result)):
+        if 300 <= k < 320 or 700 <= k < 712:
+            continue                                   # silent bus: dt 0.2 s and 0.12 s
+        phase = (k // 40) % 8
+        if k > 100 and phase == 1:
+            s = dataclasses.replace(s, accel_valid=False)
+        elif k > 100 and phase == 3:
+            s = dataclasses.replace(s, gyro_valid=False, steer_valid=False)
+        elif k > 100 and phase == 5:
+            s = dataclasses.replace(s, omega=np.array([s.omega[0], math.nan, *s.omega[2:]]),
+                                    torque_valid=np.array([True, True, False, True]))
+        out.append(s)
+    return out
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    """Equal value for value and type (NaN equal to NaN)."""
+    return len(a) == len(b) and all(
+        type(x) is type(y) and (x == y or (math.isnan(x) and math.isnan(y))) for x, y in zip(a, b))
+
+
+def test_the_chain_and_the_leaf_on_two_strategies_give_step_values(slalom):
+    """Module 4 is the hierarchy's one leaf: run apart from the rest (another Strategy, as in
+    another process), fed every partial step in order, it gives what one strategy gives."""
+    whole, chain, leaf = Strategy(), Strategy(), Strategy()
+    last_t = None
+    gaps = 0
+    for s in _degraded(slalom):
+        dt = 0.01 if last_t is None else s.t - last_t
+        last_t = s.t
+        gaps += dt > GAP_S
+        expected = whole.step_values(s, dt)
+        partials = chain.chain_values(sample_row(s), dt)
+        assert len(partials) == (2 if dt > GAP_S else 1)
+        for partial in partials:
+            got = leaf.leaf_values(partial)
+        assert _same(got, expected), s.t
+    assert gaps == 2
+    # the leaf really is stateful: its filter ran in ``leaf``, not in ``chain``
+    assert leaf.lateral.x.tolist() == whole.lateral.x.tolist() != chain.lateral.x.tolist()
+
+
+def _bus_log(result, path):
+    """A candump log of two drives 5 s apart (a restart in between), the first with a 0.3 s
+    silent stretch and a few corrupted frames."""
+    one = path.with_suffix(".one")
+    write_log(result, one)
+    lines = one.read_text().splitlines(keepends=True)
+    first = []
+    for i, line in enumerate(lines):
+        stamp = float(line[1:line.index(")")]) - 1_700_000_000.0
+        if 2.0 <= stamp < 2.3:
+            continue
+        if i % 997 == 5:                          # flip a data bit: the CRC rejects the frame
+            head, data = line.rstrip("\n").rsplit("#", 1)
+            line = f"{head}#{int(data[0], 16) ^ 1:X}{data[1:]}\n"
+        first.append(line)
+    shift = result.n * 0.01 + 5.0
+    with open(path, "w") as fh:
+        fh.writelines(first)
+        for line in lines:
+            stamp, rest = line.split(")", 1)
+            fh.write(f"({float(stamp[1:]) + shift:.6f}){rest}")
+
+
+def test_the_pipelined_replay_writes_the_same_csv(slalom, tmp_path, monkeypatch):
+    log = tmp_path / "two.log"
+    _bus_log(slalom, log)
+    monkeypatch.setattr(replay_module, "BATCH", 37)      # many batches, a restart inside one
+    monkeypatch.setattr(replay_module, "MAX_AHEAD", 2)
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    n = replay(log, one, jobs=1)
+    assert replay(log, two, jobs=2) == n
+    assert n > 2 * slalom.n - 40                          # the silent stretch lost 30 samples
+    assert two.read_bytes() == one.read_bytes()
+    assert not multiprocessing.active_children()
+
+
+def test_the_default_pipelines_only_with_two_cpus_and_a_long_log(slalom, tmp_path, monkeypatch):
+    log = tmp_path / "drive.log"
+    write_log(slalom, log)
+    chosen = []
+    real = replay_module._pipelined
+    monkeypatch.setattr(replay_module, "_pipelined",
+                        lambda *a: chosen.append(2) or real(*a))
+    monkeypatch.setattr(replay_module, "PIPELINE_ABOVE_BYTES", log.stat().st_size - 1)
+    replay(log, tmp_path / "a.csv")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    replay(log, tmp_path / "b.csv")
+    assert chosen == [2]
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def _boom(self, row, dt):
+    raise RuntimeError("chain broke")
+
+
+def _die(self, row, dt):
+    os._exit(7)
+
+
+@pytest.mark.parametrize("fault, message", [(_boom, "worker process failed: RuntimeError: chain broke"),
+                                            (_die, r"worker process died \(exit code 7\)")])
+def test_a_failing_worker_is_an_error_not_a_hang(slalom, tmp_path, monkeypatch, fault, message):
+    log = tmp_path / "drive.log"
+    write_log(slalom, log)
+    monkeypatch.setattr(Strategy, "chain_values", fault)      # the forked worker inherits it
+    with pytest.raises(VehcanError, match=message):
+        replay(log, tmp_path / "x.csv", jobs=2)
+    assert not multiprocessing.active_children()
+
+
+def test_an_error_on_the_reading_side_stops_the_worker(slalom, tmp_path, monkeypatch):
+    """A missing log, or anything raising in this process mid-log, ends the worker too."""
+    with pytest.raises(VehcanError, match="no such log file"):
+        replay(tmp_path / "none.log", tmp_path / "x.csv", jobs=2)
+    log = tmp_path / "drive.log"
+    write_log(slalom, log)
+    calls = []
+    real = Strategy.leaf_values
+
+    def leaf_fails_late(self, partial):
+        calls.append(1)
+        if len(calls) > 700:
+            raise RuntimeError("leaf broke")
+        return real(self, partial)
+
+    monkeypatch.setattr(Strategy, "leaf_values", leaf_fails_late)
+    with pytest.raises(RuntimeError, match="leaf broke"):
+        replay(log, tmp_path / "x.csv", jobs=2)
+    assert not multiprocessing.active_children()
+
+
+def test_jobs_must_be_one_or_two(tmp_path):
+    with pytest.raises(VehcanError, match="jobs must be 1 or 2"):
+        replay(tmp_path / "none.log", tmp_path / "x.csv", jobs=3)

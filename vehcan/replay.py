@@ -70,11 +70,12 @@ def row_of(e, counter: int) -> str:
 RESTART_GAP_S = 2.0
 
 
-#: Pipelined replay (``jobs=2``): samples per message between the processes (2.56 s of driving:
-#: the queues' per-message cost, ~50 us, vanishes against the 20 ms of work in a batch), and how
+#: Pipelined replay (``jobs=2``): samples per message between the processes (1.28 s of driving:
+#: the queues' per-message cost, ~50 us, vanishes against the ~9 ms of work in a batch), and how
 #: many batches the log reader may run ahead of the chain (bounds the memory of a long log).
-BATCH = 256
-MAX_AHEAD = 4
+#: Measured on the 60 s log: 256 x 4, 128 x 4, 128 x 8 and 64 x 16 within 5 % of each other.
+BATCH = 128
+MAX_AHEAD = 8
 #: Logs smaller than this replay in one process: starting the worker costs ~40-50 ms (fork, the
 #: queues' threads, the idle vCPU's ramp-up), which the second core saves back only after ~1200
 #: samples (measured: 179 against 174 ms at 1224 samples, 227 against 283 ms at 2041). 1 MB is

@@ -101,8 +101,17 @@ class Strategy:
                                       mass_nominal=v.mass_nominal),
             accel_var=s.accel_var, gyro_var=s.gyro_var,
             config=cfg.tuning_for("lateral_force", LateralForceConfig))
+        # the vehicle's constants the step uses, as plain attributes (read every sample)
+        self._steering_ratio, self._wheelbase = v.steering_ratio, v.wheelbase
+        self._track_front, self._r_loaded = v.track_front, v.wheel_radius_loaded
+        self._r0, self._kz = v.tyre_unloaded_radius, v.tyre_vertical_stiffness
+        self._crr_r0 = v.rolling_resistance_coefficient * v.tyre_unloaded_radius
+        self._unsprung_4 = 4.0 * v.unsprung_mass
+        self._sprung_cg_height = v.sprung_cg_height
+        self._unsprung_pitch_arm = (4.0 * v.unsprung_mass
+                                    * (v.sprung_cg_height - v.wheel_radius_loaded))
         self._vx = 0.0
-        self._slip = [0.0] * 4          # last valid slip per wheel (0 where invalid)
+        self._slip = (0.0, 0.0, 0.0, 0.0)   # last valid slip per wheel (0 where invalid)
         # static loads at the nominal mass until the first vertical-force estimate
         self._fz = tuple((np.array([v.cg_to_rear_axle, v.cg_to_rear_axle, v.cg_to_front_axle,
                                     v.cg_to_front_axle]) * v.mass_nominal * G
@@ -158,53 +167,67 @@ class Strategy:
         # per-call cost dominates at this size; the modules' ``step_values`` take and return them)
         # and the output arrays are built once at the end. What is used when an input is missing
         # follows vehcan.degradation.TABLE (the tests hold the two together).
-        v = self.vehicle
         isfinite = math.isfinite
         dt = min(max(float(dt), 1e-3), 0.05)
-        t_l, w_l = torque, omega
-        omega_ok = [bool(ok) and isfinite(w) for ok, w in zip(omega_valid, w_l)]
-        wheel_ok = [bool(ok) and isfinite(t) and wo for ok, t, wo in
-                    zip(torque_valid, t_l, omega_ok)]
+        t0, t1, t2, t3 = torque
+        w0, w1, w2, w3 = omega
+        tv0, tv1, tv2, tv3 = torque_valid
+        wv0, wv1, wv2, wv3 = omega_valid
+        omega_ok = (bool(wv0) and isfinite(w0), bool(wv1) and isfinite(w1),
+                    bool(wv2) and isfinite(w2), bool(wv3) and isfinite(w3))
+        wheel_ok = (bool(tv0) and isfinite(t0) and omega_ok[0],
+                    bool(tv1) and isfinite(t1) and omega_ok[1],
+                    bool(tv2) and isfinite(t2) and omega_ok[2],
+                    bool(tv3) and isfinite(t3) and omega_ok[3])
         ax_m, ay_m, az_m = accel
         p_rate, q_rate, yaw_rate = gyro
         imu_ok = bool(accel_valid) and isfinite(ax_m) and isfinite(ay_m) and isfinite(az_m)
         gyro_ok = bool(gyro_valid) and isfinite(p_rate) and isfinite(q_rate) and isfinite(yaw_rate)
         steer_ok = bool(steer_valid and isfinite(steer_wheel_angle))
-        delta = steer_wheel_angle / v.steering_ratio if steer_ok else 0.0
-        d_fl, d_fr = ackermann(delta, v.wheelbase, v.track_front)
-        cos_d = (math.cos(d_fl), math.cos(d_fr), 1.0, 1.0)
+        delta = steer_wheel_angle / self._steering_ratio if steer_ok else 0.0
+        d_fl, d_fr = ackermann(delta, self._wheelbase, self._track_front)
+        c_fl, c_fr = math.cos(d_fl), math.cos(d_fr)
+        cos_d = (c_fl, c_fr, 1.0, 1.0)
 
         # 1. longitudinal forces (wheel dynamics only). The observer estimates the tyre's moment
         # about the wheel centre; it becomes a force through the loaded radius at the current load
         # (last step's Fz), less the rolling-resistance moment that the wheel also feels.
-        r_l = v.wheel_radius_loaded
-        moment = [f * r_l for f in self.fx.step_values(t_l, w_l, dt, wheel_ok)]
-        fx_valid = self.fx.valid_values
-        all_fx_valid = all(fx_valid)
-        r0, kz = v.tyre_unloaded_radius, v.tyre_vertical_stiffness
-        crr_r0 = v.rolling_resistance_coefficient * r0
-        fz_prev = [max(f, 0.0) for f in self._fz]
-        fx = [(mo - crr_r0 * f * math.tanh(w / 2.0)) / (r0 - f / kz)      # r0 - f / kz: loaded_radius
-              for mo, f, w in zip(moment, fz_prev, w_l)]
-        fx_used = [f if ok else 0.0 for f, ok in zip(fx, fx_valid)]
-        omega_dot = tuple([a if ok else 0.0 for a, ok in
-                           zip(self.fx.wheel_acceleration_list(), wheel_ok)])
+        fxo = self.fx
+        r_l = self._r_loaded
+        m0, m1, m2, m3 = fxo.step_values(torque, omega, dt, wheel_ok)
+        moment = (m0 * r_l, m1 * r_l, m2 * r_l, m3 * r_l)
+        fx_valid = fxo.valid_values
+        v0, v1, v2, v3 = fx_valid
+        all_fx_valid = v0 and v1 and v2 and v3
+        r0, kz, crr_r0 = self._r0, self._kz, self._crr_r0
+        tanh = math.tanh
+        f0, f1, f2, f3 = self._fz
+        fz_prev = (max(f0, 0.0), max(f1, 0.0), max(f2, 0.0), max(f3, 0.0))
+        f0, f1, f2, f3 = fz_prev
+        # r0 - f / kz: the loaded radius
+        fx = ((moment[0] - crr_r0 * f0 * tanh(w0 / 2.0)) / (r0 - f0 / kz),
+              (moment[1] - crr_r0 * f1 * tanh(w1 / 2.0)) / (r0 - f1 / kz),
+              (moment[2] - crr_r0 * f2 * tanh(w2 / 2.0)) / (r0 - f2 / kz),
+              (moment[3] - crr_r0 * f3 * tanh(w3 / 2.0)) / (r0 - f3 / kz))
+        fx_used = (fx[0] if v0 else 0.0, fx[1] if v1 else 0.0, fx[2] if v2 else 0.0,
+                   fx[3] if v3 else 0.0)
+        a0, a1, a2, a3 = fxo.wheel_acceleration_list()
+        omega_dot = (a0 if wheel_ok[0] else 0.0, a1 if wheel_ok[1] else 0.0,
+                     a2 if wheel_ok[2] else 0.0, a3 if wheel_ok[3] else 0.0)
 
         # 2. roll and pitch (1-DOF planes); their gains follow the mass estimate. Pitch is driven
         # by the sum of the wheel forces, or by m a_x while a wheel's force is unknown. A plane
         # whose driving input returns after a gap restarts from its quasi-static angle.
         m_hat = self.mass.mass
-        self.roll.gain = (m_hat - 4.0 * v.unsprung_mass) * self._roll_arm
-        # pitch arm per newton of tyre force: the whole car's CG height, the payload at the sprung CG
-        self.pitch.gain = -(v.sprung_cg_height - 4.0 * v.unsprung_mass
-                            * (v.sprung_cg_height - v.wheel_radius_loaded) / m_hat)
+        self.roll.gain = (m_hat - self._unsprung_4) * self._roll_arm
+        # pitch arm per newton of tyre force: the whole car's CG height, the payload at the sprung
+        # CG: h_s - 4 m_u (h_s - R_l) / m
+        self.pitch.gain = -(self._sprung_cg_height - self._unsprung_pitch_arm / m_hat)
         if imu_ok and not self._roll_driven:
             self.roll.restart(ay_m, p_rate if gyro_ok else math.nan)
         self._roll_driven = imu_ok
         roll, roll_rate, roll_std = self.roll.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
-        fx_sum = 0.0
-        for f, c in zip(fx_used, cos_d):
-            fx_sum += f * c
+        fx_sum = 0.0 + fx_used[0] * c_fl + fx_used[1] * c_fr + fx_used[2] + fx_used[3]
         pitch_in, pitch_in_ok = (fx_sum, True) if all_fx_valid else (m_hat * ax_m, imu_ok)
         if pitch_in_ok and not self._pitch_driven:
             self.pitch.restart(pitch_in, q_rate if gyro_ok else math.nan)
@@ -225,18 +248,22 @@ class Strategy:
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
         # Any input missing: the estimate is held (and stays valid: it is learned, not measured).
-        mass = self.mass.step(ax=ax_road, moments=[(mo if ok else 0.0) * c for mo, ok, c in
-                                                   zip(moment, fx_valid, cos_d)],
+        s0, s1, s2, s3 = self._slip
+        mass = self.mass.step(ax=ax_road,
+                              moments=((moment[0] if v0 else 0.0) * c_fl,
+                                       (moment[1] if v1 else 0.0) * c_fr,
+                                       moment[2] if v2 else 0.0, moment[3] if v3 else 0.0),
                               loads=fz_prev, speed=self._vx, ay=ay_road,
                               yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
-                              max_abs_slip=max(abs(x) for x in self._slip),
+                              max_abs_slip=max(abs(s0), abs(s1), abs(s2), abs(s3)),
                               valid=imu_ok and angles_ok and steer_ok and all_fx_valid)
 
         # 3. vertical forces
         fz = self.fz.step_values(mass=mass, ax_road=ax_road, ay_road=ay_road, az=az_road,
                                  roll=roll, roll_rate=roll_rate,
                                  pitch_accel=self.pitch.acceleration)
-        fz_ok = imu_ok and angles_ok and all(map(isfinite, fz))
+        fz_ok = (imu_ok and angles_ok and isfinite(fz[0]) and isfinite(fz[1]) and isfinite(fz[2])
+                 and isfinite(fz[3]))
         if fz_ok:
             self._fz = fz
 
@@ -244,24 +271,26 @@ class Strategy:
         # wheels' heading is unknown: the speed comes from the rear wheels alone.
         slip_in_ok = (wheel_ok[0] and fz_ok, wheel_ok[1] and fz_ok, wheel_ok[2] and fz_ok,
                       wheel_ok[3] and fz_ok)
-        w_t = tuple(w_l)
+        w_t = tuple(omega)
         slip, slip_std, slip_valid = self.slip.step_values(
-            tuple(t_l), w_t, omega_dot, fz, ax_road, slip_in_ok, dt)
+            tuple(torque), w_t, omega_dot, fz, ax_road, slip_in_ok, dt)
         warm = self._warm_slip
-        slip_valid_l = [warm[0](slip_valid[0]), warm[1](slip_valid[1]), warm[2](slip_valid[2]),
-                        warm[3](slip_valid[3])]
+        slip_valid_l = (warm[0](slip_valid[0]), warm[1](slip_valid[1]), warm[2](slip_valid[2]),
+                        warm[3](slip_valid[3]))
         speed_wheels = (omega_ok[0] and steer_ok, omega_ok[1] and steer_ok, omega_ok[2],
                         omega_ok[3])
         vx, vx_ok, vxb, vxb_ok = self.velocity.step_values(
             w_t, omega_dot, yaw_rate if gyro_ok else 0.0, (float(d_fl), float(d_fr)), slip,
-            tuple(slip_valid_l), speed_wheels, dt)
+            slip_valid_l, speed_wheels, dt)
         if vx_ok:
             self._vx = vx
-        self._slip = [x if ok else 0.0 for x, ok in zip(slip, slip_valid_l)]
+        sl0, sl1, sl2, sl3 = slip_valid_l
+        self._slip = (slip[0] if sl0 else 0.0, slip[1] if sl1 else 0.0, slip[2] if sl2 else 0.0,
+                      slip[3] if sl3 else 0.0)
 
         # 4. lateral forces: the leaf (``leaf_values``), on these inputs
         lateral_in = (float(ay_road), float(yaw_rate), float(vx), (d_fl, d_fr, 0.0, 0.0),
-                      tuple(fx_used), fz, float(mass),
+                      fx_used, fz, float(mass),
                       imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok and all_fx_valid, dt)
         warm = self._warm_fx
         fx_out = (warm[0](fx_valid[0]), warm[1](fx_valid[1]), warm[2](fx_valid[2]),
@@ -271,7 +300,6 @@ class Strategy:
         mass_std, mass_converged = self.mass.std_converged()
         nan = math.nan
         fz_o = fz if fz_ok else _NAN4
-        sl0, sl1, sl2, sl3 = slip_valid_l
         # the `VALUE_FIELDS` tuple around the leaf's fy, fy_valid and fy_std
         return (lateral_in,
                 (t, fx[0] if fx_out[0] else nan, fx[1] if fx_out[1] else nan,

@@ -56,7 +56,9 @@ def test_run_reports_every_figure(short_log, tmp_path):
     assert doc["ticks"] == 380 and doc["frames_sent"] == 400 * 7
     assert doc["replay"]["samples"] == 400 and doc["replay_x_realtime"] > 0
     assert doc["replay_process_x_realtime"] > 0 and doc["replay_interpreted_x_realtime"] > 0
-    assert doc["replay_compiled_x_realtime"] > 0
+    assert doc["replay_compiled_x_realtime"] > 0 and doc["replay_one_process_x_realtime"] > 0
+    assert doc["replay_one_process_compiled_x_realtime"] > 0
+    assert doc["replay_jobs"] == 1                # a 4 s log is below the pipeline's threshold
     assert 10 < doc["rss_mb"] < 2000
     assert set(doc["acceptance"]) == {"tick_cpu_us.p99 <= 1500", "replay_x_realtime >= 100",
                                       "rss_mb <= 150"}

@@ -4,6 +4,8 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -161,3 +163,21 @@ def test_an_error_on_the_reading_side_stops_the_worker(slalom, tmp_path, monkeyp
 def test_jobs_must_be_one_or_two(tmp_path):
     with pytest.raises(VehcanError, match="jobs must be 1 or 2"):
         replay(tmp_path / "none.log", tmp_path / "x.csv", jobs=3)
+
+
+def test_the_cli_replays_with_either_jobs_and_refuses_others(slalom, tmp_path):
+    log = tmp_path / "drive.log"
+    write_log(slalom, log)
+    outs = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"j{jobs}.csv"
+        res = subprocess.run([sys.executable, "-m", "vehcan.cli", "replay", str(log), "--out",
+                              str(out), "--jobs", jobs], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        assert f"{slalom.n} samples" in res.stdout and "x real time" in res.stdout
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+    res = subprocess.run([sys.executable, "-m", "vehcan.cli", "replay", str(log), "--out",
+                          str(tmp_path / "x.csv"), "--jobs", "4"], capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 2 and "--jobs" in res.stderr and "Traceback" not in res.stderr

@@ -280,12 +280,10 @@ def replay_speed(log: Path, repeats: int, workdir: Path) -> dict[str, float]:
                        check=True, stdout=subprocess.DEVNULL)
         procs.append(time.perf_counter() - t0)
     driven = n * PERIOD_S
-    size = log.stat().st_size
-    jobs = 2 if (len(os.sched_getaffinity(0)) >= 2
-                 and size > replay_module.PIPELINE_ABOVE_BYTES) else 1
+    jobs, compiled = replay_module.plan(log)
     doc = {"samples": n, "driven_s": driven, "process_wall_s": min(procs),
            "replay_process_x_realtime": driven / min(procs), "default_jobs": jobs,
-           "default_compiled": float(size > replay_module.COMPILE_ABOVE_BYTES[jobs])}
+           "default_compiled": float(compiled)}
     for mode, wall in best.items():
         doc[f"{mode}_wall_s"] = wall
         doc[f"{mode}_x_realtime"] = driven / wall

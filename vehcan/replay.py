@@ -93,16 +93,7 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
     estimator for the whole log). ``jobs``: 1 runs everything in this process; 2 pipelines it
     over two (`_pipelined`: the same CSV, byte for byte); None (default) takes 2 when this
     process may run on two or more CPUs and the log is larger than `PIPELINE_ABOVE_BYTES`."""
-    try:
-        size = Path(log).stat().st_size
-    except OSError:
-        size = 0                  # read_log names the missing file
-    if jobs is None:
-        jobs = 2 if (len(os.sched_getaffinity(0)) >= 2 and size > PIPELINE_ABOVE_BYTES) else 1
-    if jobs not in (1, 2):
-        raise VehcanError(f"replay jobs must be 1 or 2, not {jobs}")
-    if compiled is None:
-        compiled = size > COMPILE_ABOVE_BYTES[jobs]
+    jobs, compiled = plan(log, jobs=jobs, compiled=compiled)
     try:
         fh = open(out, "w", newline="")
     except OSError as exc:
@@ -113,6 +104,21 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
         if jobs == 1:
             return _sequential(stream, fh, config, compiled)
         return _pipelined(stream, fh, config, compiled)
+
+
+def plan(log: Path, *, jobs: int | None = None, compiled: bool | None = None) -> tuple[int, bool]:
+    """(jobs, compiled) that `replay` runs this log with: the given ones, or its defaults."""
+    try:
+        size = Path(log).stat().st_size
+    except OSError:
+        size = 0                  # read_log names the missing file
+    if jobs is None:
+        jobs = 2 if (len(os.sched_getaffinity(0)) >= 2 and size > PIPELINE_ABOVE_BYTES) else 1
+    if jobs not in (1, 2):
+        raise VehcanError(f"replay jobs must be 1 or 2, not {jobs}")
+    if compiled is None:
+        compiled = size > COMPILE_ABOVE_BYTES[jobs]
+    return jobs, bool(compiled)
 
 
 def _strategy(config: EstimatorConfig | None, compiled: bool) -> Strategy:

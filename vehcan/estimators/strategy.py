@@ -187,7 +187,6 @@ class Strategy:
         delta = steer_wheel_angle / self._steering_ratio if steer_ok else 0.0
         d_fl, d_fr = ackermann(delta, self._wheelbase, self._track_front)
         c_fl, c_fr = math.cos(d_fl), math.cos(d_fr)
-        cos_d = (c_fl, c_fr, 1.0, 1.0)
 
         # 1. longitudinal forces (wheel dynamics only). The observer estimates the tyre's moment
         # about the wheel centre; it becomes a force through the loaded radius at the current load

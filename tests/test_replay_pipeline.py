@@ -128,8 +128,9 @@ def _die(self, row, dt):
     os._exit(7)
 
 
-@pytest.mark.parametrize("fault, message", [(_boom, "worker process failed: RuntimeError: chain broke"),
-                                            (_die, r"worker process died \(exit code 7\)")])
+@pytest.mark.parametrize("fault, message", [
+    (_boom, "worker process failed: RuntimeError: chain broke"),
+    (_die, r"worker process died \(exit code 7\)")])
 def test_a_failing_worker_is_an_error_not_a_hang(slalom, tmp_path, monkeypatch, fault, message):
     log = tmp_path / "drive.log"
     write_log(slalom, log)
@@ -172,7 +173,8 @@ def test_the_cli_replays_with_either_jobs_and_refuses_others(slalom, tmp_path):
     for jobs in ("1", "2"):
         out = tmp_path / f"j{jobs}.csv"
         res = subprocess.run([sys.executable, "-m", "vehcan.cli", "replay", str(log), "--out",
-                              str(out), "--jobs", jobs], capture_output=True, text=True, timeout=120)
+                              str(out), "--jobs", jobs], capture_output=True, text=True,
+                             timeout=120)
         assert res.returncode == 0, res.stderr
         assert f"{slalom.n} samples" in res.stdout and "x real time" in res.stdout
         outs.append(out.read_bytes())
@@ -181,3 +183,15 @@ def test_the_cli_replays_with_either_jobs_and_refuses_others(slalom, tmp_path):
                           str(tmp_path / "x.csv"), "--jobs", "4"], capture_output=True, text=True,
                          timeout=60)
     assert res.returncode == 2 and "--jobs" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_an_orphaned_worker_exits_by_itself(monkeypatch):
+    """If the replaying process is killed, its worker does not wait for batches forever."""
+    ctx = multiprocessing.get_context("fork")
+    inbox, outbox = ctx.Queue(), ctx.Queue()
+    pids = iter([os.getpid(), -1])                # its parent as started, then someone else
+    monkeypatch.setattr(os, "getppid", lambda: next(pids, -1))
+    worker = ctx.Process(target=replay_module._chain_worker, args=(inbox, outbox, None, False))
+    worker.start()
+    worker.join(timeout=20)
+    assert worker.exitcode == 1

@@ -89,10 +89,11 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
            jobs: int | None = None) -> int:
     """Returns the number of samples written. ``compiled``: the strategy on compiled kernels
     (True) or the daemon's interpreted ones (False: the same results); None (default) decides by
-    the log's size and ``jobs`` (`COMPILE_ABOVE_BYTES`). ``restart_gap_s``: see `RESTART_GAP_S` (inf: one
-    estimator for the whole log). ``jobs``: 1 runs everything in this process; 2 pipelines it
-    over two (`_pipelined`: the same CSV, byte for byte); None (default) takes 2 when this
-    process may run on two or more CPUs and the log is larger than `PIPELINE_ABOVE_BYTES`."""
+    the log's size and ``jobs`` (`COMPILE_ABOVE_BYTES`). ``restart_gap_s``: see `RESTART_GAP_S`
+    (inf: one estimator for the whole log). ``jobs``: 1 runs everything in this process; 2
+    pipelines it over two (`_pipelined`: the same CSV, byte for byte); None (default) takes 2
+    when this process may run on two or more CPUs and the log is larger than
+    `PIPELINE_ABOVE_BYTES` (`plan`)."""
     jobs, compiled = plan(log, jobs=jobs, compiled=compiled)
     try:
         fh = open(out, "w", newline="")
@@ -180,7 +181,9 @@ def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> in
     as one process, byte for byte (tested). The samples cross as arrays (`_Batch`): unpickling a
     float array costs nothing, unpickling the same values as Python objects ~6 us a sample, in
     the stage that is the bottleneck."""
-    ctx = multiprocessing.get_context("fork")      # the worker inherits config, codec, kernels
+    # built before the fork, so that the worker inherits the imports and any compiled kernels
+    leaf = _strategy(config, compiled)
+    ctx = multiprocessing.get_context("fork")
     to_worker, from_worker = ctx.Queue(), ctx.Queue()
     worker = ctx.Process(target=_chain_worker, args=(to_worker, from_worker, config, compiled),
                          name="vehcan-replay-chain", daemon=True)
@@ -190,7 +193,6 @@ def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> in
     finally:
         gc.unfreeze()
     ahead: deque[list | None] = deque()   # per message sent: (t, offset) per sample, or None
-    leaf = _strategy(config, compiled)
     n = 0
 
     def complete_one() -> None:
@@ -300,10 +302,21 @@ def _receive(queue, worker) -> list:
 
 def _chain_worker(inbox, outbox, config: EstimatorConfig | None, compiled: bool) -> None:
     """The worker of `_pipelined`: ``Strategy.chain_values`` on every sample of every batch; a
-    None message restarts the estimator."""
+    None message restarts the estimator. Exits by itself if the process that started it is gone
+    (killed: nobody would send the end or read the results)."""
+    parent = os.getppid()
+
+    def next_message():
+        while True:
+            try:
+                return inbox.get(timeout=1.0)
+            except Empty:
+                if os.getppid() != parent:
+                    os._exit(1)
+
     try:
         strategy = _strategy(config, compiled)
-        while (batch := inbox.get()) != _END:
+        while (batch := next_message()) != _END:
             if batch is None:
                 strategy = _strategy(config, compiled)
                 continue

@@ -4,8 +4,10 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -105,6 +107,46 @@ def test_the_pipelined_replay_writes_the_same_csv(slalom, tmp_path, monkeypatch)
     assert not multiprocessing.active_children()
 
 
+def _drives_log(result, path, lengths, *, trailing_frame=False):
+    """Drives of the given numbers of samples, each starting 3 s after the last ended (a
+    restart each); optionally one lone frame 3 s after the end (a restart with no sample)."""
+    one = path.with_suffix(".one")
+    write_log(result, one, truth=False)
+    lines = one.read_text().splitlines(keepends=True)       # 6 frames a sample
+    t = 0.0
+    with open(path, "w") as fh:
+        for n in lengths:
+            for line in lines[:6 * n]:
+                stamp, rest = line.split(")", 1)
+                fh.write(f"({float(stamp[1:]) + t:.6f}){rest}")
+            t += n * 0.01 + 3.0
+        if trailing_frame:
+            stamp, rest = lines[0].split(")", 1)
+            fh.write(f"({float(stamp[1:]) + t:.6f}){rest}")
+
+
+@pytest.mark.parametrize("batch", [1, 37, 50, 128])
+@pytest.mark.parametrize("lengths, trailing", [((50, 37, 64), False), ((50, 50), True), ((), False),
+                                                ((1,), True)])
+def test_restarts_at_and_around_batch_boundaries(slalom, tmp_path, monkeypatch, batch, lengths,
+                                                 trailing):
+    log = tmp_path / "drives.log"
+    _drives_log(slalom, log, lengths, trailing_frame=trailing)
+    monkeypatch.setattr(replay_module, "BATCH", batch)
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    assert replay(log, one, jobs=1) == replay(log, two, jobs=2) == sum(lengths)
+    assert two.read_bytes() == one.read_bytes()
+
+
+def test_the_pipeline_on_compiled_kernels_writes_the_same_csv(slalom, tmp_path):
+    log = tmp_path / "two.log"
+    _bus_log(slalom, log)
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    replay(log, one, jobs=1, compiled=False)
+    replay(log, two, jobs=2, compiled=True)
+    assert two.read_bytes() == one.read_bytes()
+
+
 def test_the_default_pipelines_only_with_two_cpus_and_a_long_log(slalom, tmp_path, monkeypatch):
     log = tmp_path / "drive.log"
     write_log(slalom, log)
@@ -185,13 +227,66 @@ def test_the_cli_replays_with_either_jobs_and_refuses_others(slalom, tmp_path):
     assert res.returncode == 2 and "--jobs" in res.stderr and "Traceback" not in res.stderr
 
 
-def test_an_orphaned_worker_exits_by_itself(monkeypatch):
-    """If the replaying process is killed, its worker does not wait for batches forever."""
-    ctx = multiprocessing.get_context("fork")
-    inbox, outbox = ctx.Queue(), ctx.Queue()
-    pids = iter([os.getpid(), -1])                # its parent as started, then someone else
-    monkeypatch.setattr(os, "getppid", lambda: next(pids, -1))
-    worker = ctx.Process(target=replay_module._chain_worker, args=(inbox, outbox, None, False))
-    worker.start()
-    worker.join(timeout=20)
-    assert worker.exitcode == 1
+_ORPHAN_SCRIPT = """
+import sys, time
+from vehcan import replay
+from vehcan.estimators.strategy import Strategy
+real = Strategy.chain_values
+def slow(self, row, dt):
+    time.sleep(0.002)
+    return real(self, row, dt)
+Strategy.chain_values = slow
+replay.BATCH = 16
+if sys.argv[3] == "no-signal":
+    replay._die_with_parent = lambda: None
+replay.replay(sys.argv[1], sys.argv[2], jobs=2)
+"""
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(c) for c in fh.read().split()]
+    except OSError:
+        return []
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.exists(f"/proc/{os.getpid()}/task/{os.getpid()}/children"),
+                    reason="needs Linux's /proc/PID/task/PID/children to find the worker")
+@pytest.mark.parametrize("mode", ["signal", "no-signal"])
+def test_a_killed_replay_takes_its_worker_with_it(slalom, tmp_path, mode):
+    """SIGKILL the replaying process mid-log: its worker must not live on (blocked on a pipe
+    nobody will write or read), with Linux's parent-death signal and, without it, by the end
+    of file on its inbox."""
+    log = tmp_path / "drive.log"
+    write_log(slalom, log)
+    proc = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT, str(log),
+                             str(tmp_path / "x.csv"), mode])
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60
+        while not (workers := _children(proc.pid)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert workers, "the worker never started"
+        time.sleep(0.5)                            # mid-log: the slowed chain needs ~3 s
+        assert proc.poll() is None and all(map(_running, workers))
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while any(map(_running, workers)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(map(_running, workers))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in workers:                        # never leave one behind, even on failure
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)

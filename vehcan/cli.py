@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
     rep.add_argument("--jobs", "-j", type=int, choices=(1, 2), default=None,
                      help="processes: 1, or 2 (a pipeline over two cores, the same CSV); default: "
-                     "2 when this machine lets it use two CPUs and the log is over a few seconds")
+                     "2 when this machine lets it use two CPUs and the log is over 1 MB (~12-30 s "
+                     "of driving)")
     run = sub.add_parser("run", help="the 100 Hz estimator service on a CAN bus",
                          description="Run the estimator service: decode the sensor frames, estimate, "
                          "publish estimates and status every 10 ms. SIGINT / SIGTERM stop it cleanly.")

@@ -1,26 +1,29 @@
 """Run the strategy over a recorded bus log (candump -L .log, or .asc / .blf via python-can) as
 fast as the CPU allows, one CSV row per sensor sample.
 
-Two processes where the machine has two CPUs (`_pipelined`): the strategy's hierarchy has one
-leaf, the lateral-force module, so a worker runs every other module while this process reads and
-ingests the log ahead of it and runs the leaf and the CSV behind it. Measured here on the 60 s
-bench log (`vehcan bench`, interpreted kernels): 85 us a sample against 140 in one process, where
-the worker's chain alone costs ~62 us; the rest is the two vCPUs slowing each other (~20 % each
-when both are busy, measured) and the idle one's ramp-up at the start (~40 ms). The same CSV
-byte for byte (tested).
+Two processes where the machine lets this one use two CPUs and the log is over 1 MB
+(`_pipelined`, `plan`): the strategy's hierarchy has one leaf, the lateral-force module, so a
+worker runs every other module while this process reads and ingests the log ahead of it and runs
+the leaf and the CSV behind it. Measured here on the 60 s bench log (`vehcan bench`, interpreted
+kernels): ~70 us a sample against ~130 in one process, where the worker's chain alone costs ~55
+us; most of the rest is the two vCPUs slowing each other (~20 % each when both are busy,
+measured). The same CSV byte for byte (tested).
 
 A long log runs the strategy on compiled kernels (`vehcan.filters.jit`: the same results bit for
 bit as the daemon's interpreted ones). The first compiled run in a process also imports numba and
 loads its cache, 0.3-0.5 s, which the kernels earn back only on long logs: in one process they
-save ~33 us a sample (107 against 140 us), i.e. after ~11000 samples (~2 minutes of driving);
-pipelined ~12 us (73 against 85 us), after ~33000 (`COMPILE_ABOVE_BYTES`). The strategy's
+save ~30 us a sample (100 against 130 us), i.e. after ~11000 samples (~2 minutes of driving);
+pipelined ~15 us (53 against 67 us), after ~25000 (`COMPILE_ABOVE_BYTES`). The strategy's
 outputs go to the CSV as the flat tuple of `Strategy.step_values`, without building `Estimates`
 arrays."""
 from __future__ import annotations
 
+import ctypes
 import gc
 import multiprocessing
 import os
+import signal
+import traceback
 from collections import deque
 from pathlib import Path
 from queue import Empty
@@ -43,7 +46,7 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
 
 #: Logs larger than this replay on compiled kernels, in one process and pipelined. A sample is 6
 #: sensor frames, often with 4 truth and 7 estimate frames, at ~49 bytes a candump line: 0.3-0.85
-#: kB a sample, so 10 MB is >= 12000 samples and 30 MB >= 35000, at or past the break-evens of the
+#: kB a sample, so 10 MB is >= 12000 samples and 30 MB >= 35000, past the break-evens of the
 #: module docstring.
 COMPILE_ABOVE_BYTES = {1: 10_000_000, 2: 30_000_000}
 
@@ -181,17 +184,23 @@ def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> in
     as one process, byte for byte (tested). The samples cross as arrays (`_Batch`): unpickling a
     float array costs nothing, unpickling the same values as Python objects ~6 us a sample, in
     the stage that is the bottleneck."""
-    # built before the fork, so that the worker inherits the imports and any compiled kernels
+    # built before the fork, so that the worker inherits the imports (numba's, if compiled)
     leaf = _strategy(config, compiled)
     ctx = multiprocessing.get_context("fork")
-    to_worker, from_worker = ctx.Queue(), ctx.Queue()
-    worker = ctx.Process(target=_chain_worker, args=(to_worker, from_worker, config, compiled),
-                         name="vehcan-replay-chain", daemon=True)
+    # Batches go out on a pipe written here directly: with its read end closed in this process,
+    # a worker that is gone is a broken pipe at the next batch, not a thread blocked for ever.
+    # Results come back on a queue, whose feeder thread in the worker never lets the worker
+    # block on a full pipe while this process is blocked sending to it.
+    inbox, to_worker = ctx.Pipe(duplex=False)
+    from_worker = ctx.Queue()
+    worker = ctx.Process(target=_chain_worker, name="vehcan-replay-chain", daemon=True,
+                         args=(inbox, to_worker, from_worker, os.getpid(), config, compiled))
     gc.freeze()      # the worker's collector would touch (and so copy) every inherited object
     try:
         worker.start()
     finally:
         gc.unfreeze()
+        inbox.close()
     ahead: deque[list | None] = deque()   # per message sent: (t, offset) per sample, or None
     n = 0
 
@@ -207,8 +216,15 @@ def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> in
             _write(fh, values, t, offset)
             n += 1
 
-    def send(batch: _Batch | None, meta: list | None) -> None:
-        to_worker.put(batch)
+    def send(message) -> None:
+        try:
+            to_worker.send(message)
+        except OSError:                   # the worker is gone: its own report says why
+            while True:
+                _receive(from_worker, worker)       # raises once the reason is in
+
+    def send_batch(batch: _Batch | None, meta: list | None) -> None:
+        send(batch)
         ahead.append(meta)
         while len(ahead) > MAX_AHEAD:
             complete_one()
@@ -218,19 +234,19 @@ def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> in
         for item in stream:
             if item is _RESTART:
                 if meta:
-                    send(batch, meta)
+                    send_batch(batch, meta)
                     batch, meta = _Batch(), []
-                send(None, None)
+                send_batch(None, None)
                 continue
             sample, dt, offset = item
             batch.add(sample, dt)
             meta.append((sample.t, offset))
             if len(meta) >= BATCH:
-                send(batch, meta)
+                send_batch(batch, meta)
                 batch, meta = _Batch(), []
         if meta:
-            send(batch, meta)
-        to_worker.put(_END)
+            send_batch(batch, meta)
+        send(_END)
         while ahead:
             complete_one()
         worker.join(timeout=10.0)
@@ -238,7 +254,6 @@ def _pipelined(stream, fh, config: EstimatorConfig | None, compiled: bool) -> in
         if worker.is_alive():
             worker.terminate()
             worker.join(timeout=5.0)
-        to_worker.cancel_join_thread()
         to_worker.close()
         from_worker.close()
     return n
@@ -300,30 +315,44 @@ def _receive(queue, worker) -> list:
         return results
 
 
-def _chain_worker(inbox, outbox, config: EstimatorConfig | None, compiled: bool) -> None:
+def _chain_worker(inbox, parent_end, outbox, parent: int, config: EstimatorConfig | None,
+                  compiled: bool) -> None:
     """The worker of `_pipelined`: ``Strategy.chain_values`` on every sample of every batch; a
-    None message restarts the estimator. Exits by itself if the process that started it is gone
-    (killed: nobody would send the end or read the results)."""
-    parent = os.getppid()
-
-    def next_message():
-        while True:
-            try:
-                return inbox.get(timeout=1.0)
-            except Empty:
-                if os.getppid() != parent:
-                    os._exit(1)
-
+    None message restarts the estimator. It ends with the process that started it (``parent``),
+    killed or not: the kernel kills it then (Linux's parent-death signal), and an end of file on
+    its inbox (whose write end only the parent holds) ends it where that signal is not there."""
+    parent_end.close()
+    _die_with_parent()
+    if os.getppid() != parent:            # gone before the signal was armed
+        os._exit(1)
     try:
         strategy = _strategy(config, compiled)
-        while (batch := next_message()) != _END:
+        while True:
+            try:
+                batch = inbox.recv()
+            except EOFError:
+                os._exit(1)               # the parent is gone: nobody reads the results
+            if batch == _END:
+                break
             if batch is None:
                 strategy = _strategy(config, compiled)
                 continue
             chain = strategy.chain_values
             outbox.put([chain(row, dt) for row, dt in batch.rows()])
     except BaseException as exc:           # noqa: BLE001 - reported to the parent, which raises
-        outbox.put(_WorkerFailed(f"{type(exc).__name__}: {exc}"))
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        outbox.put(_WorkerFailed(f"{type(exc).__name__}: {exc} (at {Path(where.filename).name}:"
+                                 f"{where.lineno}, in {where.name})"))
     finally:
         outbox.close()
         outbox.join_thread()
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to kill this process when its parent dies (prctl PR_SET_PDEATHSIG, SIGKILL); a
+    no-op where there is no such call."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)       # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass

@@ -40,7 +40,7 @@ GAP_S = 0.055       # s: a longer step means more than four samples never arrive
 def sample_row(s: SensorSample) -> tuple:
     """A sample as `Strategy.chain_values` takes it: (t, torque, omega, steer_wheel_angle, accel,
     gyro, torque_valid, omega_valid, steer_valid, accel_valid, gyro_valid), the arrays as lists of
-    Python floats / bools (what can cross a process boundary cheaply)."""
+    Python floats / bools, the form the step works on."""
     return (s.t, _floats(s.torque), _floats(s.omega), s.steer_wheel_angle, _floats(s.accel),
             _floats(s.gyro), _bools(s.torque_valid), _bools(s.omega_valid), s.steer_valid,
             s.accel_valid, s.gyro_valid)

@@ -71,7 +71,7 @@ def test_the_chain_and_the_leaf_on_two_strategies_give_step_values(slalom):
     assert leaf.lateral.x.tolist() == whole.lateral.x.tolist() != chain.lateral.x.tolist()
 
 
-def _bus_log(result, path):
+def _bus_log(result, path, shifted):
     """A candump log of two drives 5 s apart (a restart in between), the first with a 0.3 s
     silent stretch and a few corrupted frames."""
     one = path.with_suffix(".one")
@@ -86,17 +86,13 @@ def _bus_log(result, path):
             head, data = line.rstrip("\n").rsplit("#", 1)
             line = f"{head}#{int(data[0], 16) ^ 1:X}{data[1:]}\n"
         first.append(line)
-    shift = result.n * 0.01 + 5.0
     with open(path, "w") as fh:
-        fh.writelines(first)
-        for line in lines:
-            stamp, rest = line.split(")", 1)
-            fh.write(f"({float(stamp[1:]) + shift:.6f}){rest}")
+        fh.writelines(first + shifted(lines, result.n * 0.01 + 5.0))
 
 
-def test_the_pipelined_replay_writes_the_same_csv(slalom, tmp_path, monkeypatch):
+def test_the_pipelined_replay_writes_the_same_csv(slalom, tmp_path, monkeypatch, shifted):
     log = tmp_path / "two.log"
-    _bus_log(slalom, log)
+    _bus_log(slalom, log, shifted)
     monkeypatch.setattr(replay_module, "BATCH", 37)      # many batches, a restart inside one
     monkeypatch.setattr(replay_module, "MAX_AHEAD", 2)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
@@ -107,7 +103,7 @@ def test_the_pipelined_replay_writes_the_same_csv(slalom, tmp_path, monkeypatch)
     assert not multiprocessing.active_children()
 
 
-def _drives_log(result, path, lengths, *, trailing_frame=False):
+def _drives_log(result, path, lengths, shifted, *, trailing_frame=False):
     """Drives of the given numbers of samples, each starting 3 s after the last ended (a
     restart each); optionally one lone frame 3 s after the end (a restart with no sample)."""
     one = path.with_suffix(".one")
@@ -116,31 +112,28 @@ def _drives_log(result, path, lengths, *, trailing_frame=False):
     t = 0.0
     with open(path, "w") as fh:
         for n in lengths:
-            for line in lines[:6 * n]:
-                stamp, rest = line.split(")", 1)
-                fh.write(f"({float(stamp[1:]) + t:.6f}){rest}")
+            fh.writelines(shifted(lines[:6 * n], t))
             t += n * 0.01 + 3.0
         if trailing_frame:
-            stamp, rest = lines[0].split(")", 1)
-            fh.write(f"({float(stamp[1:]) + t:.6f}){rest}")
+            fh.writelines(shifted(lines[:1], t))
 
 
 @pytest.mark.parametrize("batch", [1, 37, 50, 128])
 @pytest.mark.parametrize("lengths, trailing", [((50, 37, 64), False), ((50, 50), True), ((), False),
                                                 ((1,), True)])
-def test_restarts_at_and_around_batch_boundaries(slalom, tmp_path, monkeypatch, batch, lengths,
-                                                 trailing):
+def test_restarts_at_and_around_batch_boundaries(slalom, tmp_path, monkeypatch, shifted, batch,
+                                                 lengths, trailing):
     log = tmp_path / "drives.log"
-    _drives_log(slalom, log, lengths, trailing_frame=trailing)
+    _drives_log(slalom, log, lengths, shifted, trailing_frame=trailing)
     monkeypatch.setattr(replay_module, "BATCH", batch)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
     assert replay(log, one, jobs=1) == replay(log, two, jobs=2) == sum(lengths)
     assert two.read_bytes() == one.read_bytes()
 
 
-def test_the_pipeline_on_compiled_kernels_writes_the_same_csv(slalom, tmp_path):
+def test_the_pipeline_on_compiled_kernels_writes_the_same_csv(slalom, tmp_path, shifted):
     log = tmp_path / "two.log"
-    _bus_log(slalom, log)
+    _bus_log(slalom, log, shifted)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
     replay(log, one, jobs=1, compiled=False)
     replay(log, two, jobs=2, compiled=True)

@@ -169,7 +169,7 @@ def test_sample_numbering_survives_a_silent_gap(dlc, gap):
     assert [k for k, s in zip(ks, out) if not s.accel_valid] == [20 + gap, 21 + gap]
 
 
-def test_replay_starts_a_fresh_estimator_after_a_long_gap(dlc, tmp_path):
+def test_replay_starts_a_fresh_estimator_after_a_long_gap(dlc, tmp_path, shifted):
     """Two drives in one log, 5 s apart (the bus and vehcan restarted in between, as in
     `sim-ecu hil --manoeuvre all`): the second replays exactly as if it were alone."""
     one, two, out1, out2 = (tmp_path / n for n in ("one.log", "two.log", "one.csv", "two.csv"))
@@ -177,10 +177,7 @@ def test_replay_starts_a_fresh_estimator_after_a_long_gap(dlc, tmp_path):
     lines = one.read_text().splitlines(keepends=True)
     shift = dlc.n * 0.01 + 5.0
     with open(two, "w") as fh:
-        fh.writelines(lines)
-        for line in lines:
-            stamp, rest = line.split(")", 1)
-            fh.write(f"({float(stamp[1:]) + shift:.6f}){rest}")
+        fh.writelines(lines + shifted(lines, shift))
     assert replay(one, out1) == dlc.n
     assert replay(two, out2) == 2 * dlc.n
     first = list(csv.DictReader(open(out1)))

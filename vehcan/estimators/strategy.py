@@ -25,6 +25,7 @@ from .roll_pitch import AngleObserver, AngleObserverConfig
 from .slip import SlipConfig, SlipEstimator
 from .types import Estimates, SensorSample
 from .velocity import VelocityConfig, VelocityEstimator, VelocityGeometry
+from .velocity_aided import AidedVelocityConfig, AidedVelocityEstimator
 from .vertical_force import VerticalForceEstimator
 
 G = 9.81
@@ -32,6 +33,7 @@ G = 9.81
 #: [tuning.<module>] sections of the configuration and the dataclass each one overrides.
 TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": AngleObserverConfig,
                    "mass": MassConfig, "slip": SlipConfig, "velocity": VelocityConfig,
+                   "velocity_aided": AidedVelocityConfig,
                    "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig}
 AIR_DENSITY = 1.2   # kg/m^3, ISO standard atmosphere near sea level
 PERIOD_S = 0.01     # s, the sample period
@@ -104,6 +106,11 @@ class Strategy:
             geometry=VelocityGeometry(track_front=v.track_front, track_rear=v.track_rear,
                                       wheel_radius=v.wheel_radius_dynamic),
             config=cfg.tuning_for("velocity", VelocityConfig))
+        # 7b. the published V_x: a_x integrated, corrected by the wheels that roll
+        self.velocity_aided = AidedVelocityEstimator(
+            wheel_radius=v.wheel_radius_dynamic, track_front=v.track_front,
+            track_rear=v.track_rear, accel_var=s.accel_var, wheel_speed_var=s.wheel_speed_var,
+            gyro_var=s.gyro_var, config=cfg.tuning_for("velocity_aided", AidedVelocityConfig))
         self.lateral = LateralForceEstimator(
             geometry=YawPlaneGeometry(cg_to_front_axle=v.cg_to_front_axle,
                                       cg_to_rear_axle=v.cg_to_rear_axle, track_front=v.track_front,
@@ -304,6 +311,10 @@ class Strategy:
         vx, vx_ok, vxb, vxb_ok = self.velocity.step_values(
             w_t, omega_dot, yaw_rate if gyro_ok else 0.0, (float(d_fl), float(d_fr)), slip,
             slip_valid_l, speed_wheels, dt)
+        # 7b. published V_x: the wheel-based one aided by a_x,road (through all-wheel slip)
+        vx, vx_ok = self.velocity_aided.step(
+            w_t, omega_dot, wheel_ok, speed_wheels, slip, slip_std, slip_valid_l, fx, fx_valid,
+            self._fz, yaw_rate if gyro_ok else 0.0, ay_road, (c_fl, c_fr), ax_road, imu_ok, pitch_std, vx, vx_ok, dt)
         if vx_ok:
             self._vx = vx
         sl0, sl1, sl2, sl3 = slip_valid_l

@@ -1,0 +1,165 @@
+"""The accelerometer-aided V_x (vehcan/estimators/velocity_aided.py) on synthetic straight-line
+driving: every wheel spinning at once, a long stretch without a rolling wheel, the return of one,
+bad data, a lost accelerometer; and the old wheel-only estimate on the same data for contrast."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vehcan.config import SensorConfig
+from vehcan.estimators.velocity import VelocityEstimator, VelocityGeometry
+from vehcan.estimators.velocity_aided import AidedVelocityConfig, AidedVelocityEstimator
+
+R, TRACK, DT = 0.3, 1.5, 0.01
+FZ = (4000.0,) * 4
+S = SensorConfig()
+
+
+def _aided(**config) -> AidedVelocityEstimator:
+    return AidedVelocityEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK,
+                                  accel_var=S.accel_var, wheel_speed_var=S.wheel_speed_var,
+                                  gyro_var=S.gyro_var, config=AidedVelocityConfig(**config))
+
+
+class Drive:
+    """A car on a straight road: true speed u (m/s), acceleration a (m/s^2); the wheels read
+    (1 + excess_i) u and carry the force fraction util_i of their load; sensor noise seeded."""
+
+    def __init__(self, u0: float, seed: int = 0, accel_bias: float = 0.0) -> None:
+        self.u, self.rng, self.bias = u0, np.random.default_rng(seed), accel_bias
+        self.aided = _aided()
+        self.old = VelocityEstimator(geometry=VelocityGeometry(track_front=TRACK,
+                                                               track_rear=TRACK, wheel_radius=R))
+        self.excess = [0.0] * 4
+        self.ax_ok = True
+
+    def step(self, a: float, excess=(0.0,) * 4, util=(0.05,) * 4, omega_override=None):
+        """Advance by DT at acceleration a; the wheels' excess speed ratio moves to ``excess``
+        (a spin-up takes about 0.1 s: rate-limited). Returns (aided vx, valid, old vx)."""
+        self.u += a * DT
+        rate = 3.0 * DT                        # excess ratio per sample during a spin-up
+        prev = list(self.excess)
+        self.excess = [p + max(-rate, min(rate, e - p)) for p, e in zip(prev, excess)]
+        omega = [(1.0 + e) * self.u / R + self.rng.normal(0.0, math.sqrt(S.wheel_speed_var))
+                 for e in self.excess]
+        if omega_override is not None:
+            omega = omega_override
+        omega_dot = [((1.0 + e) * self.u - (1.0 + p) * (self.u - a * DT)) / DT / R
+                     for e, p in zip(self.excess, prev)]
+        ax = a + self.bias + self.rng.normal(0.0, math.sqrt(S.accel_var))
+        slip = [min(e, 0.3) * 0.05 for e in self.excess]      # the slip filter sees little of it
+        fx = [uu * f for uu, f in zip(util, FZ)]
+        ones = (True,) * 4
+        wheel_vx, wheel_ok, _, _ = self.old.step_values(
+            tuple(omega), tuple(omega_dot), 0.0, (0.0, 0.0), tuple(slip), ones, ones, DT)
+        vx, ok = self.aided.step(tuple(omega), tuple(omega_dot), ones, ones, tuple(slip),
+                                 (0.003,) * 4, ones, tuple(fx), ones, FZ, 0.0, 0.0, (1.0, 1.0),
+                                 ax, self.ax_ok, 0.002, wheel_vx, wheel_ok, DT)
+        return vx, ok, wheel_vx
+
+
+def test_all_wheel_spin_follows_the_accelerometer_not_the_wheels():
+    d = Drive(10.0)
+    for _ in range(300):                        # 3 s of rolling wheels: b and u settle
+        d.step(1.0)
+    errors, old_errors, sigmas = [], [], []
+    for _ in range(300):                        # 3 s: every wheel 30 % fast, the car at 1 m/s^2
+        vx, ok, old = d.step(1.0, excess=(0.3,) * 4, util=(0.3,) * 4)
+        assert ok
+        errors.append(vx - d.u)
+        old_errors.append(old - d.u)
+        sigmas.append(d.aided.std)
+    errors, sigmas = np.abs(errors), np.array(sigmas)
+    assert np.all(errors <= 3.0 * sigmas)       # within its own 3-sigma throughout
+    assert errors.max() < 0.1                   # m/s, over 3 s of dead reckoning
+    assert np.min(old_errors[50:]) > 2.0        # the wheel-only estimate reads the spin
+    assert d.aided.used == (False,) * 4
+
+
+def test_dead_reckoning_uncertainty_grows_as_documented_and_goes_invalid():
+    """Without a wheel, P_uu(t) = P_uu - 2 P_ub t + P_bb t^2 + q_b t^3 / 3 (+ the small white
+    terms); the estimate is valid while sqrt(P_uu) <= max(0.3 m/s, 2 % of u), and its error
+    (an accelerometer bias of 0.05 m/s^2 that b has learnt) stays within 3 sigma while valid."""
+    d = Drive(20.0, accel_bias=0.05)
+    for _ in range(1000):                       # 10 s at constant speed: b learnt
+        d.step(0.0)
+    f, c = d.aided, d.aided.config
+    q_b = c.bias_rate_std ** 2 / c.bias_rate_window_s
+    white = S.accel_var * DT + 2 * c.correlation_s * (9.80665 * 0.002) ** 2   # pitch_std 2 mrad
+    t, went_invalid, start = 0.0, None, None
+    for k in range(6000):                       # up to 60 s with every wheel locked / spinning
+        vx, ok, _ = d.step(0.0, excess=(0.3,) * 4, util=(0.3,) * 4)
+        if start is None:
+            if not any(f.used):                 # from the first sample without a wheel
+                start, p0, pub, pbb = k, f._puu, f._pub, f._pbb
+            continue
+        t += DT
+        if k == start + 500:
+            expected = p0 - 2 * pub * t + pbb * t * t + q_b * t ** 3 / 3 + white * t
+            assert f.std == pytest.approx(math.sqrt(expected), rel=0.02)
+        if ok:
+            assert abs(vx - d.u) <= 3.0 * f.std
+        elif went_invalid is None:
+            went_invalid = t
+            assert f.std > max(0.3, 0.02 * abs(vx))
+    assert went_invalid is not None and 2.0 < went_invalid < 60.0
+
+
+def test_comes_back_to_the_wheels_when_one_rolls_freely():
+    d = Drive(20.0, accel_bias=0.3)             # a bias b has not learnt: the estimate drifts
+    for _ in range(50):
+        d.step(0.0)
+    d.aided._b, d.aided._pbb = 0.0, 0.5 ** 2    # forget it: as after a start on a grade
+    ok = True
+    for _ in range(3000):
+        _, ok, _ = d.step(0.0, excess=(-0.2,) * 4, util=(0.5,) * 4)   # all wheels locked-ish
+        if not ok:
+            break
+    assert not ok
+    # the rear-left wheel rolls freely again (no force, its true speed)
+    for k in range(20):
+        vx, ok, _ = d.step(0.0, excess=(-0.2, -0.2, 0.0, -0.2), util=(0.5, 0.5, 0.02, 0.5))
+    assert ok and abs(vx - d.u) < 0.1
+    assert d.aided.used == (False, False, True, False)
+
+
+def test_a_non_finite_or_absurd_input_never_latches():
+    d = Drive(15.0)
+    for _ in range(200):
+        d.step(0.0)
+    bad = [1e308, 1e308, 1e308, 1e308]          # finite, but every product overflows
+    vx, ok, _ = d.step(0.0, omega_override=bad)
+    assert not ok or math.isfinite(vx)
+    d.aided._u = math.nan                       # a broken state: the next sample restarts
+    vx, ok, _ = d.step(0.0)
+    assert not ok
+    for _ in range(5):
+        vx, ok, _ = d.step(0.0)
+    assert ok and abs(vx - d.u) < 0.05
+    vx, ok, _ = d.step(0.0, omega_override=[math.nan] * 4)   # missing wheels: integrates a_x
+    assert ok and abs(vx - d.u) < 0.05
+
+
+def test_without_the_accelerometer_it_is_the_wheel_estimate():
+    d = Drive(15.0)
+    for _ in range(100):
+        d.step(0.0)
+    d.ax_ok = False
+    for _ in range(10):
+        vx, ok, old = d.step(0.0)
+        assert ok and vx == old and math.isnan(d.aided.std)
+    d.ax_ok = True                               # restarts from the wheels
+    vx, ok, old = d.step(0.0)
+    assert ok and abs(vx - d.u) < 0.05
+
+
+def test_config_rejects_nonsense():
+    from vehcan.errors import VehcanError
+
+    with pytest.raises(VehcanError, match="gate"):
+        AidedVelocityConfig(gate=-1.0)
+    with pytest.raises(VehcanError, match="accel_var"):
+        AidedVelocityEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK,
+                               accel_var=0.0, wheel_speed_var=1e-4, gyro_var=0.01)

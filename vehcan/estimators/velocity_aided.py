@@ -1,0 +1,302 @@
+"""Accelerometer-aided longitudinal velocity of the CG: V_x through all-wheel slip (issue 13, item 2).
+
+The wheel-based estimates of `velocity` need at least one wheel that rolls: when every wheel
+spins (all-wheel drive on ice, traction control holding slip) or locks (ABS at low mu, split-mu),
+each w r / (1 + lambda_hat) is off by the slip the slip filter cannot see (its modal curve is the
+mu = 1 one, so at mu 0.3 a wheel at slip 0.28 reads ~0.012). The car's acceleration is measured
+independently of the tyres, so here a two-state Kalman filter integrates it and takes the wheels
+as measurements only while they are believable.
+
+State x = [u, b]: u m/s, the CG's longitudinal velocity; b m/s^2, the slowly varying part of the
+error of the road-frame specific force a_x,road (`Strategy`'s ``ax_road``): accelerometer bias
+and its drift, the road grade (an accelerometer reads specific force, so g sin(grade) is in it),
+static body pitch from payload sag and the slow error of the pitch observer.
+
+Process (body axes: a_x = u_dot - v r_z, so u_dot = a_x + v_y r_z; v_y r_z is not observed here
+and is taken as 0, its size entering the noise)::
+
+    u_k = u_k-1 + (a_x,road - b) dt           b_k = b_k-1 + w_b
+    Q_uu = sigma_a^2 dt^2 + 2 tau_c ((beta u r_z)^2 + (g sigma_theta)^2) dt,   Q_bb = q_b dt
+
+- sigma_a^2 = ``sensors.accel_var`` (config): the white noise of one a_x sample over one step.
+- beta u r_z: the neglected v_y r_z with a body sideslip of ``sideslip_std`` (2 deg, ordinary
+  driving below the limit); g sigma_theta: the pitch observer's own 1-sigma (it corrects a_x for
+  pitch). Both are slow (manoeuvre and body-pitch time scales, ``correlation_s`` = 0.5 s), so they
+  enter as a random walk of density 2 tau_c sigma^2, which integrates like the coloured error over
+  times longer than tau_c.
+- q_b = ``bias_rate_std``^2 / ``bias_rate_window_s``: the bias may change by ``bias_rate_std``
+  (0.1 m/s^2, 1 % of grade, or the campaign's worst sensor drift of 0.003 m/s^3 for 30 s) over
+  10 s of driving. Roads with faster grade changes (a sharp crest) break this bound: it is an
+  assumption, and the drift of the dead-reckoned speed is only as honest as it.
+
+Measurement: each wheel's speed moved to the CG, z_i = w_i r c_i / (1 + lambda_i) + r_z y_i (c_i the
+cosine of the road-wheel angle, y_i the wheel's lateral position; lambda_i the slip filter's value
+where it is valid and small, else 0), z = mean of the wheels that pass the trust tests, H = [1, 0]::
+
+    R = r^2 sigma_w^2 / n + sigma_r^2 ybar^2 + u^2 (lambda_res^2 + mean sigma_lambda_i^2) + v_creep^2
+
+- r^2 sigma_w^2 / n: wheel-speed noise (``sensors.wheel_speed_var``), independent per wheel.
+- sigma_r ybar: gyro noise (``sensors.gyro_var``) through the yaw transfer; it cancels in a
+  left/right pair (ybar = mean lateral position of the wheels used).
+- lambda_res (``slip_residual`` 0.5 %): slip a rolling tyre keeps after the slip correction: the
+  modal curve's slip stiffness (k = 20) is within +-25 % of a passenger tyre's (15-25), times the
+  ~2 % slip of a tyre at 0.4 g. sigma_lambda_i: the slip filter's 1-sigma (0.015 without slip
+  estimate). Slip errors are common to the wheels (same tyres, same manoeuvre): not divided by n.
+- v_creep (``creep_speed`` 0.05 m/s): the slip speed of a tyre at walking pace, where slip is
+  held at 0 and the ratio is undefined.
+
+Trust tests per wheel (a wheel that fails one is not a measurement this sample):
+
+1. its circumferential acceleration w_dot r (from the force observer) is within
+   ``max_accel_mismatch`` of a_x,road - b: a spinning-up or locking wheel accelerates its rotation
+   far beyond the car. 1.5 m/s^2 is four times the observer's own w_dot r noise
+   (L1 r sigma_w = 2 zeta w_n r sigma_w = 0.38 m/s^2 at 10 Hz, zeta 1).
+2. its slip estimate is within ``max_rolling_slip`` (5 %): a rolling tyre at mu = 1 reaches its
+   peak near 10 % and is linear to ~0.5 mu / k = 2.5 %.
+3. its innovation |z_i - u_pred| is within ``gate`` sigma of sqrt(P_uu + R_i): every wheel
+   diverging together from the integrated speed (traction control holding slip, ABS cycling at
+   low mu) is not rolling, whatever the slip filter reads.
+
+With no wheel left the filter integrates a_x,road - b: P_uu grows with Q_uu and with the bias's
+uncertainty (P_bb t^2 / 2 ... t^3 q_b / 3). The estimate is published as valid while
+sqrt(P_uu) <= max(``std_abs``, ``std_rel`` |u|) (0.3 m/s or 2 % of speed, the paper's V_x accuracy);
+beyond that it goes out invalid, and comes back as soon as one wheel passes the tests again: the
+gate widens with P_uu, so a rolling wheel is accepted and pulls u and P back.
+
+Observability of b (the learnt quantity, `style.md` rule 13): b is seen through the difference of
+the integrated a_x,road and the wheel speeds, whenever at least one wheel rolls. At standstill or in
+steady driving a wheel speed of 1-sigma sigma_z at 100 Hz pins b to ~sqrt(12 sigma_z^2 dt / T^3)
+after T seconds: from the prior of ``bias_prior_std`` (1 m/s^2: 10 % grade, 2 deg of pitch, the
+sensor's 0.1 m/s^2) to ~0.05 m/s^2 in ~2 s with sigma_z = 0.1 m/s, then it follows the random walk.
+A wrong rolling radius makes the wheels read (1 + e) u, which b absorbs as -e a_x while the car
+accelerates: b is only as good as the radius. Published: ``bias``, ``bias_std``; without the
+accelerometer b is held and its P_bb grows.
+
+Without the accelerometer (lost, implausible) or before the first wheel estimate the output is
+the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one) and ``std`` is NaN; the
+filter restarts from the wheels when a_x returns. A non-finite state restarts it from the data.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from ..errors import VehcanError
+
+_G = 9.80665  # m/s^2
+
+
+@dataclass(frozen=True, kw_only=True)
+class AidedVelocityConfig:
+    """Noise bounds and trust tests of the aided V_x ([tuning.velocity_aided]); see the module
+    docstring for where each number comes from."""
+
+    bias_prior_std: float = 0.5          # m/s^2, b before any wheel has been seen
+    bias_rate_std: float = 0.1           # m/s^2, b may change by this ...
+    bias_rate_window_s: float = 10.0     # s, ... over this long (q_b = std^2 / window)
+    sideslip_std: float = 0.035          # rad, body sideslip in ordinary driving (v_y r_z term)
+    correlation_s: float = 0.5           # s, time scale of the v_y r_z and pitch errors
+    lateral_leak_s: float = 1.0          # s, leak of the v_y integral (drift of gyro bias, bank)
+    lateral_rel_std: float = 0.5         # 1, v_y r_z is uncertain by this fraction of itself
+    slip_residual: float = 0.005         # 1, slip of a rolling tyre left after the slip correction
+    unknown_slip_std: float = 0.015      # 1, slip 1-sigma of a wheel without a slip estimate
+    max_accel_mismatch: float = 1.5      # m/s^2, |w_dot r - (a_x - b)| of a rolling wheel
+    max_rolling_slip: float = 0.05       # 1, |slip estimate| of a rolling wheel
+    max_slip_correction: float = 0.3     # 1, a slip estimate beyond this is not used to correct
+    gate: float = 3.0                    # sigma, innovation gate per wheel
+    free_rolling_utilisation: float = 0.1  # 1, |F_x| / F_z of a wheel that rolls on any road
+    slide_ratio: float = 0.08            # 1, |v_y| / |u| (4.6 deg) beyond which the car slides
+    slip_stiffness: float = 20.0         # 1/unit slip, normalised slip stiffness (slip module's k)
+    std_abs: float = 0.3                 # m/s, published valid while sqrt(P_uu) <= max(this,
+    std_rel: float = 0.02                # 1,   this * |u|)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not math.isfinite(value) or value <= 0.0):
+                raise VehcanError(f"AidedVelocityConfig.{f.name} = {value!r} must be a positive number")
+        if self.max_slip_correction >= 1.0 or self.max_rolling_slip >= 1.0:
+            raise VehcanError("AidedVelocityConfig: slip bounds must be below 1")
+
+
+class AidedVelocityEstimator:
+    """V_x from a_x,road integrated and corrected by the wheels that roll; arrays of four are
+    tuples of Python floats / bools, order FL FR RL RR.
+
+    Parameters: ``wheel_radius`` m (dynamic rolling radius), ``track_front`` / ``track_rear`` m,
+    ``accel_var`` (m/s^2)^2, ``wheel_speed_var`` (rad/s)^2, ``gyro_var`` (rad/s)^2 (the sensor
+    noises of ``[sensors]``), ``config``. After each step: ``std`` m/s (NaN while the filter is not
+    running), ``bias`` m/s^2 and ``bias_std`` m/s^2, ``used`` (4,) wheels in the last update.
+    """
+
+    def __init__(self, *, wheel_radius: float, track_front: float, track_rear: float,
+                 accel_var: float, wheel_speed_var: float, gyro_var: float,
+                 config: AidedVelocityConfig = AidedVelocityConfig()) -> None:
+        for name, value in (("wheel_radius", wheel_radius), ("track_front", track_front),
+                            ("track_rear", track_rear), ("accel_var", accel_var),
+                            ("wheel_speed_var", wheel_speed_var), ("gyro_var", gyro_var)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise VehcanError(f"AidedVelocityEstimator: {name} = {value!r} must be positive")
+        c = config
+        self.config = c
+        self._r = float(wheel_radius)
+        self._y = (track_front / 2.0, -track_front / 2.0, track_rear / 2.0, -track_rear / 2.0)
+        self._accel_var = float(accel_var)
+        self._w_var = float(wheel_speed_var) * self._r ** 2
+        self._gyro_var = float(gyro_var)
+        self._q_b = c.bias_rate_std ** 2 / c.bias_rate_window_s
+        self._b = 0.0
+        self._pbb = c.bias_prior_std ** 2
+        self._running = False
+        self._u = self._v = self._puu = self._pub = 0.0
+        self.std = math.nan
+        self.used = (False,) * 4
+        self.resets = 0
+
+    @property
+    def bias(self) -> float:
+        return self._b
+
+    @property
+    def bias_std(self) -> float:
+        return math.sqrt(self._pbb)
+
+    def step(self, omega: tuple, omega_dot: tuple, omega_dot_ok: tuple, wheel_ok: tuple,
+             slip: tuple, slip_std: tuple, slip_valid: tuple, fx: tuple, fx_valid: tuple,
+             fz: tuple, yaw_rate: float, ay_road: float,
+             cos_front: tuple[float, float], ax_road: float, ax_ok: bool, pitch_std: float,
+             vx_wheels: float, vx_wheels_ok: bool, dt: float) -> tuple[float, bool]:
+        """One sample. omega (4,) rad/s; omega_dot (4,) rad/s^2 from the force observer, usable
+        where omega_dot_ok; wheel_ok (4,) the wheels whose speed may be used at all; slip, slip_std
+        (4,) 1 and slip_valid (4,) from `SlipEstimator`; fx (4,) N, fx_valid (4,) and fz (4,) N,
+        the wheel forces (their ratio, the utilisation, decides a restart); yaw_rate rad/s (0 if unknown); cos_front
+        (2,) cosines of the front road-wheel angles; ax_road m/s^2 and whether it is usable;
+        pitch_std rad (the pitch observer's); vx_wheels, vx_wheels_ok the wheel-based estimate
+        (the fallback); dt s. Returns (vx m/s, valid). Never raises on data, never returns NaN
+        as valid."""
+        c = self.config
+        isfinite = math.isfinite
+        if not (isfinite(dt) and dt > 0.0):
+            dt = 0.01
+        if not (ax_ok and isfinite(ax_road)):
+            # no accelerometer: the wheels alone; b held, its uncertainty grows
+            self._running = False
+            self._pbb = min(self._pbb + self._q_b * dt, c.bias_prior_std ** 2)
+            self.std, self.used = math.nan, (False,) * 4
+            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
+        r, y = self._r, self._y
+        rz = yaw_rate if isfinite(yaw_rate) else 0.0
+        cf = (cos_front[0], cos_front[1], 1.0, 1.0)
+        running = self._running
+        u, b, v = self._u, self._b, self._v
+        # v_y from body kinematics, v_dot = a_y - u r_z, leaky (gyro bias and road bank drift);
+        # kept also while the filter is not running, to tell when a slide has ended
+        u_ref = u if running else (vx_wheels if isfinite(vx_wheels) else 0.0)
+        ay = ay_road if isfinite(ay_road) else 0.0
+        v_new = v + (ay - u_ref * rz - v / c.lateral_leak_s) * dt
+        self._v = v_new if isfinite(v_new) else 0.0
+        if abs(self._v) > c.slide_ratio * max(abs(u_ref), 1.0):
+            # a slide: u_dot = a_x + v_y r_z with v_y unknown to better than ~50 %; the wheels
+            # alone (as without a_x) until it ends, then a restart from them
+            self._running = False
+            self.std, self.used = math.nan, (False,) * 4
+            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
+        lim = max(c.std_abs, c.std_rel * abs(u))
+        # a filter whose 1-sigma is beyond its bound no longer tells a rolling wheel from a slipping
+        # one (the innovation gate): it restarts from a wheel that rolls freely (low utilisation)
+        lost = running and self._puu > lim * lim
+        puu, pub, pbb = self._puu, self._pub, self._pbb
+        if running:
+            # 1. predict: u += (a - b + v r) dt, b random walk; P = F P F' + Q, F = [[1, -dt], [0, 1]]
+            ps = pitch_std if isfinite(pitch_std) else 0.0
+            slow = ((c.sideslip_std * u) ** 2 + (c.lateral_rel_std * v) ** 2) * rz * rz \
+                + (_G * ps) ** 2
+            u = u + (ax_road - b + v * rz) * dt
+            puu = puu - 2.0 * dt * pub + dt * dt * pbb + self._accel_var * dt * dt \
+                + 2.0 * c.correlation_s * slow * dt
+            pub = pub - dt * pbb
+            pbb = pbb + self._q_b * dt
+        # b is physically bounded (grade, static pitch, sensor bias): clipped to 2 prior sigma
+        b_max = 2.0 * c.bias_prior_std
+        b = min(max(b, -b_max), b_max)
+        a_car = ax_road - b
+        # 2. the wheels: CG speeds and the trust tests (acceleration, slip, innovation)
+        base = c.slip_residual ** 2
+        n, z_sum, y_sum, s2_sum, free = 0, 0.0, 0.0, 0.0, False
+        used = [False, False, False, False]
+        for i in range(4):
+            w = omega[i]
+            if not (wheel_ok[i] and isfinite(w) and isfinite(cf[i])):
+                continue
+            if omega_dot_ok[i]:
+                wd = omega_dot[i]
+                if not (isfinite(wd) and abs(wd * r - a_car) <= c.max_accel_mismatch):
+                    continue
+            lam, s_lam = 0.0, c.unknown_slip_std
+            if slip_valid[i] and isfinite(slip[i]):
+                if abs(slip[i]) > c.max_rolling_slip:
+                    continue
+                if abs(slip[i]) <= c.max_slip_correction and isfinite(slip_std[i]):
+                    lam, s_lam = slip[i], slip_std[i]
+            z = w * r * cf[i] / (1.0 + lam) + rz * y[i]
+            # utilisation |F_x| / F_z: the slip it causes on a road of unknown mu is uncertain by
+            # about its linear-range size util / k; unknown force: the worst a rolling tyre has
+            util = (abs(fx[i]) / fz[i] if fx_valid[i] and isfinite(fx[i]) and isfinite(fz[i])
+                    and fz[i] > 0.0 else math.inf)
+            rolls = util <= c.free_rolling_utilisation
+            s_util = min(util, 1.0) / c.slip_stiffness
+            s2 = base + s_lam * s_lam + s_util * s_util
+            if lost and not rolls:
+                continue
+            elif running:
+                ref = abs(u)
+                r_i = self._w_var + self._gyro_var * y[i] * y[i] + ref * ref * s2
+                nu = z - u
+                if nu * nu > c.gate * c.gate * (puu + r_i):
+                    continue
+            used[i] = True
+            free = free or rolls
+            n += 1
+            z_sum += z
+            y_sum += y[i]
+            s2_sum += s2
+        self.used = (used[0], used[1], used[2], used[3])
+        if n:
+            z = z_sum / n
+            ybar = y_sum / n
+            ref = abs(u) if running else abs(z)
+            rm = self._w_var / n + self._gyro_var * ybar * ybar + ref * ref * s2_sum / n
+            if not running or lost:
+                # 0. (re)start from the wheels; b and P_bb carry on (the same sensor)
+                u, puu, pub, running = z, rm, 0.0, True
+            else:
+                # 3. update with H = [1, 0]: S = P_uu + R, K = P H' / S, P = (I - K H) P
+                s = puu + rm
+                k_u, k_b = puu / s, pub / s
+                nu = z - u
+                u, b = u + k_u * nu, min(max(b + k_b * nu, -b_max), b_max)
+                puu, pub, pbb = puu - k_u * puu, pub - k_u * pub, pbb - k_b * pub
+        if not running:
+            self.std = math.nan
+            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
+        # 4. health: a non-finite or non-positive-definite state restarts from the data
+        if not (isfinite(u) and isfinite(b) and isfinite(puu) and isfinite(pub) and isfinite(pbb)
+                and puu > 0.0 and pbb > 0.0 and pub * pub <= puu * pbb * (1.0 + 1e-9)):
+            self.reset()
+            return math.nan, False
+        self._u, self._b, self._puu, self._pub, self._pbb = u, b, puu, pub, pbb
+        self._running = True
+        std = math.sqrt(puu)
+        self.std = std
+        return u, std <= max(c.std_abs, c.std_rel * abs(u))
+
+    def reset(self) -> None:
+        """Forget the state (and the bias): the next sample with a wheel restarts the filter."""
+        c = self.config
+        self._running = False
+        self._u = self._v = self._puu = self._pub = 0.0
+        self._b, self._pbb = 0.0, c.bias_prior_std ** 2
+        self.std = math.nan
+        self.used = (False,) * 4
+        self.resets += 1

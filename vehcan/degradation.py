@@ -57,16 +57,19 @@ TABLE: dict[str, Degradation] = {
                  "roll, pitch unchanged; " + _MASS_HELD),
     "MotorTorques": Degradation(
         invalid=FX + SLIP + FY,
-        fallback="Vx = VxBaseline (no slip correction without torque); pitch driven by m*a_x; Fz, "
-                 "roll, pitch unchanged; " + _MASS_HELD),
+        fallback="Vx: a_x aided by the uncorrected wheel speeds (no slip correction, and no wheel "
+                 "known to roll freely, without torque); pitch driven by m*a_x; Fz, roll, pitch "
+                 "unchanged; " + _MASS_HELD),
     "ImuAccel": Degradation(
         invalid=FZ + FY + SLIP + ("Roll_Valid",),
         fallback="Fx unchanged (wheel dynamics only; the loaded radius uses the last valid Fz); "
-                 "Vx = VxBaseline; pitch from the wheel forces and the pitch rate; " + _MASS_HELD),
+                 "Vx = VxBaseline (the wheels alone, nothing to integrate); pitch from the wheel "
+                 "forces and the pitch rate; " + _MASS_HELD),
     "ImuRates": Degradation(
         invalid=BODY + FZ + FY + SLIP,
-        fallback="Fx unchanged; Vx = VxBaseline, wheel speeds moved to the CG without the yaw-rate "
-                 "term (it cancels in the mean of a left/right pair); " + _MASS_HELD),
+        fallback="Fx unchanged; Vx: a_x aided by the uncorrected wheel speeds moved to the CG "
+                 "without the yaw-rate term (it cancels in the mean of a left/right pair), "
+                 "VxBaseline from those speeds; " + _MASS_HELD),
     "Steering": Degradation(
         invalid=FY,
         fallback="Vx and VxBaseline from the rear wheels (the front wheels' heading is unknown); "

@@ -131,7 +131,10 @@ def test_a_non_finite_or_absurd_input_never_latches():
         d.step(0.0)
     bad = [1e308, 1e308, 1e308, 1e308]          # finite, but every product overflows
     vx, ok, _ = d.step(0.0, omega_override=bad)
-    assert not ok or math.isfinite(vx)
+    assert not ok                               # the state overflowed: reset, invalid
+    for _ in range(5):
+        vx, ok, _ = d.step(0.0)
+    assert ok and abs(vx - d.u) < 0.05          # restarted from the data
     d.aided._u = math.nan                       # a broken state: the next sample restarts
     vx, ok, _ = d.step(0.0)
     assert not ok

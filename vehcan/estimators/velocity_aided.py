@@ -12,38 +12,42 @@ error of the road-frame specific force a_x,road (`Strategy`'s ``ax_road``): acce
 and its drift, the road grade (an accelerometer reads specific force, so g sin(grade) is in it),
 static body pitch from payload sag and the slow error of the pitch observer.
 
-Process (body axes: a_x = u_dot - v r_z, so u_dot = a_x + v_y r_z; v_y r_z is not observed here
-and is taken as 0, its size entering the noise)::
+Process (body axes: a_x = u_dot - v r_z, so u_dot = a_x + v r_z)::
 
-    u_k = u_k-1 + (a_x,road - b) dt           b_k = b_k-1 + w_b
-    Q_uu = sigma_a^2 dt^2 + 2 tau_c ((beta u r_z)^2 + (g sigma_theta)^2) dt,   Q_bb = q_b dt
+    u_k = u_k-1 + (a_x,road - b + v r_z) dt           b_k = b_k-1 + w_b
+    Q_uu = sigma_a^2 dt^2 + 2 tau_c (((beta u)^2 + (rho v)^2) r_z^2 + (g sigma_theta)^2) dt
+    Q_bb = q_b dt
 
+- v: the lateral velocity from the same kinematics, v_dot = a_y,road - u r_z, integrated with a
+  leak of ``lateral_leak_s`` (1 s) against the drift of a gyro bias (0.005 rad/s x 15 m/s) and of
+  a road bank (5 deg puts 0.85 m/s^2 on a_y): it keeps the bulk of v r_z in a lane change and
+  loses part of a long slide, hence rho = ``lateral_rel_std`` (50 %) of it in the noise, and
+  beta = ``sideslip_std`` (2 deg, ordinary driving) for what the leak has taken.
 - sigma_a^2 = ``sensors.accel_var`` (config): the white noise of one a_x sample over one step.
-- beta u r_z: the neglected v_y r_z with a body sideslip of ``sideslip_std`` (2 deg, ordinary
-  driving below the limit); g sigma_theta: the pitch observer's own 1-sigma (it corrects a_x for
-  pitch). Both are slow (manoeuvre and body-pitch time scales, ``correlation_s`` = 0.5 s), so they
+  g sigma_theta: the pitch observer's own 1-sigma (it corrects a_x for pitch). The v r_z and pitch
+  errors are slow (manoeuvre and body-pitch time scales, ``correlation_s`` = 0.5 s), so they
   enter as a random walk of density 2 tau_c sigma^2, which integrates like the coloured error over
   times longer than tau_c.
-- q_b = ``bias_rate_std``^2 / ``bias_rate_window_s``: the bias may change by ``bias_rate_std``
-  (0.1 m/s^2, 1 % of grade, or the campaign's worst sensor drift of 0.003 m/s^3 for 30 s) over
-  10 s of driving. Roads with faster grade changes (a sharp crest) break this bound: it is an
-  assumption, and the drift of the dead-reckoned speed is only as honest as it.
+- q_b = ``bias_rate_std``^2 / ``bias_rate_window_s``: b may change by ``bias_rate_std``
+  (0.1 m/s^2: 1 % of grade, or the campaign's worst sensor drift of 0.003 m/s^3 for 30 s) in
+  10 s of driving. Faster grade changes (a sharp crest) break this bound: it is an assumption,
+  and the dead-reckoned speed's 1-sigma is only as honest as it. b is clipped to 2 prior sigma
+  (a grade steeper than 10 % is not a bias).
 
 Measurement: each wheel's speed moved to the CG, z_i = w_i r c_i / (1 + lambda_i) + r_z y_i (c_i the
 cosine of the road-wheel angle, y_i the wheel's lateral position; lambda_i the slip filter's value
-where it is valid and small, else 0), z = mean of the wheels that pass the trust tests, H = [1, 0]::
+where it is valid and small, else 0), z = mean of the wheels used, H = [1, 0]::
 
-    R = r^2 sigma_w^2 / n + sigma_r^2 ybar^2 + u^2 (lambda_res^2 + mean sigma_lambda_i^2) + v_creep^2
+    R = r^2 sigma_w^2 / n + sigma_r^2 ybar^2 + u^2 (lambda_res^2 + mean sigma_lambda_i^2)
 
 - r^2 sigma_w^2 / n: wheel-speed noise (``sensors.wheel_speed_var``), independent per wheel.
 - sigma_r ybar: gyro noise (``sensors.gyro_var``) through the yaw transfer; it cancels in a
   left/right pair (ybar = mean lateral position of the wheels used).
 - lambda_res (``slip_residual`` 0.5 %): slip a rolling tyre keeps after the slip correction: the
   modal curve's slip stiffness (k = 20) is within +-25 % of a passenger tyre's (15-25), times the
-  ~2 % slip of a tyre at 0.4 g. sigma_lambda_i: the slip filter's 1-sigma (0.015 without slip
-  estimate). Slip errors are common to the wheels (same tyres, same manoeuvre): not divided by n.
-- v_creep (``creep_speed`` 0.05 m/s): the slip speed of a tyre at walking pace, where slip is
-  held at 0 and the ratio is undefined.
+  ~2 % slip of a tyre at 0.4 g. sigma_lambda_i: the slip filter's 1-sigma (``unknown_slip_std``,
+  1.5 %, without a slip estimate). Slip errors are common to the wheels (same tyres, same
+  manoeuvre): not divided by n.
 
 Trust tests per wheel (a wheel that fails one is not a measurement this sample):
 
@@ -53,28 +57,42 @@ Trust tests per wheel (a wheel that fails one is not a measurement this sample):
    (L1 r sigma_w = 2 zeta w_n r sigma_w = 0.38 m/s^2 at 10 Hz, zeta 1).
 2. its slip estimate is within ``max_rolling_slip`` (5 %): a rolling tyre at mu = 1 reaches its
    peak near 10 % and is linear to ~0.5 mu / k = 2.5 %.
-3. its innovation |z_i - u_pred| is within ``gate`` sigma of sqrt(P_uu + R_i): every wheel
+3. its innovation |z_i - u_pred| is within ``gate`` (3) sigma of sqrt(P_uu + R_i): every wheel
    diverging together from the integrated speed (traction control holding slip, ABS cycling at
    low mu) is not rolling, whatever the slip filter reads.
 
-With no wheel left the filter integrates a_x,road - b: P_uu grows with Q_uu and with the bias's
-uncertainty (P_bb t^2 / 2 ... t^3 q_b / 3). The estimate is published as valid while
-sqrt(P_uu) <= max(``std_abs``, ``std_rel`` |u|) (0.3 m/s or 2 % of speed, the paper's V_x accuracy);
-beyond that it goes out invalid, and comes back as soon as one wheel passes the tests again: the
-gate widens with P_uu, so a rolling wheel is accepted and pulls u and P back.
+A wheel that passes 1 and 2 and carries |F_x| <= ``free_rolling_utilisation`` F_z (0.1: its slip
+is below ~1 % on any road with mu >= 0.2) *rolls freely*; it outranks the integrated speed: if it
+falls outside the gate, or the filter's 1-sigma is beyond its bound, the filter restarts from the
+freely rolling wheels (u = their mean, P_uu = R; b and P_bb carry on).
+
+With no wheel left the filter integrates a_x,road - b + v r_z: from the last update,
+P_uu(t) = P_uu - 2 P_ub t + P_bb t^2 + q_b t^3 / 3 + (the white terms) t. The estimate is
+published as valid while sqrt(P_uu) <= max(``std_abs``, ``std_rel`` |u|) (0.3 m/s or 2 % of
+speed, the paper's V_x accuracy); beyond that it goes out invalid, and comes back with the first
+freely rolling wheel. With b learnt to 0.05 m/s^2 that is ~5 s of dead reckoning at 15 m/s.
+
+In a slide (|v| > ``slide_ratio`` |u|, 4.6 deg of sideslip as the leaky v sees it) u_dot hangs on
+a v r_z this kinematics knows only roughly: the output is the wheel-based estimate handed in, as
+without a_x, and the filter restarts from the wheels when the slide has ended.
 
 Observability of b (the learnt quantity, `style.md` rule 13): b is seen through the difference of
-the integrated a_x,road and the wheel speeds, whenever at least one wheel rolls. At standstill or in
-steady driving a wheel speed of 1-sigma sigma_z at 100 Hz pins b to ~sqrt(12 sigma_z^2 dt / T^3)
-after T seconds: from the prior of ``bias_prior_std`` (1 m/s^2: 10 % grade, 2 deg of pitch, the
-sensor's 0.1 m/s^2) to ~0.05 m/s^2 in ~2 s with sigma_z = 0.1 m/s, then it follows the random walk.
-A wrong rolling radius makes the wheels read (1 + e) u, which b absorbs as -e a_x while the car
-accelerates: b is only as good as the radius. Published: ``bias``, ``bias_std``; without the
-accelerometer b is held and its P_bb grows.
+the integrated a_x,road and the wheel speeds, whenever a wheel is used. A wheel speed of 1-sigma
+sigma_z at 100 Hz pins a constant b to sqrt(12 sigma_z^2 dt / T^3) after T seconds of rolling
+(sigma_z = 0.1 m/s: 0.04 m/s^2 after 1 s, 0.01 after 2 s; correlated slip errors make it slower),
+from the prior ``bias_prior_std`` (0.5 m/s^2: 5 % of grade, 2 deg of static pitch, the sensor's
+0.1 m/s^2), then it follows its random walk. A loaded wheel at steady slip lambda biases b by at
+most lambda a_x, but at walking pace (|z| < ``slip_min_speed``, 3 m/s, where the slip filter holds
+lambda = 0) a loaded wheel's slip speed is unbounded: there only freely rolling wheels teach b,
+the others update u alone (a Schmidt update: b considered, K_b = 0). A wrong rolling radius makes
+the wheels read (1 + e) u, which b absorbs as -e a_x while the car accelerates: b is only as good
+as the radius. Published: ``bias``, ``bias_std`` (the prior until a wheel has taught it);
+without the accelerometer b is held and its P_bb grows back towards the prior.
 
 Without the accelerometer (lost, implausible) or before the first wheel estimate the output is
 the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one) and ``std`` is NaN; the
 filter restarts from the wheels when a_x returns. A non-finite state restarts it from the data.
+Plain Python floats per step (numpy's per-call cost would dominate a 2-state filter).
 """
 from __future__ import annotations
 
@@ -106,7 +124,7 @@ class AidedVelocityConfig:
     gate: float = 3.0                    # sigma, innovation gate per wheel
     free_rolling_utilisation: float = 0.1  # 1, |F_x| / F_z of a wheel that rolls on any road
     slide_ratio: float = 0.08            # 1, |v_y| / |u| (4.6 deg) beyond which the car slides
-    slip_stiffness: float = 20.0         # 1/unit slip, normalised slip stiffness (slip module's k)
+    slip_min_speed: float = 3.0          # m/s, below this a loaded wheel's slip is unbounded
     std_abs: float = 0.3                 # m/s, published valid while sqrt(P_uu) <= max(this,
     std_rel: float = 0.02                # 1,   this * |u|)
 
@@ -170,8 +188,9 @@ class AidedVelocityEstimator:
         """One sample. omega (4,) rad/s; omega_dot (4,) rad/s^2 from the force observer, usable
         where omega_dot_ok; wheel_ok (4,) the wheels whose speed may be used at all; slip, slip_std
         (4,) 1 and slip_valid (4,) from `SlipEstimator`; fx (4,) N, fx_valid (4,) and fz (4,) N,
-        the wheel forces (their ratio, the utilisation, decides a restart); yaw_rate rad/s (0 if unknown); cos_front
-        (2,) cosines of the front road-wheel angles; ax_road m/s^2 and whether it is usable;
+        the wheel forces (their ratio, the utilisation, tells a freely rolling wheel); yaw_rate
+        rad/s (0 if unknown); ay_road m/s^2 (for v_y); cos_front (2,) cosines of the front
+        road-wheel angles; ax_road m/s^2 and whether it is usable;
         pitch_std rad (the pitch observer's); vx_wheels, vx_wheels_ok the wheel-based estimate
         (the fallback); dt s. Returns (vx m/s, valid). Never raises on data, never returns NaN
         as valid."""
@@ -221,10 +240,14 @@ class AidedVelocityEstimator:
         b_max = 2.0 * c.bias_prior_std
         b = min(max(b, -b_max), b_max)
         a_car = ax_road - b
-        # 2. the wheels: CG speeds and the trust tests (acceleration, slip, innovation)
+        # 2. the wheels: CG speeds and the trust tests (acceleration, slip, innovation). Two sums:
+        # the wheels inside the innovation gate, and the freely rolling ones (low utilisation)
         base = c.slip_residual ** 2
-        n, z_sum, y_sum, s2_sum, free = 0, 0.0, 0.0, 0.0, False
-        used = [False, False, False, False]
+        gated = [0, 0.0, 0.0, 0.0, False]        # n, sum z, sum y, sum s2, teaches b
+        rolling = [0, 0.0, 0.0, 0.0, True]
+        used_g = [False, False, False, False]
+        used_f = [False, False, False, False]
+        outside = False                          # a freely rolling wheel outside the gate
         for i in range(4):
             w = omega[i]
             if not (wheel_ok[i] and isfinite(w) and isfinite(cf[i])):
@@ -240,40 +263,50 @@ class AidedVelocityEstimator:
                 if abs(slip[i]) <= c.max_slip_correction and isfinite(slip_std[i]):
                     lam, s_lam = slip[i], slip_std[i]
             z = w * r * cf[i] / (1.0 + lam) + rz * y[i]
-            # utilisation |F_x| / F_z: the slip it causes on a road of unknown mu is uncertain by
-            # about its linear-range size util / k; unknown force: the worst a rolling tyre has
+            # utilisation |F_x| / F_z; unknown force: not a freely rolling wheel
             util = (abs(fx[i]) / fz[i] if fx_valid[i] and isfinite(fx[i]) and isfinite(fz[i])
                     and fz[i] > 0.0 else math.inf)
             rolls = util <= c.free_rolling_utilisation
-            s_util = min(util, 1.0) / c.slip_stiffness
-            s2 = base + s_lam * s_lam + s_util * s_util
-            if lost and not rolls:
-                continue
-            elif running:
-                ref = abs(u)
-                r_i = self._w_var + self._gyro_var * y[i] * y[i] + ref * ref * s2
+            s2 = base + s_lam * s_lam
+            if rolls:
+                used_f[i] = True
+                _add(rolling, z, y[i], s2, True)
+            if running:
+                r_i = self._w_var + self._gyro_var * y[i] * y[i] + u * u * s2
                 nu = z - u
                 if nu * nu > c.gate * c.gate * (puu + r_i):
+                    outside = outside or rolls
                     continue
-            used[i] = True
-            free = free or rolls
-            n += 1
-            z_sum += z
-            y_sum += y[i]
-            s2_sum += s2
+            # a loaded wheel teaches b only where its slip ratio means something (steady slip
+            # biases b by lambda a_x at most); at walking pace its slip speed is unbounded
+            used_g[i] = True
+            _add(gated, z, y[i], s2, rolls or abs(z) >= c.slip_min_speed)
+        # a freely rolling wheel outranks the integrated speed: when one contradicts the filter,
+        # or the filter has lost its bound, restart from the freely rolling wheels
+        # (a lost filter and no freely rolling wheel: no update, it integrates on)
+        restart = (outside or lost) and rolling[0] > 0
+        if restart:
+            pick, used = rolling, used_f
+        elif lost:
+            pick, used = [0, 0.0, 0.0, 0.0, False], [False] * 4
+        else:
+            pick, used = gated, used_g
         self.used = (used[0], used[1], used[2], used[3])
+        n = pick[0]
         if n:
-            z = z_sum / n
-            ybar = y_sum / n
-            ref = abs(u) if running else abs(z)
-            rm = self._w_var / n + self._gyro_var * ybar * ybar + ref * ref * s2_sum / n
-            if not running or lost:
+            z = pick[1] / n
+            ybar = pick[2] / n
+            ref = abs(u) if running and not restart else abs(z)
+            rm = self._w_var / n + self._gyro_var * ybar * ybar + ref * ref * pick[3] / n
+            if not running or restart:
                 # 0. (re)start from the wheels; b and P_bb carry on (the same sensor)
                 u, puu, pub, running = z, rm, 0.0, True
             else:
-                # 3. update with H = [1, 0]: S = P_uu + R, K = P H' / S, P = (I - K H) P
+                # 3. update with H = [1, 0]: S = P_uu + R, K = P H' / S, P = (I - K H) P.
+                # Without a wheel that teaches b, b is only considered (Schmidt, K_b = 0: then
+                # P_ub = (1 - K_u) P_ub and P_bb unchanged, as below)
                 s = puu + rm
-                k_u, k_b = puu / s, pub / s
+                k_u, k_b = puu / s, (pub / s if pick[4] else 0.0)
                 nu = z - u
                 u, b = u + k_u * nu, min(max(b + k_b * nu, -b_max), b_max)
                 puu, pub, pbb = puu - k_u * puu, pub - k_u * pub, pbb - k_b * pub
@@ -300,3 +333,12 @@ class AidedVelocityEstimator:
         self.std = math.nan
         self.used = (False,) * 4
         self.resets += 1
+
+
+def _add(acc: list, z: float, y: float, s2: float, teaches: bool) -> None:
+    """One wheel into a measurement sum [n, sum z, sum y, sum s2, teaches b]."""
+    acc[0] += 1
+    acc[1] += z
+    acc[2] += y
+    acc[3] += s2
+    acc[4] = acc[4] or teaches

@@ -164,6 +164,10 @@ class AidedVelocityEstimator:
         self._w_var = float(wheel_speed_var) * self._r ** 2
         self._gyro_var = float(gyro_var)
         self._q_b = c.bias_rate_std ** 2 / c.bias_rate_window_s
+        # the trust tests' constants, read every sample
+        self._k = (c.max_accel_mismatch, c.unknown_slip_std, c.max_rolling_slip,
+                   c.max_slip_correction, c.free_rolling_utilisation, c.slip_residual ** 2,
+                   c.gate ** 2, c.slip_min_speed)
         self._b = 0.0
         self._pbb = c.bias_prior_std ** 2
         self._running = False
@@ -241,12 +245,11 @@ class AidedVelocityEstimator:
         b = min(max(b, -b_max), b_max)
         a_car = ax_road - b
         # 2. the wheels: CG speeds and the trust tests (acceleration, slip, innovation). Two sums:
-        # the wheels inside the innovation gate, and the freely rolling ones (low utilisation)
-        base = c.slip_residual ** 2
-        gated = [0, 0.0, 0.0, 0.0, False]        # n, sum z, sum y, sum s2, teaches b
-        rolling = [0, 0.0, 0.0, 0.0, True]
-        used_g = [False, False, False, False]
-        used_f = [False, False, False, False]
+        # the wheels inside the innovation gate (g*), and the freely rolling ones (f*)
+        (max_mis, unknown_s, max_roll, max_corr, free_util, base, gate2, min_speed) = self._k
+        w_var, g_var = self._w_var, self._gyro_var
+        gn, gz, gy, gs, gteach, gmask = 0, 0.0, 0.0, 0.0, False, 0
+        fn, fz_, fy, fs, fmask = 0, 0.0, 0.0, 0.0, 0
         outside = False                          # a freely rolling wheel outside the gate
         for i in range(4):
             w = omega[i]
@@ -254,50 +257,51 @@ class AidedVelocityEstimator:
                 continue
             if omega_dot_ok[i]:
                 wd = omega_dot[i]
-                if not (isfinite(wd) and abs(wd * r - a_car) <= c.max_accel_mismatch):
+                if not (isfinite(wd) and abs(wd * r - a_car) <= max_mis):
                     continue
-            lam, s_lam = 0.0, c.unknown_slip_std
-            if slip_valid[i] and isfinite(slip[i]):
-                if abs(slip[i]) > c.max_rolling_slip:
-                    continue
-                if abs(slip[i]) <= c.max_slip_correction and isfinite(slip_std[i]):
-                    lam, s_lam = slip[i], slip_std[i]
-            z = w * r * cf[i] / (1.0 + lam) + rz * y[i]
-            # utilisation |F_x| / F_z; unknown force: not a freely rolling wheel
-            util = (abs(fx[i]) / fz[i] if fx_valid[i] and isfinite(fx[i]) and isfinite(fz[i])
-                    and fz[i] > 0.0 else math.inf)
-            rolls = util <= c.free_rolling_utilisation
+            lam, s_lam = 0.0, unknown_s
+            if slip_valid[i]:
+                li = slip[i]
+                if isfinite(li):
+                    if abs(li) > max_roll:
+                        continue
+                    if abs(li) <= max_corr and isfinite(slip_std[i]):
+                        lam, s_lam = li, slip_std[i]
+            yi = y[i]
+            z = w * r * cf[i] / (1.0 + lam) + rz * yi
             s2 = base + s_lam * s_lam
+            # utilisation |F_x| / F_z <= free_util: freely rolling; unknown force: not known to
+            fi, fzi = fx[i], fz[i]
+            rolls = (fx_valid[i] and isfinite(fi) and isfinite(fzi) and fzi > 0.0
+                     and abs(fi) <= free_util * fzi)
             if rolls:
-                used_f[i] = True
-                _add(rolling, z, y[i], s2, True)
+                fn, fz_, fy, fs, fmask = fn + 1, fz_ + z, fy + yi, fs + s2, fmask | (1 << i)
             if running:
-                r_i = self._w_var + self._gyro_var * y[i] * y[i] + u * u * s2
                 nu = z - u
-                if nu * nu > c.gate * c.gate * (puu + r_i):
+                if nu * nu > gate2 * (puu + w_var + g_var * yi * yi + u * u * s2):
                     outside = outside or rolls
                     continue
             # a loaded wheel teaches b only where its slip ratio means something (steady slip
             # biases b by lambda a_x at most); at walking pace its slip speed is unbounded
-            used_g[i] = True
-            _add(gated, z, y[i], s2, rolls or abs(z) >= c.slip_min_speed)
+            gn, gz, gy, gs, gmask = gn + 1, gz + z, gy + yi, gs + s2, gmask | (1 << i)
+            gteach = gteach or rolls or abs(z) >= min_speed
         # a freely rolling wheel outranks the integrated speed: when one contradicts the filter,
         # or the filter has lost its bound, restart from the freely rolling wheels
         # (a lost filter and no freely rolling wheel: no update, it integrates on)
-        restart = (outside or lost) and rolling[0] > 0
+        restart = (outside or lost) and fn > 0
         if restart:
-            pick, used = rolling, used_f
+            pick, mask = (fn, fz_, fy, fs, True), fmask
         elif lost:
-            pick, used = [0, 0.0, 0.0, 0.0, False], [False] * 4
+            pick, mask = (0, 0.0, 0.0, 0.0, False), 0
         else:
-            pick, used = gated, used_g
-        self.used = (used[0], used[1], used[2], used[3])
+            pick, mask = (gn, gz, gy, gs, gteach), gmask
+        self.used = _MASKS[mask]
         n = pick[0]
         if n:
             z = pick[1] / n
             ybar = pick[2] / n
             ref = abs(u) if running and not restart else abs(z)
-            rm = self._w_var / n + self._gyro_var * ybar * ybar + ref * ref * pick[3] / n
+            rm = w_var / n + g_var * ybar * ybar + ref * ref * pick[3] / n
             if not running or restart:
                 # 0. (re)start from the wheels; b and P_bb carry on (the same sensor)
                 u, puu, pub, running = z, rm, 0.0, True
@@ -335,10 +339,6 @@ class AidedVelocityEstimator:
         self.resets += 1
 
 
-def _add(acc: list, z: float, y: float, s2: float, teaches: bool) -> None:
-    """One wheel into a measurement sum [n, sum z, sum y, sum s2, teaches b]."""
-    acc[0] += 1
-    acc[1] += z
-    acc[2] += y
-    acc[3] += s2
-    acc[4] = acc[4] or teaches
+
+#: the (4,) flags of the wheels used, by bit mask (bit i: wheel i)
+_MASKS = tuple(tuple(bool(m >> i & 1) for i in range(4)) for m in range(16))

@@ -6,6 +6,7 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from vehcan.estimators import lateral_force as lf
+from vehcan.estimators.lateral_split import axle_shares
 
 
 def test_one_steered_step_matches_filterpy():
@@ -34,8 +35,11 @@ def test_one_steered_step_matches_filterpy():
     a, b = geo.cg_to_front_axle, geo.cg_to_rear_axle
     xw = np.array([a, a, -b, -b])
     yw = np.array([geo.track_front, -geo.track_front, geo.track_rear, -geo.track_rear]) / 2
-    share = np.array([fz[0] / (fz[0] + fz[1]), fz[1] / (fz[0] + fz[1]),
-                      fz[2] / (fz[2] + fz[3]), fz[3] / (fz[2] + fz[3])])
+    # the left/right shares are the lateral_split module's, at the state before this sample
+    share = np.array(axle_shares(tuple(fz), tuple(fx), float(x0[lf.S.FYF]), float(x0[lf.S.FYR]),
+                                 est._prm[15], est._prm[16]))
+    assert not np.allclose(share, [fz[0] / (fz[0] + fz[1]), fz[1] / (fz[0] + fz[1]),
+                                   fz[2] / (fz[2] + fz[3]), fz[3] / (fz[2] + fz[3])])
     sd, cd = np.sin(delta), np.cos(delta)
     ay_c, mz_c = share * cd, xw * share * cd + yw * share * sd
     iz = geo.yaw_inertia * mass / geo.mass_nominal

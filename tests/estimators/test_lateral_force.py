@@ -146,12 +146,18 @@ def test_low_speed_reverts_to_random_walk():
     assert est.resets == 0
 
 
-def test_split_follows_fz(slalom_run):
+def test_split_between_load_share_and_even(slalom_run):
+    # The axle force is split by `lateral_split`: a wheel's share lies between an even split and
+    # its load share (degressive cornering stiffness), the pair sums to the axle force.
     data, res = slalom_run
     fy, fz = res["fy"], data["fz"]
     for i, j in ((0, 1), (2, 3)):
         axle = fy[:, i] + fy[:, j]
-        np.testing.assert_allclose(fy[:, i], axle * fz[:, i] / (fz[:, i] + fz[:, j]), atol=1e-6)
+        big = np.abs(axle) > 500.0
+        share = fy[big, i] / axle[big]
+        load_share = fz[big, i] / (fz[big, i] + fz[big, j])
+        lo, hi = np.minimum(load_share, 0.5), np.maximum(load_share, 0.5)
+        assert np.all((share >= lo - 1e-9) & (share <= hi + 1e-9))
     # In a hard left turn the outer (right) front wheel carries the larger share.
     k = int(np.argmax(data["ay"]))
     assert fy[k, 1] > fy[k, 0] > 0.0

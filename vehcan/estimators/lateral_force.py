@@ -28,7 +28,8 @@ singular and the drive is switched off: the forces revert to plain random walks.
 
 Inputs per step: road-wheel angles delta (4,), longitudinal forces fx (4,) in the wheel frames
 (module 1), vertical loads fz (4,) (module 3) and the mass estimate (module 5). Each axle force is
-split between its wheels in proportion to their Fz *inside* the model, so the yaw moment of the steer
+split between its wheels (`vehcan.estimators.lateral_split`: by cornering stiffness at low
+utilisation, by load at the limit) *inside* the model, so the yaw moment of the steer
 (front wheels at different angles) and of a left/right Fx difference is right. Per wheel i at
 (x_i, y_i) = (a, +t_f/2), (a, -t_f/2), (-b, +t_r/2), (-b, -t_r/2) with share s_i of its axle force:
 
@@ -85,6 +86,7 @@ import numpy as np
 
 from ..errors import VehcanError
 from ..filters.jit import helper, kernel
+from .lateral_split import axle_shares
 
 _DT_MIN, _DT_MAX = 1e-4, 0.1     # s: the loop clamps dt; a dt outside this means lost samples
 
@@ -139,13 +141,19 @@ class LateralForceConfig:
     # moment balance, the learnt stiffnesses kept) instead of carrying on from a stale state: the
     # forces move by up to lateral_force_rate_max * this in the meantime (4 kN in 0.1 s)
     restart_after_s: float = 0.1
+    # the left/right split of each axle force (`vehcan.estimators.lateral_split`): where a tyre's
+    # cornering stiffness peaks, in mean corner loads of the spec car (published range 1.5-2.5),
+    # and the road friction the split assumes until a friction estimate exists (a dry road)
+    split_peak_load_ratio: float = 2.0
+    split_friction: float = 1.0
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("lateral_force_rate_max", 1e2, 1e7), ("yaw_moment_rate_max", 1e2, 1e7),
                              ("yaw_moment_noise", 0.0, 1e5), ("initial_force_std", 1.0, 1e5),
                              ("max_force_std", 1e2, 1e6), ("sigma_alpha", 1e-3, 1.0),
                              ("stiffness_std", 1e2, 1e7), ("stiffness_rate_max", 0.0, 1e8),
-                             ("slip_rate_vx_min", 0.5, 50.0), ("restart_after_s", 0.01, 10.0)):
+                             ("slip_rate_vx_min", 0.5, 50.0), ("restart_after_s", 0.01, 10.0),
+                             ("split_peak_load_ratio", 0.5, 10.0), ("split_friction", 0.05, 2.0)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and lo <= value <= hi):
                 raise VehcanError(f"LateralForceConfig.{name} = {value!r} is outside {lo}..{hi}")
@@ -277,18 +285,6 @@ def _healthy(x: Row5, p: Mat5, scale: float, max_var: float) -> tuple[bool, bool
             and isfinite(c4[0] + c4[1] + c4[2] + c4[3] + c4[4])):
         return False, False, _ZERO55
     return max(p1[1], p2[2]) < max_var, True, chol
-
-
-@helper
-def _split(fz: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
-    """Share of its axle force carried by each wheel, proportional to Fz. A lifted wheel carries
-    nothing (Fz clipped at 0); an axle with no load at all is split evenly."""
-    l0, l1, l2, l3 = max(fz[0], 0.0), max(fz[1], 0.0), max(fz[2], 0.0), max(fz[3], 0.0)
-    total = l0 + l1
-    s0, s1 = (l0 / total, l1 / total) if total > 1.0 else (0.5, 0.5)
-    total = l2 + l3
-    s2, s3 = (l2 / total, l3 / total) if total > 1.0 else (0.5, 0.5)
-    return s0, s1, s2, s3
 
 
 @helper
@@ -491,7 +487,9 @@ def _lateral_step(x: Row5, p: Mat5, chol: Mat5, chol_ok: bool, started: bool, de
         return code, x, p, chol, chol_ok, started, nan, shares, nan     # no steer rate across a gap
     delta_front = 0.5 * (d[0] + d[1])
     d_delta = delta_front - delta_prev if isfinite(delta_prev) else 0.0
-    shares = _split(fz)                                   # 1. left/right shares from the loads
+    # 1. left/right shares of each axle force (`lateral_split`), at the last axle forces
+    shares = axle_shares(fz, fx, x[1], x[2], prm[15], prm[16]) if started else axle_shares(
+        fz, fx, nan, nan, prm[15], prm[16])
     if not started:
         # Initialise from the measurements: r from the gyro, the axle forces from m a_y split by
         # the static moment balance (b/L front, a/L rear: geometry, not a tyre model).
@@ -553,7 +551,9 @@ class LateralForceEstimator:
                      r_acc, r_gyro, tuple(wm.tolist()), tuple(wc.tolist()),
                      float(c.slip_rate_vx_min), float(self._scale),
                      float(c.max_force_std * c.max_force_std), float(g.yaw_inertia),
-                     float(g.mass_nominal), float(c.yaw_moment_noise), self._p0)
+                     float(g.mass_nominal), float(c.yaw_moment_noise), self._p0,
+                     float(c.split_peak_load_ratio * g.mass_nominal * 9.81 / 4.0),
+                     float(c.split_friction))
         self._kernel = kernel(_lateral_step)
         self._q_cache: dict[float, np.ndarray] = {}
         self._q_float: dict[float, tuple[float, ...]] = {}

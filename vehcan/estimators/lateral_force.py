@@ -570,6 +570,16 @@ class LateralForceEstimator:
         self._invalid_s = 0.0        # s since the last valid sample
         self._keep_stiffness = None  # (C_f, C_r), their variances: kept across `_restart_forces`
 
+    def set_noise(self, *, accel_var: float, gyro_var: float) -> None:
+        """New measurement noise variances R = diag(accel_var, gyro_var) (learnt,
+        `vehcan.estimators.sensor_noise`)."""
+        r_acc, r_gyro = float(accel_var), float(gyro_var)
+        if not (r_acc > 0.0 and r_gyro > 0.0 and math.isfinite(r_acc + r_gyro)):
+            raise VehcanError(f"noise variances must be positive, got {accel_var!r}, {gyro_var!r}")
+        self._R = np.diag([r_acc, r_gyro])
+        prm = self._prm
+        self._prm = prm[:4] + (r_acc, r_gyro) + prm[6:]
+
     # -- state handling ---------------------------------------------------------------------------
     @property
     def x(self) -> np.ndarray:

@@ -177,6 +177,15 @@ class MassEstimator:
         self._gap_s = 0.0                    # s of the current gap in the inputs (incl. settling)
         self._back_s = 0.0                   # s the inputs have been valid again since the gap
 
+    def set_accel_noise(self, accel_var: float) -> None:
+        """The accelerometer's white-noise variance (m/s^2)^2 the published 1-sigma assumes
+        (learnt, `vehcan.estimators.sensor_noise`). The regression's own weighting keeps the
+        configured value: the estimate does not move with it, only its stated confidence."""
+        if not (math.isfinite(accel_var) and accel_var > 0.0):
+            raise VehcanError(f"accel_var = {accel_var!r} must be a positive variance")
+        self._accel_var = float(accel_var)
+        self._std_key = None
+
     # ---- the mass <-> k = m R_bar(m) map ------------------------------------------------------
     def _radius(self, mass: float) -> float:
         return self._r0 - self._c * mass

@@ -101,6 +101,16 @@ class AngleObserver:
         self._dt = dt
         self._update_q()
 
+    def set_noise(self, *, accel_var: float | None = None, gyro_var: float | None = None) -> None:
+        """New noise variances (learnt, `vehcan.estimators.sensor_noise`): of the driving input
+        ``accel_var`` and of the rate gyro ``gyro_var``; None keeps one."""
+        if gyro_var is not None:
+            self.gyro_var = float(gyro_var)
+        if accel_var is not None:
+            self.accel_var = float(accel_var)
+            if self._dt > 0.0:                  # discretised already: Q follows now
+                self._update_q()
+
     def _update_q(self) -> None:
         """Q: the moment noise (accelerometer noise through the gain, plus model error) held over
         dt, B B' times the moment variance; only the gain changes it for a given dt."""

@@ -22,6 +22,7 @@ from .longitudinal_force import ForceObserverConfig, LongitudinalForceObserver
 from .mass import MassConfig, MassEstimator
 from .plausibility import InputPlausibility, PlausibilityConfig
 from .roll_pitch import AngleObserver, AngleObserverConfig
+from .sensor_noise import SensorNoise, SensorNoiseConfig
 from .slip import SlipConfig, SlipEstimator
 from .types import Estimates, SensorSample
 from .velocity import VelocityConfig, VelocityEstimator, VelocityGeometry
@@ -32,7 +33,8 @@ G = 9.81
 #: [tuning.<module>] sections of the configuration and the dataclass each one overrides.
 TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": AngleObserverConfig,
                    "mass": MassConfig, "slip": SlipConfig, "velocity": VelocityConfig,
-                   "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig}
+                   "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig,
+                   "sensor_noise": SensorNoiseConfig}
 AIR_DENSITY = 1.2   # kg/m^3, ISO standard atmosphere near sea level
 PERIOD_S = 0.01     # s, the sample period
 GAP_S = 0.055       # s: a longer step means more than four samples never arrived (silent bus)
@@ -111,6 +113,13 @@ class Strategy:
                                       mass_nominal=v.mass_nominal),
             accel_var=s.accel_var, gyro_var=s.gyro_var,
             config=cfg.tuning_for("lateral_force", LateralForceConfig))
+        # the IMU's noise variances, learnt (`sensor_noise`); what the filters were last given
+        self.noise = SensorNoise(accel_var=s.accel_var, gyro_var=s.gyro_var, period=PERIOD_S,
+                                 config=cfg.tuning_for("sensor_noise", SensorNoiseConfig))
+        self._noise_used = (s.accel_var, s.accel_var, s.gyro_var, s.gyro_var, s.gyro_var)
+        # R of the lateral UKF (a_y, yaw rate): the chain decides it, the leaf applies it (each
+        # partial step carries it, so a leaf in another process follows too)
+        self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
         # the vehicle's constants the step uses, as plain attributes (read every sample)
         self._steering_ratio, self._wheelbase = v.steering_ratio, v.wheelbase
         self._track_front, self._r_loaded = v.track_front, v.wheel_radius_loaded
@@ -164,7 +173,10 @@ class Strategy:
     def leaf_values(self, partial: tuple) -> tuple:
         """The lateral-force module on one partial step of ``chain_values`` (on this or another
         Strategy of the same configuration, fed every partial in order): the `step_values` tuple."""
-        lateral_in, head, middle, tail, end = partial
+        lateral_in, head, middle, tail, end, noise = partial
+        if noise != self._leaf_noise:
+            self.lateral.set_noise(accel_var=noise[0], gyro_var=noise[1])
+            self._leaf_noise = noise
         fy, fy_std, fy_valid = self.lateral.step_values(*lateral_in)
         fy_ok = self._warm_fy(fy_valid)
         return (head + (fy if fy_ok else _NAN4) + middle + (fy_ok, fy_ok, fy_ok, fy_ok) + tail
@@ -202,6 +214,9 @@ class Strategy:
                                                    accel_in, imu_ok, gyro_in, gyro_ok, speeds_ok)
         elif self.implausible:
             self.implausible = frozenset()
+        self.noise.step(accel, imu_ok, gyro, gyro_ok, dt)
+        if self.steps % 10 == 0:
+            self._apply_noise()
         wheel_ok = (torque_ok[0] and omega_ok[0], torque_ok[1] and omega_ok[1],
                     torque_ok[2] and omega_ok[2], torque_ok[3] and omega_ok[3])
         delta = steer_wheel_angle / self._steering_ratio if steer_ok else 0.0
@@ -336,7 +351,24 @@ class Strategy:
                  roll if roll_valid else nan, pitch if pitch_valid else nan, *fx_out),
                 (fz_ok, fz_ok, fz_ok, fz_ok, sl0, sl1, sl2, sl3,
                  mass_ok, bool(vx_ok), bool(vxb_ok), roll_valid, pitch_valid),
-                (*slip_std, mass_std, roll_std, pitch_std, mass_converged))
+                (*slip_std, mass_std, roll_std, pitch_std, mass_converged), self._lateral_noise)
+
+    def _apply_noise(self) -> None:
+        """Pass the learnt IMU noise variances on to the filters that use them, when one has moved
+        by more than ``apply_change`` since it was last passed on: the lateral UKF's R (a_y, yaw
+        rate; through the partial step to ``leaf_values``), the roll observer's input and gyro
+        noise (a_y, roll rate), the pitch observer's gyro noise (its input is the tyre forces)
+        and the mass estimator's 1-sigma (a_x)."""
+        (ax, ay, _), (p, q, r) = self.noise.variances()
+        new = (ax, ay, p, q, r)
+        change = self.noise.config.apply_change
+        if all(abs(a - b) <= change * b for a, b in zip(new, self._noise_used)):
+            return
+        self._noise_used = new
+        self._lateral_noise = (ay, r)
+        self.roll.set_noise(accel_var=ay, gyro_var=p)
+        self.pitch.set_noise(gyro_var=q)
+        self.mass.set_accel_noise(ax)
 
     # -- persistence (the daemon saves and restores this) -----------------------------------------
     def learned_state(self) -> dict:

@@ -20,6 +20,7 @@ import numpy as np
 from ..simulate import SimResult
 from ..validate import Trace, sensor_samples
 from . import vocabulary
+from .coverage import Collector, Published
 from .keys import case_id, code_version, text_hash
 from .sampling import points
 from .scoring import case_row
@@ -111,13 +112,17 @@ def _bus_samples(result: SimResult):
                 yield round(sample.t / SAMPLE_S), sample
 
 
-def estimate(result: SimResult, config=None, *, bus: bool = False) -> tuple[Trace, dict[str, np.ndarray]]:
+def estimate(result: SimResult, config=None, *,
+             bus: bool = False) -> tuple[Trace, dict[str, np.ndarray], dict[str, Published]]:
     """The strategy's outputs over the run (as `sim_ecu.validate.run_strategy`: same samples, same
-    dt, so the same numbers when ``bus`` is False) and their validity flags."""
+    dt, so the same numbers when ``bus`` is False), their validity flags, and the quantities it
+    publishes a 1-sigma of (`coverage.Published` by name: Fy, mass, slip, ...; apart from the
+    Trace, which `sim-ecu validate` shares)."""
     from vehcan.estimators.strategy import Strategy
 
     strategy = Strategy(config)
     n = result.n
+    published = Collector(n)
     out = {k: np.full((n, 4), np.nan) for k in ("fx", "fy", "fz", "slip")}
     out.update({k: np.full(n, np.nan) for k in ("mass", "vx", "vx_baseline", "roll", "pitch")})
     valid = {k: np.zeros((n, 4), bool) for k in ("fx", "fy", "fz", "slip")}
@@ -141,14 +146,15 @@ def estimate(result: SimResult, config=None, *, bus: bool = False) -> tuple[Trac
         valid["slip"][k] = e.slip_valid
         valid["mass"][k], valid["vx"][k] = e.mass_valid, e.vx_valid
         valid["vx_baseline"][k] = e.vx_baseline_valid
-    return Trace(t=t, **out), valid
+        published.add(k, e)
+    return Trace(t=t, **out), valid, published.result()
 
 
-def execute(case: Case) -> tuple[SimResult, Trace, dict[str, np.ndarray]]:
+def execute(case: Case) -> tuple[SimResult, Trace, dict[str, np.ndarray], dict[str, Published]]:
     """Run one case and keep everything (for its figures)."""
     result = vocabulary.run_scenario(case.scenario, seed=case.seed)
-    trace, valid = estimate(result, _config(case.config_text), bus=case.bus)
-    return result, trace, valid
+    trace, valid, published = estimate(result, _config(case.config_text), bus=case.bus)
+    return result, trace, valid, published
 
 
 def one_line(exc: BaseException) -> str:
@@ -175,8 +181,8 @@ def warm_up() -> None:
 
 
 def run_case(case: Case) -> dict:
-    """The case's row: its parameters, scores, flags, CPU seconds, and an error text ("" if it
-    scored). Never raises."""
+    """The case's row: its parameters, scores, flags, 1-sigma coverage, CPU seconds, and an error
+    text ("" if it scored). Never raises."""
     from vehcan.filters import jit
 
     jit.use_compiled()        # bit-identical to the Python kernels (vehcan/filters/jit.py), faster
@@ -187,8 +193,8 @@ def run_case(case: Case) -> dict:
         if worker_code != case.code_version:
             raise RuntimeError(f"this worker runs code {worker_code}, the campaign {case.code_version}: "
                                "install the same vehcan on every worker")
-        result, trace, valid = execute(case)
-        row.update(case_row(result, trace, valid))
+        result, trace, valid, published = execute(case)
+        row.update(case_row(result, trace, valid, published))
     except Exception as exc:    # noqa: BLE001 - a case's failure is data, never fatal
         row["error"] = one_line(exc)
     row["cpu_s"] = time.thread_time() - cpu0

@@ -127,7 +127,7 @@ def rerun_case(out: Path, cid: str, *, plots: bool) -> int:
         from ..plots import plot_run
 
         jit.use_compiled()
-        result, trace, _ = execute(case)
+        result, trace, _, _ = execute(case)
         folder = out / "case-plots" / cid
         for p in plot_run(result, trace, folder):
             print(f"  {p}")

@@ -15,6 +15,9 @@ Flags (each with the continuous value it is decided on, so a reader can set anot
   acted (``slip_limited_<W>`` of the scenario); NaN when the scenario does not report it.
 - **invalid outputs** (``invalid_pct_<q>``): percent of the samples (and wheels) in which the
   estimator flagged output q invalid, for q in fx fy fz slip mass vx vx_baseline.
+
+Coverage of the published 1-sigmas (``cover2_<q>``, ``n_cover_<q>``, ``std_ratio_<q>``):
+`sim_ecu.campaign.coverage`.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ import numpy as np
 
 from ..params import WHEELS
 from ..validate import Trace, score
+from .coverage import Published, coverage_row
 
 SPIN_SPEED_M_S = 5.0
 SPIN_SIDESLIP_DEG = 10.0
@@ -99,6 +103,11 @@ def flags(columns: dict[str, np.ndarray], valid: dict[str, np.ndarray]) -> dict[
     return row
 
 
-def case_row(columns_result, trace: Trace, valid: dict[str, np.ndarray]) -> dict:
-    """Scores (as `sim-ecu validate`) and flags of one run."""
-    return {**flatten_scores(score(columns_result, trace)), **flags(columns_result.columns, valid)}
+def case_row(columns_result, trace: Trace, valid: dict[str, np.ndarray],
+             published: dict[str, Published] | None = None) -> dict:
+    """Scores (as `sim-ecu validate`), flags and, given the published 1-sigmas, their coverage
+    (`sim_ecu.campaign.coverage`) of one run."""
+    row = {**flatten_scores(score(columns_result, trace)), **flags(columns_result.columns, valid)}
+    if published is not None:
+        row.update(coverage_row(columns_result.columns, published))
+    return row

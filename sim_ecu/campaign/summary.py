@@ -218,7 +218,7 @@ class CoverageCells:
     ratio: np.ndarray        # rms(error) / rms(sigma)
 
     @classmethod
-    def of(cls, df, names: list[str]) -> "CoverageCells":
+    def of(cls, df, names: list[str]) -> CoverageCells:
         """The cells of columns ``cover2_<name>`` ... for each name (several: one per wheel)."""
         cover = np.concatenate([df[f"cover2_{c}"].to_numpy(float) for c in names])
         n = np.concatenate([df[f"n_cover_{c}"].to_numpy(float) for c in names])
@@ -265,14 +265,14 @@ def honest_uncertainty(good) -> list[str]:
     if not rows or not len(good):
         return []
     lines = ["## Honest uncertainty", "",
-             f"Issue 13: the truth within +-{K_SIGMA:g} published sigma in >= "
+             (f"Issue 13: the truth within +-{K_SIGMA:g} published sigma in >= "
              f"{100 * COVERAGE_BAR:.0f} % of valid samples (`sim_ecu/campaign/coverage.py`). A sample "
              "counts when the output is flagged valid and its estimate, its 1-sigma (> 0) and the "
              f"truth are finite; Fy only on a wheel whose truth peak is at least {FY_EXCITED_PEAK:g} N. "
              "'pooled' = covered / counted samples over the whole campaign; 'median per case' and "
              "'cases >= ...' over the cases with counted samples (for 'all wheels' a case's wheels "
              "are separate cells); std ratio = rms(error) / rms(sigma) of a case: 1 honest, > 1 "
-             "overconfident, < 1 conservative.", "",
+             "overconfident, < 1 conservative."), "",
              f"| quantity | {_COVERAGE_HEAD} |", "|---|---|---|---|---|---|---|"]
     for name, cols in rows:
         lines.append(f"| {name} | " + " | ".join(CoverageCells.of(good, cols).cells()) + " |")

@@ -110,4 +110,23 @@ def case_row(columns_result, trace: Trace, valid: dict[str, np.ndarray],
     row = {**flatten_scores(score(columns_result, trace)), **flags(columns_result.columns, valid)}
     if published is not None:
         row.update(coverage_row(columns_result.columns, published))
+        row.update(final_mass(columns_result.columns, published))
     return row
+
+
+def final_mass(columns: dict[str, np.ndarray], published: dict[str, Published]) -> dict[str, float]:
+    """The mass at the end of the run as the estimator published it: its signed error and its
+    1-sigma in percent of the true mass (``mass_error_final_signed_pct``, ``mass_std_final_pct``;
+    NaN without a published mass). ``mass_converged`` (the estimator's flag) is 1-sigma < 1 % of
+    the estimate (`MassConfig.converged_rel`): a converged mass more than 2 % off is a broken
+    promise."""
+    out = {"mass_error_final_signed_pct": math.nan, "mass_std_final_pct": math.nan}
+    p = published.get("mass")
+    if p is None or "mass" not in columns or not len(p.value):
+        return out
+    truth = float(columns["mass"][-1])
+    value, std = float(p.value[-1]), float(p.std[-1])
+    if math.isfinite(value) and math.isfinite(std) and truth > 0.0:
+        out["mass_error_final_signed_pct"] = 100.0 * (value - truth) / truth
+        out["mass_std_final_pct"] = 100.0 * std / truth
+    return out

@@ -178,3 +178,17 @@ def test_a_table_without_coverage_columns_has_no_such_section():
     table = table[[c for c in table.columns if "cover" not in c and not c.startswith("std_ratio")]]
     text = summary.markdown(table, {"name": "old"})
     assert "## The ten worst cases" in text and "Honest uncertainty" not in text
+
+
+def test_the_final_mass_is_reported_signed_with_its_published_1_sigma():
+    from sim_ecu.campaign.scoring import final_mass
+
+    n = 5
+    truth = {"mass": np.full(n, 2000.0)}
+    mass = Published(value=np.linspace(1720.0, 2040.0, n), std=np.full(n, 15.0),
+                     valid=np.ones(n, bool))
+    out = final_mass(truth, {"mass": mass})
+    assert out["mass_error_final_signed_pct"] == pytest.approx(2.0)
+    assert out["mass_std_final_pct"] == pytest.approx(0.75)
+    nothing = final_mass(truth, {})
+    assert all(np.isnan(v) for v in nothing.values())

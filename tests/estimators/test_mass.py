@@ -20,11 +20,12 @@ def _estimator(nominal=1720.0, **cfg):
 
 
 def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0, front_share=0.5,
-           loads_known=True, steer_until=-1.0, speed=10.0, gap=None):
+           loads_known=True, steer_until=-1.0, speed=10.0, gap=None, radius_scale=1.0):
     """Longitudinal excitation. The force is split front_share / (1 - front_share) between the
     axles, the loads follow the quasi-static transfer, each wheel's moment is F_i times its loaded
     radius and arrives through the force observer's lag (20 Hz). ``gap``: (start s, length s)
-    with every input missing; the observers restart (from rest) when it ends."""
+    with every input missing; the observers restart (from rest) when it ends. ``radius_scale``: the
+    tyres' true unloaded radius / the spec R0 the estimator is given."""
     rng = np.random.default_rng(seed)
     lags = [FohSecondOrder(fs=100.0, natural_hz=20.0, damping=1.0) for _ in range(4)]
     length = LF + LR
@@ -42,7 +43,8 @@ def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0, front_s
         fz_rear = true_mass * (G * LF + H * a) / (2 * length)
         loads = [fz_front, fz_front, fz_rear, fz_rear]
         forces = [f_front, f_front, f_rear, f_rear]
-        moments = [lag.step(f * (R0 - fz / CZ)) for lag, f, fz in zip(lags, forces, loads)]
+        moments = [lag.step(f * (radius_scale * R0 - fz / CZ))
+                   for lag, f, fz in zip(lags, forces, loads)]
         est.step(ax=a + rng.normal(0, ACCEL_SD), moments=moments,
                  loads=loads if loads_known else [math.nan] * 4, speed=speed, ay=ay, yaw_rate=0.0,
                  steer=0.05 if t < steer_until else 0.0, max_abs_slip=0.01, valid=True)
@@ -100,7 +102,8 @@ def test_published_std_matches_the_spread_over_noise_seeds():
     """The coloured-noise std (no model-error floor) against 30 noise realisations."""
     errors, stds = [], []
     for seed in range(30):
-        est = _drive(_estimator(model_error=1e-9), 1920.0, seed=seed, seconds=6.0)
+        est = _drive(_estimator(model_error=1e-9, radius_tolerance=1e-9), 1920.0, seed=seed,
+                     seconds=6.0)
         errors.append(est.mass - 1920.0)
         stds.append(est.std)
     spread = float(np.std(errors))
@@ -217,3 +220,19 @@ def test_a_short_gap_is_bridged_and_a_long_one_restarts():
     long_gap = _estimator()
     _drive(long_gap, 1920.0, seconds=5.35, gap=(4.0, 1.2))     # longer than max_bridge_s
     assert not long_gap._armed, "restarts at the next straight phase"
+
+
+def test_the_published_1_sigma_carries_the_tolerance_of_the_rolling_radius():
+    """Issue 13 item 8: a tyre 1 % larger than its spec reads as a 1 % heavier car however long the
+    drive; the published 1-sigma says so (the spec radius's tolerance is its floor), and
+    'converged' means the 2-sigma band is within 2 % of the estimate."""
+    est = _drive(_estimator(), 1920.0, radius_scale=1.01)
+    error = est.mass - 1920.0
+    assert 0.007 < error / 1920.0 < 0.013                 # the radius error, not noise
+    assert abs(error) < 2.0 * est.std                     # ... inside the published band
+    assert est.std >= 0.007 * est.mass
+    assert est.converged and est.std < 0.01 * est.mass
+    bare = _drive(_estimator(radius_tolerance=1e-9), 1920.0, radius_scale=1.01)
+    assert abs(bare.mass - 1920.0) > 4.0 * bare.std       # without it: a confident wrong number
+    loose = _drive(_estimator(radius_tolerance=0.02), 1920.0, radius_scale=1.01)
+    assert not loose.converged                            # a 2 % tolerance never pins it to 2 %

@@ -48,6 +48,16 @@ regressor sequence, the band-pass's noise autocorrelation and each restart's noi
 (computed recursively from the filter's state-space form; on the paper's three manoeuvres it came
 out 9-17 % below the spread over 20 noise seeds), combined with a model-error floor: the rms of the
 zero-noise error at the end of ten plant runs (payload 0-600 kg, mu 0.4-1) was 0.08 %.
+
+What the data cannot reduce: the tyre moment becomes a force through the spec rolling radius, so
+a radius e off its spec makes the estimate (1 + e) m, however long the drive (measured: 0.3609 ->
+0.3687 m gave ~2 %). The radius is not learnt (a 3-state [u, b, e] filter on the run-up reached
+0.5-0.9 % rms over 24 plant cases: grade drift and slip cannot be told from e without a second
+speed reference), so its tolerance against the spec, ``radius_tolerance`` (0.7 %, 1-sigma: the
+tread's wear from new to the legal limit moves the radius by ~2 %, i.e. +-1 % about a half-worn
+spec, uniform 0.6 %; inflation +-10 % and speed growth ~0.3 %), is a floor of the published
+1-sigma. ``converged`` means that the published 2-sigma band lies within +-``2 converged_rel``
+(2 %) of the estimate: with the floor, the noise part must be below ~0.7 %.
 """
 from __future__ import annotations
 
@@ -103,20 +113,21 @@ class MassConfig:
     memory_s: float = math.inf      # s of updates, RLS forgetting time constant; inf: none
     max_extra: float = 700.0        # kg above nominal (the paper's saturation)
     max_less: float = 300.0         # kg below nominal
-    converged_std: float = 10.0     # kg, 1-sigma below which the estimate counts as converged
+    converged_rel: float = 0.01     # 1, the estimate is converged while 1-sigma < this x mass
     release_updates_s: float = 0.25  # s of updates before the estimate replaces the prior: the
                                      # first few samples of an event swing the RLS, and the swing
                                      # would feed back through the vertical loads and radii
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
     model_error: float = 0.001      # 1, relative 1-sigma of the errors that are not noise (docstring)
+    radius_tolerance: float = 0.007  # 1, 1-sigma of the rolling radius / its spec - 1 (docstring)
 
     def __post_init__(self) -> None:
         if not (0.01 <= self.highpass_hz < self.lowpass_hz <= 10.0):
             raise VehcanError("mass filter needs 0.01 <= highpass_hz < lowpass_hz <= 10 Hz")
         for name in ("min_speed", "start_speed", "start_delay_s", "baseline_s", "max_lateral_accel",
                      "max_yaw_rate", "max_steer", "max_slip", "min_excitation", "prior_std",
-                     "max_extra", "max_less", "converged_std", "restart_standstill_s",
-                     "gate_filter_hz", "memory_s", "release_updates_s", "model_error",
+                     "max_extra", "max_less", "converged_rel", "restart_standstill_s",
+                     "gate_filter_hz", "memory_s", "release_updates_s", "model_error", "radius_tolerance",
                      "restore_std", "max_bridge_s", "bridge_settle_s"):
             if not getattr(self, name) > 0:
                 raise VehcanError(f"mass config {name} must be positive")
@@ -279,18 +290,20 @@ class MassEstimator:
             var_k = (k * k * self._accel_var * quadratic + prior_w**2 * self._rls.p0) / denom**2
             slope = self._r0 - 2.0 * self._c * self.mass       # dk/dm, m
             noise_std = math.sqrt(max(var_k, 0.0)) / slope
-            self._std_value = math.hypot(noise_std, c.model_error * self.mass)
+            m = self.mass
+            self._std_value = math.sqrt(noise_std * noise_std
+                                        + (c.model_error * m) ** 2 + (c.radius_tolerance * m) ** 2)
             self._std_key = key
         return self._std_value
 
     @property
     def converged(self) -> bool:
-        return self.std < self.config.converged_std
+        return self.std < self.config.converged_rel * self.mass
 
     def std_converged(self) -> tuple[float, bool]:
         """(`std`, `converged`) with one evaluation of ``std``."""
         std = self.std
-        return std, std < self.config.converged_std
+        return std, std < self.config.converged_rel * self.mass
 
     def _share_correction(self, moments: Sequence[float], loads: Sequence[float]) -> float:
         """m/s^2 to take off the acceleration so that sum M_i = k (a - correction) holds when the

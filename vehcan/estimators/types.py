@@ -62,4 +62,4 @@ class Estimates:
     mass_std: float = np.nan                                 # kg
     roll_std: float = np.nan                                 # rad
     pitch_std: float = np.nan                                # rad
-    mass_converged: bool = False                             # the mass 1-sigma is below the converged bound (10 kg)
+    mass_converged: bool = False                             # 1-sigma < 1 % of the mass (MassConfig)

@@ -26,6 +26,7 @@ from vehcan.cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_M
                                UsageError, atomic_path, check_output_dir, check_output_file,
                                hold_interrupts_if_quiet_child, interrupt_in,
                                interrupts_raise_once, report_interrupt, staged_dir)
+from vehcan.can.interfaces import INTERFACE_HELP, add_bus_arguments, interface_type
 from vehcan.errors import VehcanError
 
 from . import __version__
@@ -185,10 +186,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "frames plus truth frames on debug IDs. SIGINT / SIGTERM stop it.")
     run.add_argument("--manoeuvre", "-m", required=True, metavar="NAME", type=_manoeuvre)
     run.add_argument("--seed", type=_seed, default=0)
-    run.add_argument("--interface", "-i", default="socketcan",
-                     help="python-can interface: socketcan, udp_multicast, udp_multicast_lan or "
-                     "virtual. " + UDP_MULTICAST_HELP)
-    run.add_argument("--channel", "-c", help="channel (default: vcan0, 239.74.163.2, vehcan)")
+    run.add_argument("--interface", "-i", default="socketcan", type=interface_type,
+                     help=INTERFACE_HELP + "; default socketcan. " + UDP_MULTICAST_HELP)
+    run.add_argument("--channel", "-c", help="channel (default: vcan0, 239.74.163.2, vehcan; "
+                     "other interfaces: their own default)")
+    add_bus_arguments(run)
     run.add_argument("--loop", action="store_true", help="repeat the manoeuvre until stopped")
     run.add_argument("--no-truth", action="store_true", help="leave out the truth frames")
     run.add_argument("--faults", type=_faults, default=(), metavar="SPEC", help=FAULTS_HELP)
@@ -374,15 +376,11 @@ def _cmd_run(args) -> None:
     from .player import Player
     from .simulate import simulate
 
-    from vehcan.can.bus import INTERFACES
-
-    if args.interface not in INTERFACES:
-        raise UsageError(f"argument --interface: {args.interface!r} is not one of "
-                         f"{', '.join(INTERFACES)}")
     _check_faults_fit("run", args.faults, [args.manoeuvre])
     result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
     try:
-        bus = open_bus(args.interface, args.channel)
+        bus = open_bus(args.interface, args.channel, bitrate=args.bitrate, fd=args.fd,
+                       options=args.bus_options)
     except VehcanError as exc:
         raise SimEcuError(str(exc)) from None
     player = Player(bus, result, loop=args.loop, truth=not args.no_truth, faults=args.faults,

@@ -1,6 +1,8 @@
 """``vehcan``: the estimator service's command line.
 
-  vehcan run [--interface I --channel C] [--config FILE] [--state-dir DIR]   the 100 Hz daemon
+  vehcan run [--interface I --channel C] [--bitrate N] [--fd] [--bus-option K=V]
+             [--config FILE] [--state-dir DIR]                       the 100 Hz daemon
+  vehcan interfaces                        every --interface, and the driver each one needs
   vehcan replay FILE.log --out FILE.csv [--config FILE] [--jobs N] [--channel NAME]
                                                            the strategy over a bus log
   vehcan check-config [FILE]                      check a configuration as `run` would, do not start
@@ -22,6 +24,7 @@ from .cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_MULTICA
                          UsageError, argparse_type, atomic_file, check_output_dir,
                          check_output_file, hold_interrupts_if_quiet_child, interrupt_in,
                          interrupts_raise_once, quiet_children, report_interrupt)
+from .can.interfaces import INTERFACE_HELP, add_bus_arguments, interface_type
 from .errors import VehcanError
 
 hold_interrupts_if_quiet_child()      # a child of `vehcan bench`: see vehcan.cli_common
@@ -79,16 +82,22 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="the 100 Hz estimator service on a CAN bus",
                          description="Run the estimator service: decode the sensor frames, estimate, "
                          "publish estimates and status every 10 ms. SIGINT / SIGTERM stop it cleanly.")
-    run.add_argument("--interface", "-i",
-                     help="python-can interface: socketcan, udp_multicast, udp_multicast_lan or "
-                     "virtual (default: the config's [service], socketcan). "
+    run.add_argument("--interface", "-i", type=interface_type,
+                     help=INTERFACE_HELP + " (default: the config's [service], socketcan). "
                      + UDP_MULTICAST_HELP)
-    run.add_argument("--channel", "-c", help="channel (default: the config's [service], vcan0)")
+    run.add_argument("--channel", "-c", help="channel: vcan0 / can0, a multicast group, or the "
+                     "interface's own name of it (PCAN_USBBUS1, 0, ...) (default: the config's "
+                     "[service], vcan0)")
+    add_bus_arguments(run)
     run.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
     run.add_argument("--state-dir", metavar="DIR",
                      help="where the learned mass is kept across restarts (default: the config's "
                      "[service] state_directory, /var/lib/vehcan); 'none' = do not persist")
     run.add_argument("--max-seconds", type=float, help="stop after this long (tests, benchmarks)")
+    sub.add_parser("interfaces", help="list every --interface and what it needs",
+                   description="Every CAN interface vehcan opens: its own four, and every one "
+                   "python-can knows on this machine (plugins included), with the vendor driver "
+                   "or Python package each needs. vehcan installs none of them.")
     chk = sub.add_parser("check-config", help="validate a configuration file without starting",
                          description="Check a vehcan configuration as 'vehcan run' checks it, without "
                          "opening the bus: the file (vehicle, sensors, service, tuning: an unknown "
@@ -189,11 +198,17 @@ def _cmd_run(args) -> None:
 
     logging.basicConfig(level=logging.INFO, format="vehcan: %(levelname)s %(message)s")
     plan = preflight(args.config, interface=args.interface, channel=args.channel,
-                     state_dir=args.state_dir)
+                     state_dir=args.state_dir, bitrate=args.bitrate, fd=args.fd,
+                     bus_options=args.bus_options)
     store = None if plan.state_directory is None else StateStore(plan.state_directory)
-    bus = open_bus(plan.interface, plan.channel)
+    b = plan.bus
+
+    def _open():
+        return open_bus(b.interface, b.channel, bitrate=b.bitrate, fd=b.fd, options=b.options)
+
+    bus = _open()
     service = Service(bus, strategy=plan.strategy, codec=plan.codec, state_store=store,
-                      reopen=lambda: open_bus(plan.interface, plan.channel))
+                      reopen=_open)
 
     def _stop(signum, frame):
         service.stop()
@@ -228,6 +243,10 @@ def _main(argv: list[str] | None) -> int:
             _cmd_run(args)
         elif args.command == "bench":
             _cmd_bench(args)
+        elif args.command == "interfaces":
+            from .can.interfaces import listing
+
+            print(listing())
         elif args.command == "check-config":
             from .preflight import preflight
 

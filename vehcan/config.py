@@ -140,7 +140,6 @@ class SensorConfig:
             raise ConfigError(f"[sensors] {why}")
 
 
-_INTERFACES = ("socketcan", "udp_multicast", "virtual")
 
 
 def channel_problem(interface: str, channel: str) -> str:
@@ -168,18 +167,38 @@ def channel_problem(interface: str, channel: str) -> str:
 class ServiceConfig:
     """How the daemon runs: which bus, which DBC, where it keeps state."""
 
-    interface: str = "socketcan"          # socketcan | udp_multicast | virtual
-    channel: str = "vcan0"                # vcan0 / can0, a multicast group, or a virtual name
+    interface: str = "socketcan"          # socketcan | udp_multicast | virtual | any python-can one
+    channel: str = "vcan0"                # vcan0 / can0, a multicast group, a virtual name, or the
+                                          # interface's own (PCAN_USBBUS1, 0, ...)
     dbc: str = ""                         # path of the DBC ("" = the one shipped with vehcan);
                                           # relative to the configuration file's directory
     state_directory: str = "/var/lib/vehcan"   # persisted state (systemd StateDirectory)
+    bitrate: int = 0                      # bit/s; 0: the interface's (device's) own setting
+    fd: bool = False                      # CAN FD
+    # further keywords of the python-can interface (data_bitrate, serial, host, port, ...)
+    bus_options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.interface not in _INTERFACES:
-            raise ConfigError(f"[service] interface = {self.interface!r}; allowed: {', '.join(_INTERFACES)}")
+        from .can.interfaces import InterfaceError, check_interface
+
+        try:
+            check_interface(self.interface)
+        except InterfaceError as exc:
+            raise ConfigError(f"[service] interface: {exc}") from None
         why = channel_problem(self.interface, self.channel)
         if why:
             raise ConfigError(f"[service] channel {why}")
+        try:
+            self.bus_settings()
+        except InterfaceError as exc:
+            raise ConfigError(f"[service] {exc}") from None
+
+    def bus_settings(self, channel: str | None = None):
+        """The file's bus as `vehcan.can.interfaces.BusSettings` (``channel`` overrides)."""
+        from .can.interfaces import BusSettings
+
+        return BusSettings(self.interface, channel or self.channel, self.bitrate or None,
+                           self.fd, tuple(self.bus_options.items()))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -387,7 +406,20 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
     for key, value in service_raw.items():
         if key not in allowed:
             raise ConfigError(f"{path}: [service] unknown key {key!r} (allowed: {', '.join(sorted(allowed))})")
-        if not isinstance(value, str):
+        if key == "bitrate":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ConfigError(f"{path}: [service] bitrate must be an integer bit/s (e.g. "
+                                  f"500000; 0 = the interface's setting), not {_shown(value)}")
+        elif key == "fd":
+            if not isinstance(value, bool):
+                raise ConfigError(f"{path}: [service] fd must be true or false, not {_shown(value)}")
+        elif key == "bus_options":
+            if not isinstance(value, dict) or not all(
+                    isinstance(v, (str, int, float, bool)) for v in value.values()):
+                raise ConfigError(f"{path}: [service] bus_options must be a table of python-can "
+                                  "keywords with string, number or boolean values, e.g. "
+                                  "bus_options = { data_bitrate = 2000000 }")
+        elif not isinstance(value, str):
             raise ConfigError(f"{path}: [service] {key} must be a string, not {_shown(value)}")
     if service_raw.get("dbc") and not Path(service_raw["dbc"]).is_absolute():
         # relative to the file that names it, so that the same file means the same DBC from

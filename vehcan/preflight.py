@@ -18,7 +18,8 @@ import socket
 from dataclasses import dataclass
 from pathlib import Path
 
-from .can.bus import INTERFACES, BusError, socketcan_available
+from .can.bus import BusError, socketcan_available
+from .can.interfaces import BusSettings, InterfaceError, check_interface
 from .can.codec import DEFAULT_DBC, Codec
 from .can.ingest import INPUTS, Ingest
 from .can.publish import OUTPUTS, Publisher
@@ -43,6 +44,7 @@ class Preflight:
     dbc_path: Path
     interface: str
     channel: str | None               # None: the interface's default channel (`open_bus`)
+    bus: BusSettings                  # what `open_bus` is given (interface, channel and the rest)
     state_directory: Path | None      # None: the learned mass is not persisted
     warnings: tuple[str, ...] = ()    # machine-dependent findings (``for_run=False`` only)
 
@@ -52,23 +54,27 @@ class Preflight:
         return (f"{self.config_path}: OK — vehicle {v.mass_nominal:.0f} kg nominal, wheelbase "
                 f"{v.wheelbase:.3f} m; estimators built; DBC {self.dbc_path} "
                 f"({len(self.codec.by_name)} messages, every input and output present); bus "
-                f"{self.interface} {self.channel or '(default channel)'}; state directory {state}; "
+                f"{self.bus.describe()}; state directory {state}; "
                 f"tuning overrides: {', '.join(t) or 'none'}")
 
 
 def preflight(config_path: Path | str | None = None, *, interface: str | None = None,
               channel: str | None = None, state_dir: str | None = None,
+              bitrate: int | None = None, fd: bool = False, bus_options=(),
               for_run: bool = True) -> Preflight:
-    """Check everything `vehcan run` needs before it opens the bus. ``interface``, ``channel``
-    and ``state_dir`` are the command line's overrides of the file's [service] (``state_dir``
-    'none' or '' = do not persist). Raises a one-line `VehcanError` at the first problem."""
+    """Check everything `vehcan run` needs before it opens the bus. ``interface``, ``channel``,
+    ``bitrate``, ``fd``, ``bus_options`` ((key, value) pairs) and ``state_dir`` are the command
+    line's overrides of the file's [service] (``state_dir`` 'none' or '' = do not persist; the
+    file's bitrate, fd and bus_options apply only to the file's interface). Raises a one-line
+    `VehcanError` at the first problem."""
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
     config = load_config(path)
     strategy = _strategy(config, path)
     dbc_path = Path(config.service.dbc) if config.service.dbc else DEFAULT_DBC
     codec = _codec(dbc_path, f"{path}: [service] dbc = {dbc_path}" if config.service.dbc
                    else f"the DBC shipped with vehcan ({dbc_path})")
-    bus_interface, bus_channel = _bus(config, interface, channel)
+    bus = _bus(config, interface, channel, bitrate, fd, tuple(bus_options))
+    bus_interface, bus_channel = bus.interface, bus.channel
     warnings: list[str] = []
     state = state_dir if state_dir is not None else config.service.state_directory
     directory = None if state in ("", "none") else Path(state)
@@ -80,7 +86,7 @@ def preflight(config_path: Path | str | None = None, *, interface: str | None = 
     if not for_run:
         warnings += _bus_warnings(bus_interface, bus_channel)
     return Preflight(config_path=path, config=config, strategy=strategy, codec=codec,
-                     dbc_path=dbc_path, interface=bus_interface, channel=bus_channel,
+                     dbc_path=dbc_path, interface=bus_interface, channel=bus_channel, bus=bus,
                      state_directory=directory, warnings=tuple(warnings))
 
 
@@ -121,21 +127,34 @@ def _codec(dbc_path: Path, where: str) -> Codec:
     return codec
 
 
-def _bus(config: EstimatorConfig, interface: str | None, channel: str | None) -> tuple[str, str | None]:
-    """The interface and channel `run` opens: the command line's, else the file's (a command-line
-    interface without a channel takes that interface's default channel)."""
-    if interface is None:
-        bus_interface = config.service.interface
-        bus_channel = channel or config.service.channel
+def _bus(config: EstimatorConfig, interface: str | None, channel: str | None,
+         bitrate: int | None, fd: bool, options: tuple) -> BusSettings:
+    """The bus `run` opens: the command line's interface, else the file's (a command-line
+    interface without a channel takes that interface's default channel; the file's bitrate, fd
+    and bus options go with the file's interface, the command line's over them)."""
+    service = config.service
+    if interface is None or interface == service.interface:
+        base = service.bus_settings()
+        bus_interface = service.interface
+        bus_channel = channel or (service.channel if interface is None else None)
+        file_opts = dict(base.options)
+        bus_bitrate = bitrate if bitrate is not None else base.bitrate
+        bus_fd = fd or base.fd
     else:
-        bus_interface, bus_channel = interface, channel
-        if interface not in INTERFACES:
-            raise BusError(f"--interface {interface!r}: unknown; valid: {', '.join(INTERFACES)}")
+        bus_interface, bus_channel, file_opts, bus_bitrate, bus_fd = interface, channel, {}, bitrate, fd
+    try:
+        check_interface(bus_interface)
+    except InterfaceError as exc:
+        raise BusError(f"--interface: {exc}") from None
     if channel is not None:
         why = channel_problem(bus_interface, channel)
         if why:
             raise BusError(f"--channel {why}")
-    return bus_interface, bus_channel
+    merged = {**file_opts, **dict(options)}
+    try:
+        return BusSettings(bus_interface, bus_channel, bus_bitrate, bus_fd, tuple(merged.items()))
+    except InterfaceError as exc:
+        raise BusError(str(exc)) from None
 
 
 def _state_directory_warnings(directory: Path) -> list[str]:

@@ -1,6 +1,7 @@
 """Open the CAN bus by python-can configuration: socketcan (vcan0/can0, production), udp_multicast
 (cross-process virtual CAN on this host's loopback; `vehcan.can.udp_loopback`), udp_multicast_lan
-(python-can's udp_multicast as it is: onto the LAN), virtual (in-process); and read bus logs."""
+(python-can's udp_multicast as it is: onto the LAN), virtual (in-process), and any other interface
+python-can knows (pcan, kvaser, vector, ...; `vehcan.can.interfaces`); and read bus logs."""
 from __future__ import annotations
 
 import logging
@@ -14,10 +15,11 @@ from pathlib import Path
 from ..cli_common import file_kind
 from ..errors import VehcanError
 from .codec import frame_key
+from .interfaces import NATIVE, BusSettings, missing_driver_hint
 
 CAN_ERR_FLAG = 0x20000000          # SocketCAN: an error frame's identifier field
 
-INTERFACES = ("socketcan", "udp_multicast", "udp_multicast_lan", "virtual")
+INTERFACES = NATIVE                # vehcan's own; `interfaces.all_interfaces` for every one
 DEFAULT_CHANNEL = {"socketcan": "vcan0", "udp_multicast": "239.74.163.2",
                    "udp_multicast_lan": "239.74.163.2", "virtual": "vehcan"}
 RCVBUF_BYTES = 4 * 1024 * 1024     # rides through VM stalls of ~1 s at 2 kframes/s
@@ -41,15 +43,22 @@ def socketcan_available() -> tuple[bool, str]:
     return True, ""
 
 
-def open_bus(interface: str, channel: str | None = None):
-    """A python-can bus for one of `INTERFACES`; `BusError` if it cannot be opened. udp_multicast
-    is bound to the loopback (`vehcan.can.udp_loopback`: nothing leaves this host); both
+def open_bus(interface: str, channel: str | None = None, *, bitrate: int | None = None,
+             fd: bool = False, options=()):
+    """A python-can bus; `BusError` (one line, naming a missing driver) if it cannot be opened.
+    ``interface``: one of `interfaces.all_interfaces`; ``bitrate`` bit/s, ``fd`` and ``options``
+    ((key, value) pairs of python-can keywords) as `interfaces.BusSettings`. udp_multicast is
+    bound to the loopback (`vehcan.can.udp_loopback`: nothing leaves this host); both
     udp_multicast variants warn on stderr (the log) when other hosts could be reached, i.e. when
     this process is not in a private network namespace (`lan_interfaces`)."""
+    try:
+        settings = BusSettings(interface, channel, bitrate, bool(fd), tuple(options))
+    except VehcanError as exc:
+        raise BusError(str(exc)) from None
+    if interface not in NATIVE:
+        return _open_python_can(settings)
     import can
 
-    if interface not in INTERFACES:
-        raise BusError(f"unknown interface {interface!r}; valid: {', '.join(INTERFACES)}")
     channel = channel or DEFAULT_CHANNEL[interface]
     if interface == "socketcan":
         ok, why = socketcan_available()
@@ -59,17 +68,41 @@ def open_bus(interface: str, channel: str | None = None):
         if interface == "udp_multicast":
             from .udp_loopback import LoopbackMulticastBus, check_group
 
+            if settings.keywords():
+                raise BusError("udp_multicast (vehcan's, on the loopback) takes no bitrate, fd or "
+                               "bus options")
             check_group(channel)
             bus = LoopbackMulticastBus(channel)
         else:
             bus = can.Bus(interface=interface.removesuffix("_lan"), channel=channel,
-                          receive_own_messages=False)
-    except (OSError, can.CanError, ValueError) as exc:
+                          receive_own_messages=False, **settings.keywords())
+    except (OSError, can.CanError, ValueError, TypeError) as exc:
         raise BusError(f"cannot open {interface} channel {channel}: {exc}") from None
     if interface.startswith("udp_multicast"):
         _warn_if_not_private(interface, channel)
     _enlarge_receive_buffer(bus)
     return bus
+
+
+def _open_python_can(settings: BusSettings):
+    """Any interface python-can knows but vehcan has no special handling for. A failure of any
+    kind (python-can's backends raise OSError, ImportError, NameError, TypeError ... when their
+    vendor library is missing) is one `BusError` line with what the interface needs; the
+    backends' own import-time warnings are kept off the log (their gist is in that line)."""
+    import can
+
+    quiet = logging.getLogger("can")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
+    try:
+        return can.Bus(interface=settings.interface, channel=settings.channel,
+                       **settings.keywords())
+    except Exception as exc:      # noqa: BLE001 - a third-party backend on any machine: one line
+        detail = " ".join(str(exc).split())[:200].rstrip(".") or type(exc).__name__
+        raise BusError(f"cannot open {settings.describe()}: {detail}"
+                       f"{missing_driver_hint(settings.interface)}") from None
+    finally:
+        quiet.setLevel(level)
 
 
 def _warn_if_not_private(interface: str, channel: str) -> None:

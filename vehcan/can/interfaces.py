@@ -163,36 +163,33 @@ def missing_driver_hint(interface: str) -> str:
 
 
 # -- the command line (`vehcan run`, `sim-ecu run`) ---------------------------------------------
-def interface_type(text: str) -> str:
-    """argparse ``type=`` for ``--interface``: an unknown name is a usage error (exit 2)."""
-    import argparse
+def _argparse_type(check):
+    """An argparse ``type=`` from a check above: its `InterfaceError` becomes a usage error."""
+    def convert(text: str):
+        import argparse
 
-    try:
-        return check_interface(text)
-    except InterfaceError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+        try:
+            return check(text)
+        except InterfaceError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = check.__name__
+    return convert
 
 
-def _bitrate_type(text: str) -> int:
-    import argparse
-
+def parse_bitrate(text: str) -> int:
+    """``--bitrate``: an integer bit/s (decimal or 0x hex) within `BusSettings`' range."""
     try:
         value = int(text, 0)
     except ValueError:
-        value = -1
-    if not 1_000 <= value <= 8_000_000:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a bitrate in bit/s within "
-                                         "1000..8000000 (e.g. 500000)")
+        raise InterfaceError(f"{text!r} is not a bitrate in bit/s (e.g. 500000)") from None
+    BusSettings("virtual", bitrate=value)          # the range check, in one place
     return value
 
 
-def _option_type(text: str) -> tuple[str, object]:
-    import argparse
-
-    try:
-        return parse_bus_option(text)
-    except InterfaceError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+interface_type = _argparse_type(check_interface)     # unknown: a usage error (exit 2)
+_bitrate_type = _argparse_type(parse_bitrate)
+_option_type = _argparse_type(parse_bus_option)
 
 
 INTERFACE_HELP = ("vehcan's own socketcan, udp_multicast, udp_multicast_lan, virtual, or any "

@@ -104,14 +104,17 @@ def _check_writable_dir(directory: Path) -> None:
         raise OutputPathError(f"directory {directory} is not writable")
 
 
-def argparse_type(check):
-    """An argparse ``type=`` from a check above: its error becomes argparse's usage error."""
+def argparse_type(check, errors: tuple[type[Exception], ...] = ()):
+    """An argparse ``type=`` from a check: its `UsageError` (or one of ``errors``) becomes
+    argparse's usage error."""
     import argparse
 
-    def convert(text: str) -> Path:
+    caught = (UsageError, *errors)
+
+    def convert(text: str):
         try:
             return check(text)
-        except UsageError as exc:
+        except caught as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
 
     convert.__name__ = check.__name__

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..cli_common import argparse_type
 from ..errors import VehcanError
 
 #: vehcan's own interfaces (`vehcan.can.bus.open_bus`)
@@ -163,20 +164,6 @@ def missing_driver_hint(interface: str) -> str:
 
 
 # -- the command line (`vehcan run`, `sim-ecu run`) ---------------------------------------------
-def _argparse_type(check):
-    """An argparse ``type=`` from a check above: its `InterfaceError` becomes a usage error."""
-    def convert(text: str):
-        import argparse
-
-        try:
-            return check(text)
-        except InterfaceError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-
-    convert.__name__ = check.__name__
-    return convert
-
-
 def parse_bitrate(text: str) -> int:
     """``--bitrate``: an integer bit/s (decimal or 0x hex) within `BusSettings`' range."""
     try:
@@ -187,9 +174,9 @@ def parse_bitrate(text: str) -> int:
     return value
 
 
-interface_type = _argparse_type(check_interface)     # unknown: a usage error (exit 2)
-_bitrate_type = _argparse_type(parse_bitrate)
-_option_type = _argparse_type(parse_bus_option)
+interface_type = argparse_type(check_interface, (InterfaceError,))   # unknown: usage error (exit 2)
+_bitrate_type = argparse_type(parse_bitrate, (InterfaceError,))
+_option_type = argparse_type(parse_bus_option, (InterfaceError,))
 
 
 INTERFACE_HELP = ("vehcan's own socketcan, udp_multicast, udp_multicast_lan, virtual, or any "

@@ -12,6 +12,7 @@ sensor sample; ``dt`` comes from the sample times (the caller clamps it).
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -427,18 +428,34 @@ VALUE_FIELDS = (("t",) + tuple(f"{q}_{w}" for q in ("fx", "fy", "fz", "slip") fo
                 + ("mass_std", "roll_std", "pitch_std", "mass_converged"))
 
 
+#: `VALUE_FIELDS` by name: which positions make up each per-wheel array of `Estimates` (values,
+#: 1-sigmas, flags) and which are its scalars; `_estimates` builds it from these alone
+_INDEX = {name: i for i, name in enumerate(VALUE_FIELDS)}
+_FLOAT_ARRAYS = ("fx", "fy", "fz", "slip", "fy_std", "slip_std")
+_FLAG_ARRAYS = ("fx_valid", "fy_valid", "fz_valid", "slip_valid")
+
+
+def _wheel_names(array: str) -> tuple[str, ...]:
+    """'fy_std' -> ('fy_FL_std', ..., 'fy_RR_std'): an `Estimates` array's `VALUE_FIELDS` names."""
+    quantity, _, suffix = array.partition("_")
+    return tuple(f"{quantity}_{w}" + (f"_{suffix}" if suffix else "") for w in _WHEELS)
+
+
+_PER_WHEEL = {n for array in _FLOAT_ARRAYS + _FLAG_ARRAYS for n in _wheel_names(array)}
+_SCALARS = tuple(n for n in VALUE_FIELDS if n not in _PER_WHEEL)
+_take_floats = operator.itemgetter(*(_INDEX[n] for a in _FLOAT_ARRAYS for n in _wheel_names(a)))
+_take_flags = operator.itemgetter(*(_INDEX[n] for a in _FLAG_ARRAYS for n in _wheel_names(a)))
+_take_scalars = operator.itemgetter(*(_INDEX[n] for n in _SCALARS))
+
+
 def _estimates(v: tuple) -> Estimates:
-    """`Estimates` from a `VALUE_FIELDS` tuple: the per-wheel arrays are views of one float and
-    one flag array (two arrays built instead of ten)."""
-    out = np.array(v[1:17] + v[43:51])
-    flags = np.array(v[22:38], dtype=bool)
-    return Estimates(
-        t=v[0], fx=out[0:4], fy=out[4:8], fz=out[8:12], slip=out[12:16], mass=v[17], vx=v[18],
-        vx_baseline=v[19], roll=v[20], pitch=v[21], fx_valid=flags[0:4], fy_valid=flags[4:8],
-        fz_valid=flags[8:12], slip_valid=flags[12:16], mass_valid=v[38], vx_valid=v[39],
-        vx_baseline_valid=v[40], roll_valid=v[41], pitch_valid=v[42], fy_std=out[16:20],
-        slip_std=out[20:24], mass_std=v[51], roll_std=v[52], pitch_std=v[53],
-        mass_converged=v[54])
+    """`Estimates` from a `VALUE_FIELDS` tuple, by name: the per-wheel arrays are views of one
+    float and one flag array (two arrays built instead of ten)."""
+    out = np.array(_take_floats(v))
+    flags = np.array(_take_flags(v), dtype=bool)
+    arrays = {name: out[4 * i:4 * i + 4] for i, name in enumerate(_FLOAT_ARRAYS)}
+    arrays.update({name: flags[4 * i:4 * i + 4] for i, name in enumerate(_FLAG_ARRAYS)})
+    return Estimates(**dict(zip(_SCALARS, _take_scalars(v))), **arrays)
 
 
 def _floats(values) -> list[float]:

@@ -430,7 +430,7 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
     # Tuning sections are checked here too, so that a misspelt tuning key fails at load time.
-    from .estimators.strategy import TUNING_SECTIONS
+    from .estimators.tuning import TUNING_SECTIONS
 
     for module in tuning:
         if module not in TUNING_SECTIONS:

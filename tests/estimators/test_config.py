@@ -90,7 +90,10 @@ def test_the_shipped_config_lists_every_tuning_key_with_its_default():
         for f in dataclasses.fields(cls):
             m = re.search(rf"^# {f.name} = (\S+)", block, re.M)
             assert m, f"[tuning.{module}] {f.name} is not listed in {DEFAULT_CONFIG.name}"
-            assert float(m.group(1)) == pytest.approx(float(f.default)), (module, f.name)
+            if isinstance(f.default, bool):
+                assert m.group(1) == str(f.default).lower(), (module, f.name)
+            else:
+                assert float(m.group(1)) == pytest.approx(float(f.default)), (module, f.name)
 
 
 # --- issue 11 item 10: every bad file a one-line ConfigError, and check-config = run's checks ---

@@ -7,6 +7,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from vehcan.estimators import lateral_force as lf
 from vehcan.estimators.lateral_split import axle_shares
+from vehcan.estimators.lateral_ukf import _N_X, _fx, _hx
 
 
 def test_one_steered_step_matches_filterpy():
@@ -49,8 +50,8 @@ def test_one_steered_step_matches_filterpy():
           "mass": mass, "vx": vx, "d_delta": 0.5 * (delta[0] + delta[1]) - delta_prev, "a": a, "b": b,
           "slip_on": True}
     cfg = est.config
-    points = MerweScaledSigmaPoints(lf._N_X, alpha=cfg.sigma_alpha, beta=2.0, kappa=3.0 - lf._N_X)
-    ukf = UnscentedKalmanFilter(dim_x=lf._N_X, dim_z=2, dt=dt, hx=lf._hx, fx=lf._fx, points=points)
+    points = MerweScaledSigmaPoints(_N_X, alpha=cfg.sigma_alpha, beta=2.0, kappa=3.0 - _N_X)
+    ukf = UnscentedKalmanFilter(dim_x=_N_X, dim_z=2, dt=dt, hx=_hx, fx=_fx, points=points)
     ukf.x, ukf.P = x0.copy(), p0.copy()
     ukf.Q = est._q(dt, iz)
     ukf.R = np.diag([0.0003475, 0.01])

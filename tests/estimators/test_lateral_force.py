@@ -270,6 +270,7 @@ def test_hand_written_ukf_matches_filterpy():
     from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
     from vehcan.estimators import lateral_force as lf
+    from vehcan.estimators.lateral_ukf import _N_X, _fx, _hx
 
     geo = lf.YawPlaneGeometry(cg_to_front_axle=1.164, cg_to_rear_axle=1.376, track_front=1.5,
                               track_rear=1.5, yaw_inertia=3121.0, mass_nominal=1720.0)
@@ -284,8 +285,8 @@ def test_hand_written_ukf_matches_filterpy():
     est.step(ay=z[0], yaw_rate=z[1], **straight)
 
     cfg = est.config
-    points = MerweScaledSigmaPoints(lf._N_X, alpha=cfg.sigma_alpha, beta=2.0, kappa=3.0 - lf._N_X)
-    ukf = UnscentedKalmanFilter(dim_x=lf._N_X, dim_z=2, dt=0.01, hx=lf._hx, fx=lf._fx, points=points)
+    points = MerweScaledSigmaPoints(_N_X, alpha=cfg.sigma_alpha, beta=2.0, kappa=3.0 - _N_X)
+    ukf = UnscentedKalmanFilter(dim_x=_N_X, dim_z=2, dt=0.01, hx=_hx, fx=_fx, points=points)
     ukf.x, ukf.P = x0.copy(), p0.copy()
     ukf.Q = est._q(0.01, geo.yaw_inertia)
     ukf.R = np.diag([0.0003475, 0.01])

@@ -59,6 +59,12 @@ class LongitudinalForceObserver:
     wheel_inertia : kg m^2, spin inertia of wheel + motor rotor
     """
 
+    @classmethod
+    def for_vehicle(cls, vehicle, sensors, config: ForceObserverConfig) -> LongitudinalForceObserver:
+        """The observer of a `VehicleConfig`'s wheels (its loaded radius and wheel inertia)."""
+        return cls(wheel_radius=vehicle.wheel_radius_loaded, wheel_inertia=vehicle.wheel_inertia,
+                   config=config)
+
     def __init__(self, *, wheel_radius: float, wheel_inertia: float,
                  config: ForceObserverConfig = ForceObserverConfig()) -> None:
         if not (wheel_radius > 0 and wheel_inertia > 0):
@@ -184,6 +190,45 @@ class LongitudinalForceObserver:
         return [(t - r * f) / inertia + l1 * (w - wh) for t, f, w, wh in
                 zip(self._last_t, self._force, self._last_w, self._w_hat)]
 
+
+
+class TyreForceAtLoad:
+    """The observer's tyre moment about the wheel centre as a force at the tyre's current load.
+
+    The observer runs with the nominal loaded radius R_l; its output times R_l is the tyre's
+    moment about the wheel centre. That moment is the longitudinal force through the radius at the
+    current load, r = r_0 - F_z / k_z (unloaded radius less the tyre's deflection), plus the
+    rolling-resistance moment the wheel also feels, c_rr r_0 F_z tanh(w / 2) (its sign follows the
+    spin, smoothly through standstill):  F_x = (M - c_rr r_0 F_z tanh(w / 2)) / (r_0 - F_z / k_z).
+    """
+
+    @classmethod
+    def for_vehicle(cls, vehicle) -> TyreForceAtLoad:
+        """The conversion for a `VehicleConfig`'s tyres."""
+        return cls(loaded_radius=vehicle.wheel_radius_loaded,
+                   unloaded_radius=vehicle.tyre_unloaded_radius,
+                   vertical_stiffness=vehicle.tyre_vertical_stiffness,
+                   rolling_resistance=vehicle.rolling_resistance_coefficient)
+
+    def __init__(self, *, loaded_radius: float, unloaded_radius: float,
+                 vertical_stiffness: float, rolling_resistance: float) -> None:
+        self.loaded_radius = loaded_radius
+        self._r0, self._kz = unloaded_radius, vertical_stiffness
+        self._crr_r0 = rolling_resistance * unloaded_radius
+
+    def moments(self, forces: tuple) -> tuple[float, float, float, float]:
+        """The observer's four forces (at R_l) as tyre moments, N m."""
+        r_l = self.loaded_radius
+        return (forces[0] * r_l, forces[1] * r_l, forces[2] * r_l, forces[3] * r_l)
+
+    def forces(self, moment: tuple, loads: tuple, omega) -> tuple[float, float, float, float]:
+        """Four tyre moments (N m), loads (N, >= 0) and wheel speeds (rad/s): the forces, N."""
+        r0, kz, crr_r0, tanh = self._r0, self._kz, self._crr_r0, math.tanh
+        f0, f1, f2, f3 = loads
+        return ((moment[0] - crr_r0 * f0 * tanh(omega[0] / 2.0)) / (r0 - f0 / kz),
+                (moment[1] - crr_r0 * f1 * tanh(omega[1] / 2.0)) / (r0 - f1 / kz),
+                (moment[2] - crr_r0 * f2 * tanh(omega[2] / 2.0)) / (r0 - f2 / kz),
+                (moment[3] - crr_r0 * f3 * tanh(omega[3] / 2.0)) / (r0 - f3 / kz))
 
 @helper
 def _observe_wheel(c: tuple, t_i: float, w_i: float, ok: bool, w_hat: float, force: float,

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 from ..errors import VehcanError
 
@@ -80,6 +81,21 @@ class PlausibilityConfig:
             raise VehcanError("PlausibilityConfig needs gravity_low < 1 < gravity_high")
 
 
+class Screened(NamedTuple):
+    """`InputPlausibility.screen`: which readings of a sample may be used."""
+
+    torque_ok: tuple          # (4,) present
+    omega_ok: tuple           # (4,) present and plausible
+    steer_ok: bool
+    imu_ok: bool              # the accelerometer
+    gyro_ok: bool
+    speeds_ok: bool           # False while the wheel speeds contradict a_x
+    implausible: frozenset    # the groups found implausible (`implausible_groups`)
+
+
+_NONE: frozenset = frozenset()
+
+
 class InputPlausibility:
     """The checks of the module docstring, one sample at a time.
 
@@ -87,6 +103,15 @@ class InputPlausibility:
     ``loaded_radius`` m, ``steering_ratio`` 1, ``max_mass`` kg (the heaviest the car can be),
     ``gravity`` m/s^2. Counters of implausible samples per group: ``implausible``.
     """
+
+    @classmethod
+    def for_vehicle(cls, vehicle, *, max_mass: float, gravity: float,
+                    config: PlausibilityConfig) -> InputPlausibility:
+        """The checks for a `VehicleConfig` carrying up to ``max_mass`` kg."""
+        return cls(wheel_radius=vehicle.wheel_radius_dynamic, wheel_inertia=vehicle.wheel_inertia,
+                   loaded_radius=vehicle.wheel_radius_loaded,
+                   steering_ratio=vehicle.steering_ratio, max_mass=max_mass, gravity=gravity,
+                   config=config)
 
     def __init__(self, *, wheel_radius: float, wheel_inertia: float, loaded_radius: float,
                  steering_ratio: float, max_mass: float, gravity: float = 9.81,
@@ -106,6 +131,25 @@ class InputPlausibility:
         self._v_ref: float | None = None        # reference speed, m/s (None: not started)
         self._disagree_s = 0.0
         self.implausible = {"accel": 0, "gyro": 0, "steer": 0, "wheels": 0, "speeds": 0}
+
+    def screen(self, torque, omega, steer: float, accel, gyro, torque_valid, omega_valid,
+               steer_valid: bool, accel_valid: bool, gyro_valid: bool, dt: float) -> Screened:
+        """One sample as it came, flags and all: what is present (flagged valid and finite) and,
+        of that, plausible (`step`); a reading that is not is treated as lost from here on."""
+        fin = math.isfinite
+        present = tuple(bool(ok) and fin(w) for ok, w in zip(omega_valid, omega))
+        torque_ok = tuple(bool(ok) and fin(x) for ok, x in zip(torque_valid, torque))
+        accel_in = bool(accel_valid) and fin(accel[0]) and fin(accel[1]) and fin(accel[2])
+        gyro_in = bool(gyro_valid) and fin(gyro[0]) and fin(gyro[1]) and fin(gyro[2])
+        steer_in = bool(steer_valid and fin(steer))
+        omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok = self.step(
+            omega, torque, torque_ok, present, steer, steer_in, accel, accel_in, gyro, gyro_in, dt)
+        groups = _NONE
+        if (omega_ok != present or steer_ok != steer_in or imu_ok != accel_in
+                or gyro_ok != gyro_in or not speeds_ok):
+            groups = implausible_groups(present, omega_ok, steer_in, steer_ok, accel_in, imu_ok,
+                                        gyro_in, gyro_ok, speeds_ok)
+        return Screened(torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, groups)
 
     def step(self, omega, torque, torque_ok, omega_ok, steer: float, steer_ok: bool, accel,
              accel_ok: bool, gyro, gyro_ok: bool, dt: float
@@ -186,3 +230,22 @@ class InputPlausibility:
         if self._disagree_s > c.speed_resync_s:
             self._disagree_s = 0.0
         return False
+
+
+def implausible_groups(present, omega_ok, steer_in, steer_ok, accel_in, accel_ok, gyro_in,
+                       gyro_ok, speeds_ok) -> frozenset[str]:
+    """The input groups an `InputPlausibility.step` found implausible, from its flags and what was
+    present ('omega_front', 'omega_rear', 'accel', 'gyro', 'steer'; both wheel groups while the
+    speeds contradict a_x): `Strategy.implausible`, the rare path."""
+    out = set()
+    if not speeds_ok or omega_ok[0:2] != present[0:2]:
+        out.add("omega_front")
+    if not speeds_ok or omega_ok[2:4] != present[2:4]:
+        out.add("omega_rear")
+    if steer_ok != steer_in:
+        out.add("steer")
+    if accel_ok != accel_in:
+        out.add("accel")
+    if gyro_ok != gyro_in:
+        out.add("gyro")
+    return frozenset(out)

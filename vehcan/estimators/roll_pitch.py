@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
 
 from ..errors import VehcanError
+from .warmup import Warmup
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -199,3 +201,87 @@ class AngleObserver:
         self._accel = (moment - self.damping * n1 - self.stiffness * n0) / self.inertia
         self.valid = True
         return n0, n1, math.sqrt(p00)
+
+
+class BodyAngles(NamedTuple):
+    """One step of `BodyPlanes`: the angles and the specific force rotated into the road frame."""
+
+    roll: float               # rad
+    roll_rate: float          # rad/s
+    roll_std: float           # rad
+    roll_valid: bool          # settled, and gyro-aided (without the gyro: used inside only)
+    pitch: float              # rad
+    pitch_std: float          # rad
+    pitch_valid: bool
+    pitch_accel: float        # rad/s^2, the pitch model's angular acceleration
+    ax_road: float            # m/s^2, the accelerometer's reading rotated by roll, then pitch
+    ay_road: float
+    az_road: float
+
+
+class BodyPlanes:
+    """The roll and the pitch plane of one vehicle, as the strategy runs them.
+
+    Their gains follow the mass estimate: the roll moment arm carries the sprung mass (the
+    estimate less the four unsprung masses); the pitch plane is driven by the sum of the wheel
+    forces through the whole car's CG height, with the payload at the sprung CG,
+    h_s - 4 m_u (h_s - R_l) / m, or by m a_x while a wheel's force is unknown. A plane whose driving
+    input returns after a gap restarts from its quasi-static angle; its angle is published again
+    after ``settle_samples``: the restart error decays with the body's own dynamics (~50 ms time
+    constant in a lane change), 20 samples. Without the rate gyro the angles run on the model
+    alone: used inside (the road-frame rotation), not published.
+    """
+
+    settle_samples = 20
+
+    def __init__(self, vehicle, *, accel_var: float, gyro_var: float, torque_var: float,
+                 config: AngleObserverConfig = AngleObserverConfig()) -> None:
+        v = vehicle
+        a_s = v.sprung_cg_to_front_axle
+        h_ra = (v.roll_centre_height_front
+                + (v.roll_centre_height_rear - v.roll_centre_height_front) * a_s / v.wheelbase)
+        self._roll_arm = v.sprung_cg_height - h_ra
+        self.roll = AngleObserver(inertia=v.roll_inertia, damping=sum(v.roll_damping()),
+                                  stiffness=v.roll_stiffness_to_road(),
+                                  input_gain=v.sprung_mass_nominal * self._roll_arm,
+                                  accel_var=accel_var, gyro_var=gyro_var, config=config)
+        # the pitch input's variance: four wheels' torque noise through the loaded radius
+        self.pitch = AngleObserver(inertia=v.pitch_inertia, damping=v.pitch_damping(),
+                                   stiffness=v.pitch_stiffness_to_road(), input_gain=-v.cg_height,
+                                   accel_var=4.0 * torque_var / v.wheel_radius_loaded**2,
+                                   gyro_var=gyro_var, config=config)
+        self._unsprung_4 = 4.0 * v.unsprung_mass
+        self._sprung_cg_height = v.sprung_cg_height
+        self._unsprung_pitch_arm = 4.0 * v.unsprung_mass * (v.sprung_cg_height - v.wheel_radius_loaded)
+        self._roll_driven = self._pitch_driven = True     # the observers start at their priors
+        self._warm_roll, self._warm_pitch = Warmup(self.settle_samples), Warmup(self.settle_samples)
+
+    def step(self, mass: float, accel, gyro, imu_ok: bool, gyro_ok: bool, fx_sum: float,
+             all_fx_valid: bool, dt: float) -> BodyAngles:
+        """One sample: ``mass`` kg (the estimate), ``accel`` (a_x, a_y, a_z) m/s^2 and ``gyro``
+        (p, q, r) rad/s as measured, ``fx_sum`` N the wheel forces along the car (valid if
+        ``all_fx_valid``)."""
+        ax_m, ay_m, az_m = accel
+        p_rate, q_rate, _ = gyro
+        roll_obs, pitch_obs = self.roll, self.pitch
+        roll_obs.gain = (mass - self._unsprung_4) * self._roll_arm
+        pitch_obs.gain = -(self._sprung_cg_height - self._unsprung_pitch_arm / mass)
+        if imu_ok and not self._roll_driven:
+            roll_obs.restart(ay_m, p_rate if gyro_ok else math.nan)
+        self._roll_driven = imu_ok
+        roll, roll_rate, roll_std = roll_obs.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
+        pitch_in, pitch_in_ok = (fx_sum, True) if all_fx_valid else (mass * ax_m, imu_ok)
+        if pitch_in_ok and not self._pitch_driven:
+            pitch_obs.restart(pitch_in, q_rate if gyro_ok else math.nan)
+        self._pitch_driven = pitch_in_ok
+        pitch, _, pitch_std = pitch_obs.step(pitch_in, q_rate, dt, accel_ok=pitch_in_ok,
+                                             rate_ok=gyro_ok)
+        roll_valid = self._warm_roll(roll_obs.valid and gyro_ok)
+        pitch_valid = self._warm_pitch(pitch_obs.valid and gyro_ok)
+        # road-frame specific force: rotate the body-axis reading by roll, then pitch
+        cr_, sr_ = math.cos(roll), math.sin(roll)
+        cp_, sp_ = math.cos(pitch), math.sin(pitch)
+        z_tmp = sr_ * ay_m + cr_ * az_m
+        return BodyAngles(roll, roll_rate, roll_std, roll_valid, pitch, pitch_std, pitch_valid,
+                          pitch_obs.acceleration, cp_ * ax_m + sp_ * z_tmp, cr_ * ay_m - sr_ * az_m,
+                          -sp_ * ax_m + cp_ * z_tmp)

@@ -131,3 +131,13 @@ class SensorNoise:
         """((a_x, a_y, a_z) (m/s^2)^2, (p, q, r) (rad/s)^2), the learnt variances."""
         a, g = self.accel, self.gyro
         return (a[0].var, a[1].var, a[2].var), (g[0].var, g[1].var, g[2].var)
+
+    def moved(self, used: tuple) -> tuple | None:
+        """The variances the filters take, (a_x, a_y, p, q, r), if one of them has moved by more
+        than ``apply_change`` from ``used`` (what they were last given); None while none has."""
+        (ax, ay, _), (p, q, r) = self.variances()
+        new = (ax, ay, p, q, r)
+        change = self.config.apply_change
+        if all(abs(a - b) <= change * b for a, b in zip(new, used)):
+            return None
+        return new

@@ -83,6 +83,14 @@ class VelocityEstimator:
     config : tuning, see `VelocityConfig`
     """
 
+    @classmethod
+    def for_vehicle(cls, vehicle, sensors, config: VelocityConfig) -> VelocityEstimator:
+        """The estimator of a `VehicleConfig` (its tracks and dynamic radius)."""
+        return cls(geometry=VelocityGeometry(track_front=vehicle.track_front,
+                                             track_rear=vehicle.track_rear,
+                                             wheel_radius=vehicle.wheel_radius_dynamic),
+                   config=config)
+
     def __init__(self, *, geometry: VelocityGeometry,
                  config: VelocityConfig = VelocityConfig()) -> None:
         if not isinstance(geometry, VelocityGeometry):

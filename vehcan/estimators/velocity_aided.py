@@ -148,6 +148,14 @@ class AidedVelocityEstimator:
     running), ``bias`` m/s^2 and ``bias_std`` m/s^2, ``used`` (4,) wheels in the last update.
     """
 
+    @classmethod
+    def for_vehicle(cls, vehicle, sensors, config: AidedVelocityConfig) -> AidedVelocityEstimator:
+        """The estimator of a `VehicleConfig` with the noise of its `SensorConfig`."""
+        return cls(wheel_radius=vehicle.wheel_radius_dynamic, track_front=vehicle.track_front,
+                   track_rear=vehicle.track_rear, accel_var=sensors.accel_var,
+                   wheel_speed_var=sensors.wheel_speed_var, gyro_var=sensors.gyro_var,
+                   config=config)
+
     def __init__(self, *, wheel_radius: float, track_front: float, track_rear: float,
                  accel_var: float, wheel_speed_var: float, gyro_var: float,
                  config: AidedVelocityConfig = AidedVelocityConfig()) -> None:

@@ -41,6 +41,13 @@ class VerticalForceEstimator:
         self.share = ((self.length - a_s) / self.length, a_s / self.length)
         self.wheel_centre = v.wheel_radius_loaded
 
+    def static_loads(self, mass: float) -> tuple[float, float, float, float]:
+        """The four loads of the car of ``mass`` kg at rest on a level road, N (FL FR RL RR)."""
+        v = self.v
+        front = v.cg_to_rear_axle * mass * 9.81 / (2 * v.wheelbase)
+        rear = v.cg_to_front_axle * mass * 9.81 / (2 * v.wheelbase)
+        return (front, front, rear, rear)
+
     def step(self, *, mass: float, ax_road: float, ay_road: float, az: float, roll: float,
              roll_rate: float, pitch_accel: float) -> np.ndarray:
         """Loads (4,) N, FL FR RL RR. Accelerations m/s^2 (az: measured specific force), angles rad.

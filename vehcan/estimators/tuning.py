@@ -1,0 +1,18 @@
+"""The [tuning.<module>] sections of the configuration: which dataclass each one overrides."""
+from __future__ import annotations
+
+from .lateral_force import LateralForceConfig
+from .longitudinal_force import ForceObserverConfig
+from .mass_config import MassConfig
+from .plausibility import PlausibilityConfig
+from .roll_pitch import AngleObserverConfig
+from .sensor_noise import SensorNoiseConfig
+from .slip import SlipConfig
+from .velocity import VelocityConfig
+from .velocity_aided import AidedVelocityConfig
+
+TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": AngleObserverConfig,
+                   "mass": MassConfig, "slip": SlipConfig, "velocity": VelocityConfig,
+                   "velocity_aided": AidedVelocityConfig,
+                   "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig,
+                   "sensor_noise": SensorNoiseConfig}

@@ -16,6 +16,7 @@ import math
 
 from ..config import EstimatorConfig, load_config
 from .geometry import RoadWheels
+from .imu_bias import ImuBias
 from .lateral_force import LateralForceEstimator
 from .longitudinal_force import LongitudinalForceObserver, TyreForceAtLoad
 from .mass import MassEstimator
@@ -70,6 +71,8 @@ class Strategy:
         self.noise = SensorNoise(accel_var=s.accel_var, gyro_var=s.gyro_var, period=PERIOD_S,
                                  config=tuning("sensor_noise"))
         self._noise_used = (s.accel_var, s.accel_var, s.gyro_var, s.gyro_var, s.gyro_var)
+        # the IMU's offsets, learnt where observable (`imu_bias`), taken off its readings
+        self.bias = ImuBias.for_vehicle(v, s, gravity=G, period=PERIOD_S, config=tuning("imu_bias"))
         # R of the lateral UKF (a_y, yaw rate): the chain decides it, the leaf applies it (each
         # partial step carries it, so a leaf in another process follows too)
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
@@ -133,6 +136,7 @@ class Strategy:
         self.noise.step(accel, imu_ok, gyro, gyro_ok, dt)
         if self.steps % 10 == 0:
             self._apply_noise()
+        (accel, gyro), raw_gyro = self.bias.correct(accel, gyro), gyro
         yaw_rate = gyro[2]
         wheel_ok = tuple(a and b for a, b in zip(torque_ok, omega_ok))
         delta, d_fl, d_fr = self.steering.angles(steer_wheel_angle, steer_ok)
@@ -153,6 +157,8 @@ class Strategy:
         fx_sum = 0.0 + fx_used[0] * c_fl + fx_used[1] * c_fr + fx_used[2] + fx_used[3]
         body = self.body.step(self.mass.mass, accel, gyro, imu_ok, gyro_ok, fx_sum, all_fx_valid, dt)
         angles_ok = body.roll_valid and body.pitch_valid
+        self.bias.step(raw_gyro, gyro_ok, body.roll, body.pitch, body.az_road, imu_ok, omega,
+                       omega_ok, fx, fx_valid, fz_prev, body.ay_road, self._vx, dt)
 
         # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
         # Any input missing: the estimate is held (and stays valid: it is learned, not measured).

@@ -207,8 +207,13 @@ def _cmd_run(args) -> None:
         return open_bus(b.interface, b.channel, bitrate=b.bitrate, fd=b.fd, options=b.options)
 
     bus = _open()
+    ingest = None
+    if plan.signal_map is not None:
+        from .can.mapped_ingest import MappedIngest
+
+        ingest = MappedIngest(plan.signal_map)
     service = Service(bus, strategy=plan.strategy, codec=plan.codec, state_store=store,
-                      reopen=_open)
+                      reopen=_open, ingest=ingest)
 
     def _stop(signum, frame):
         service.stop()

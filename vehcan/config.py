@@ -207,6 +207,20 @@ class EstimatorConfig:
     sensors: SensorConfig = SensorConfig()
     service: ServiceConfig = ServiceConfig()
     tuning: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: the [inputs] signal map as written (empty: vehcan's own bus) and the directory its
+    #: relative DBC path is taken from (`vehcan.can.signal_map`)
+    inputs: dict[str, Any] = field(default_factory=dict)
+    base_dir: Path = Path(".")
+
+    def signal_map(self):
+        """The [inputs] section checked against its DBC (`load_signal_map`), or None when the
+        inputs come on vehcan's own bus."""
+        if not self.inputs:
+            return None
+        from .can.signal_map import load_signal_map
+
+        return load_signal_map(self.inputs, base_dir=self.base_dir,
+                               wheel_radius=self.vehicle.wheel_radius_dynamic)
 
     def tuning_for(self, module: str, cls):
         """Build ``cls`` (a module's frozen tuning dataclass) with overrides from [tuning.<module>].
@@ -374,7 +388,7 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise _toml_error(path, text, exc) from None
 
 
-_SECTIONS = ("vehicle", "sensors", "service", "tuning")
+_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs")
 
 
 def _table(raw: dict[str, Any], section: str, path: Path) -> dict[str, Any]:
@@ -436,7 +450,9 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
         if module not in TUNING_SECTIONS:
             raise ConfigError(f"{path}: unknown section [tuning.{module}] "
                               f"(allowed: {', '.join(sorted(TUNING_SECTIONS))})")
-    config = EstimatorConfig(vehicle=vehicle, sensors=sensors, service=service, tuning=tuning)
+    inputs = _table(raw, "inputs", path)
+    config = EstimatorConfig(vehicle=vehicle, sensors=sensors, service=service, tuning=tuning,
+                             inputs=inputs, base_dir=path.parent)
     try:
         for module, cls in TUNING_SECTIONS.items():
             config.tuning_for(module, cls)

@@ -23,6 +23,7 @@ from .can.interfaces import BusSettings, InterfaceError, check_interface
 from .can.codec import DEFAULT_DBC, Codec
 from .can.ingest import INPUTS, Ingest
 from .can.publish import OUTPUTS, Publisher
+from .can.signal_map import SignalMap
 from .config import (DEFAULT_CONFIG, ConfigError, EstimatorConfig, channel_problem, load_config,
                      read_regular_file)
 from .daemon.state import check_directory
@@ -46,14 +47,19 @@ class Preflight:
     channel: str | None               # None: the interface's default channel (`open_bus`)
     bus: BusSettings                  # what `open_bus` is given (interface, channel and the rest)
     state_directory: Path | None      # None: the learned mass is not persisted
+    signal_map: SignalMap | None = None   # [inputs]: the car's own DBC (None: vehcan's bus)
     warnings: tuple[str, ...] = ()    # machine-dependent findings (``for_run=False`` only)
 
     def summary(self) -> str:
         v, t = self.config.vehicle, self.config.tuning
         state = self.state_directory or "not persisted"
+        m = self.signal_map
+        inputs = ("" if m is None else
+                  f"; inputs from {m.dbc} ({len(m.inputs)} signals in {len(m.messages)} messages"
+                  + (f", absent: {', '.join(sorted(m.absent))}" if m.absent else "") + ")")
         return (f"{self.config_path}: OK — vehicle {v.mass_nominal:.0f} kg nominal, wheelbase "
                 f"{v.wheelbase:.3f} m; estimators built; DBC {self.dbc_path} "
-                f"({len(self.codec.by_name)} messages, every input and output present); bus "
+                f"({len(self.codec.by_name)} messages, every input and output present){inputs}; bus "
                 f"{self.bus.describe()}; state directory {state}; "
                 f"tuning overrides: {', '.join(t) or 'none'}")
 
@@ -73,6 +79,7 @@ def preflight(config_path: Path | str | None = None, *, interface: str | None = 
     dbc_path = Path(config.service.dbc) if config.service.dbc else DEFAULT_DBC
     codec = _codec(dbc_path, f"{path}: [service] dbc = {dbc_path}" if config.service.dbc
                    else f"the DBC shipped with vehcan ({dbc_path})")
+    signal_map = _signal_map(config, path, codec)
     bus = _bus(config, interface, channel, bitrate, fd, tuple(bus_options))
     bus_interface, bus_channel = bus.interface, bus.channel
     warnings: list[str] = []
@@ -87,7 +94,7 @@ def preflight(config_path: Path | str | None = None, *, interface: str | None = 
         warnings += _bus_warnings(bus_interface, bus_channel)
     return Preflight(config_path=path, config=config, strategy=strategy, codec=codec,
                      dbc_path=dbc_path, interface=bus_interface, channel=bus_channel, bus=bus,
-                     state_directory=directory, warnings=tuple(warnings))
+                     state_directory=directory, signal_map=signal_map, warnings=tuple(warnings))
 
 
 def _one_line(exc: BaseException) -> str:
@@ -105,6 +112,24 @@ def _strategy(config: EstimatorConfig, path: Path) -> Strategy:
     except (ValueError, ArithmeticError) as exc:
         raise ConfigError(f"{path}: the estimators cannot be built from these values "
                           f"({type(exc).__name__}: {_one_line(exc)})") from None
+
+
+def _signal_map(config: EstimatorConfig, path: Path, codec: Codec) -> SignalMap | None:
+    """The [inputs] map against the car's DBC, and its messages apart from vehcan's outputs (a car
+    message with the identifier of an estimate frame would be read as our own echo)."""
+    try:
+        signal_map = config.signal_map()
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {_one_line(exc)}") from None
+    if signal_map is None:
+        return None
+    own = {codec.by_name[name].key: name for name in OUTPUTS}
+    for m in signal_map.messages:
+        if m.key in own:
+            raise ConfigError(f"{path}: [inputs] message {m.name} has the identifier of vehcan's "
+                              f"output {own[m.key]} (0x{m.key & 0x1FFFFFFF:X}): give vehcan's "
+                              "outputs other identifiers in [service] dbc")
+    return signal_map
 
 
 def _codec(dbc_path: Path, where: str) -> Codec:

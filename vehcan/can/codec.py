@@ -109,6 +109,15 @@ def _encoder(m, payload: tuple[str, ...]) -> tuple:
     return tuple(out)
 
 
+def data_id_of(message) -> int:
+    """The E2E data ID a cantools message declares in its comment ('E2E data ID 0x....',
+    dbc/E2E.md); KeyError if it declares none."""
+    match = _DATA_ID.search(message.comment or "")
+    if not match:
+        raise KeyError(message.name)
+    return int(match.group(1), 16)
+
+
 class Codec:
     def __init__(self, path: Path | str = DEFAULT_DBC) -> None:
         try:

@@ -23,19 +23,18 @@ from ..estimators.types import SensorSample
 from .codec import Codec, CodecError
 from .e2e import frame_crc
 from .health import MessageHealth
+from .signal_map import GROUPS, native_order
+from ..data import NATIVE_INPUTS
 
 decode_checked = Codec.decode_checked
 
-INPUTS = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates", "Steering")
+INPUTS = GROUPS      # the six input messages of vehcan's own bus, one per input group
 PERIOD_S = 0.01
 
 
-#: the signal order each input message must have in the DBC (the sample is built by position)
-_ORDER = {"WheelSpeedsFront": ("WheelSpeed_FL", "WheelSpeed_FR"),
-          "WheelSpeedsRear": ("WheelSpeed_RL", "WheelSpeed_RR"),
-          "MotorTorques": tuple(f"MotorTorque_{w}" for w in ("FL", "FR", "RL", "RR")),
-          "ImuAccel": ("AccelX", "AccelY", "AccelZ"), "ImuRates": ("RateX", "RateY", "RateZ"),
-          "Steering": ("SteeringWheelAngle",)}
+#: the signal order each input message must have in the DBC (the sample is built by position):
+#: vehcan's own bus as a signal map, dbc/vehcan_inputs.toml
+_ORDER = native_order(NATIVE_INPUTS)
 _N_INPUTS = len(INPUTS)
 _NAN2, _NAN3, _NAN4 = [math.nan] * 2, [math.nan] * 3, [math.nan] * 4
 _TRUE4, _FALSE4 = np.ones(4, bool), np.zeros(4, bool)
@@ -162,6 +161,11 @@ class Ingest:
             else:
                 break
         return out
+
+    def due(self, now_s: float) -> list[SensorSample]:
+        """Samples the tick itself completes: none here (they are complete when their frames
+        are; `vehcan.can.mapped_ingest` makes its samples on the tick)."""
+        return []
 
     @property
     def input_ids(self) -> tuple[int, ...]:

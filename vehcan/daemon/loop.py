@@ -125,15 +125,16 @@ class Service:
     def __init__(self, bus, *, strategy: Strategy | None = None, codec: Codec | None = None,
                  clock=time.monotonic, sleep=time.sleep, notifier: Notifier | None = None,
                  state_store: StateStore | None = None, wall_clock=time.time,
-                 reopen=None, budget_clock=time.perf_counter) -> None:
+                 reopen=None, budget_clock=time.perf_counter, ingest=None) -> None:
         """``reopen``: a callable returning a fresh bus, used when receiving keeps failing (None:
         keep retrying the same bus). ``budget_clock``: the clock the per-tick receive budget is
-        measured with (tests pass a fake one)."""
+        measured with (tests pass a fake one). ``ingest``: what turns frames into samples
+        (default: `Ingest` on ``codec``, vehcan's own bus; `MappedIngest` for a car's DBC)."""
         self.bus = bus
         self._reopen = reopen
         self.budget_clock = budget_clock
         self.codec = codec or Codec()
-        self.ingest = Ingest(self.codec)
+        self.ingest = ingest if ingest is not None else Ingest(self.codec)
         self.publisher = Publisher(self.codec)
         self.strategy = strategy or Strategy()
         self.clock = clock
@@ -334,6 +335,12 @@ class Service:
                 log.debug("internal error", exc_info=True)
         if n_in >= MAX_FRAMES_PER_TICK:
             self.rx_budget_hits += 1
+        try:
+            released += self.ingest.due(now)              # a tick-made sample (a car's bus)
+        except Exception:          # a bug must not stop the service: count, log, go on
+            self.internal_errors += 1
+            self._log("internal", "internal error making the tick's sample (skipped)",
+                      level=logging.ERROR)
         if (self._rx_failing_since is not None and now - self._rx_failing_since >= REOPEN_AFTER_S
                 and now >= self._next_reopen):
             self._reopen_bus(now)

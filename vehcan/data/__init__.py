@@ -31,3 +31,4 @@ def data_file(name: str) -> Path:
 
 DBC = data_file("vehcan.dbc")                          # the bus contract (dbc/vehcan.dbc)
 DEFAULT_CONFIG = data_file("vehicle_midsize.toml")     # config/vehicle_midsize.toml
+NATIVE_INPUTS = data_file("vehcan_inputs.toml")        # vehcan's bus as a signal map (dbc/)

@@ -1,0 +1,191 @@
+"""From a car's own frames to SensorSamples, through a signal map (`vehcan.can.signal_map`).
+
+Unlike vehcan's own bus (`vehcan.can.ingest`: every input message stamped with the same alive
+counter, a sample complete when all six are in), a production bus carries its messages at their
+own rates and phases: wheel speeds at 50 Hz, the ESC cluster at 100 Hz, the steering angle at
+100 Hz in another ECU's time. So the sample is made by the 100 Hz tick, not by the frames:
+
+* Each frame passes its message's checks (DLC; the vehcan CRC and counter where the map says so;
+  an identifier repeated with the wrong length is junk), then every mapped signal in it is
+  converted to SI and stored with the frame's receive time. A signal at its DBC's 'not available'
+  code or outside its DBC range is stored as missing.
+* Each tick (`due`), the sample takes every input's newest value: held (a message at the tick's
+  rate or faster), or, for a slower one, carried on along the slope of its last two frames for
+  up to one of its cycles (first-order extrapolation: a held 50 Hz wheel speed would step every
+  other tick, a speed jump the wheel dynamics read as a few m/s^2 of wheel acceleration). The
+  slope is taken over the nominal cycle (the ECU sends on its schedule; receive times are
+  quantised to our ticks) and only between consecutive frames; interpolation is not used, as it
+  would delay every slow input by a cycle against the IMU. An input older than its ``stale_s``,
+  never seen, declared absent, or from a message whose health is not ``usable`` (counter or
+  CRC trouble) is flagged invalid, and so is its group where the strategy takes the group as
+  one (the accelerometer's three axes, the gyro's three rates). The sample time is the tick's:
+  the strategy's dt is the true tick spacing.
+
+The estimators see each value as if sampled at the tick. Per-input sample times are not passed
+into the modules.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..estimators.types import SensorSample
+from .codec import not_available_field
+from .e2e import frame_crc
+from .health import MessageHealth
+from .ingest import IngestStats
+from .signal_map import GROUPS, SignalMap
+
+PERIOD_S = 0.01
+_WHEELS = ("FL", "FR", "RL", "RR")
+
+
+class MappedIngest:
+    """`Ingest`'s interface on a car's own DBC: ``feed`` frames (returns no samples), ``due``
+    once per tick (returns the tick's sample), ``inputs_ok`` per vehcan input group."""
+
+    def __init__(self, signal_map: SignalMap, database=None) -> None:
+        self.map = signal_map
+        database = database if database is not None else signal_map.database
+        self.db = database
+        self.stats = IngestStats()
+        self.last_junk_s = -math.inf
+        self._frames = {}           # frame_key -> (message, health, protection, data_id, signals)
+        slot = {m.name: [] for m in signal_map.messages}
+        for i, entry in enumerate(signal_map.inputs):
+            slot[entry.message].append((i, entry))
+        self._names = {entry.name: i for i, entry in enumerate(signal_map.inputs)}
+        self._value = [math.nan] * len(signal_map.inputs)
+        self._seen = [-math.inf] * len(signal_map.inputs)
+        self._prev = [math.nan] * len(signal_map.inputs)       # the frame before, for the slope
+        self._prev_seen = [-math.inf] * len(signal_map.inputs)
+        self._stale = [entry.stale_s for entry in signal_map.inputs]
+        self._cycle = [entry.cycle_s for entry in signal_map.inputs]
+        self._extrapolate = [entry.policy == "extrapolate" for entry in signal_map.inputs]
+        self._health_of = {}
+        for m in signal_map.messages:
+            msg = database.get_message_by_name(m.name)
+            signals = []
+            for i, entry in slot[m.name]:
+                sig = msg.get_signal_by_name(entry.signal)
+                lo = -math.inf if sig.minimum is None else float(sig.minimum)
+                hi = math.inf if sig.maximum is None else float(sig.maximum)
+                signals.append((i, sig, not_available_field(sig), (1 << sig.length) - 1, lo, hi,
+                                entry.factor, entry.offset))
+            health = MessageHealth(period_s=m.cycle_s)
+            self._frames[m.key] = (msg, health, m.protection, m.data_id, m.length, tuple(signals))
+            self._health_of[m.name] = health
+        self._input_message = [entry.message for entry in signal_map.inputs]
+        self._group_inputs = {g: tuple(self._names.get(n) for n in signal_map.group_inputs(g))
+                              for g in GROUPS}
+        self._ever = False
+
+    @property
+    def input_ids(self) -> tuple[int, ...]:
+        return tuple(self._frames)
+
+    @property
+    def health(self) -> dict[str, MessageHealth]:
+        return dict(self._health_of)
+
+    def feed(self, frame_id: int, data: bytes, t_s: float, *, is_error: bool = False,
+             stamp_s: float | None = None) -> list[SensorSample]:
+        """One received frame (``frame_id`` its `frame_key`, ``t_s`` the receiver's monotonic
+        time); stores its inputs. Samples come from ``due``, so this returns none."""
+        stats = self.stats
+        stats.frames += 1
+        if is_error:
+            stats.error_frames += 1
+            self.last_junk_s = t_s
+            return []
+        entry = self._frames.get(frame_id)
+        if entry is None:
+            stats.unknown_ids += 1
+            return []
+        msg, health, protection, data_id, length, signals = entry
+        if len(data) != length:
+            health.reject("dlc")
+            stats.rejected += 1
+            return []
+        stamp = t_s if stamp_s is None else stamp_s
+        if protection == "vehcan":
+            if data[0] != frame_crc(data, data_id):
+                health.reject("crc")
+                stats.rejected += 1
+                return []
+            counter = data[1] & 0x0F
+        else:
+            # no counter on the wire: every frame counts as the next one (timeouts still apply)
+            counter = ((health.last_counter if health.last_counter is not None else 15) + 1) & 0x0F
+        if not health.accept(counter, t_s, stamp):
+            stats.repeated += 1
+            return []
+        try:
+            raw = msg.decode(data, decode_choices=False, scaling=False)
+        except Exception:       # noqa: BLE001 - cantools raises several types for a bad payload
+            health.reject("range")
+            stats.rejected += 1
+            return []
+        values, seen, prev, prev_seen = self._value, self._seen, self._prev, self._prev_seen
+        for i, sig, na_code, mask, lo, hi, factor, offset in signals:
+            prev[i], prev_seen[i] = values[i], seen[i]
+            code = raw[sig.name]
+            if na_code >= 0 and (int(code) & mask) == na_code:
+                values[i] = math.nan              # 'not available': missing, not a reading
+                continue
+            physical = sig.conversion.raw_to_scaled(code, decode_choices=False)
+            if not (lo <= physical <= hi) or not math.isfinite(physical):
+                values[i] = math.nan
+                stats.implausible += 1
+                continue
+            values[i] = factor * physical + offset
+            seen[i] = t_s
+        self._ever = True
+        return []
+
+    def _fresh(self, i: int | None, now_s: float) -> bool:
+        if i is None:
+            return False        # declared absent
+        return (now_s - self._seen[i] <= self._stale[i] and math.isfinite(self._value[i])
+                and self._health_of[self._input_message[i]].usable)
+
+    def inputs_ok(self, now_s: float) -> dict[str, bool]:
+        """Per vehcan input group: every input of it mapped, fresh and from a healthy message."""
+        fresh = self._fresh
+        return {g: all(fresh(i, now_s) for i in idx) for g, idx in self._group_inputs.items()}
+
+    def junk_recent(self, now_s: float) -> bool:
+        """Error frames arrived within the last 10 periods (other ECUs' frames are not junk on
+        a car's bus: only the mapped messages are read)."""
+        return now_s - self.last_junk_s <= 10 * PERIOD_S
+
+    def due(self, now_s: float) -> list[SensorSample]:
+        """The tick's sample at ``now_s`` (none before the first mapped frame)."""
+        if not self._ever:
+            return []
+        fresh, names, value = self._fresh, self._names, self._value
+
+        def read(name: str) -> tuple[float, bool]:
+            i = names.get(name)
+            if not fresh(i, now_s):
+                return math.nan, False
+            v = value[i]
+            if self._extrapolate[i]:
+                cycle, v0 = self._cycle[i], self._prev[i]
+                if math.isfinite(v0) and self._seen[i] - self._prev_seen[i] <= 1.5 * cycle:
+                    v += (v - v0) * min(max(now_s - self._seen[i], 0.0), cycle) / cycle
+            return v, True
+
+        torque = [read(f"drive_torque_{w}") for w in _WHEELS]
+        omega = [read(f"wheel_speed_{w}") for w in _WHEELS]
+        accel = [read(n) for n in ("accel_x", "accel_y", "accel_z")]
+        gyro = [read(n) for n in ("roll_rate", "pitch_rate", "yaw_rate")]
+        steer, steer_ok = read("steering_wheel_angle")
+        return [SensorSample(
+            t=now_s, torque=np.array([v for v, _ in torque]), omega=np.array([v for v, _ in omega]),
+            steer_wheel_angle=steer, accel=np.array([v for v, _ in accel]),
+            gyro=np.array([v for v, _ in gyro]),
+            torque_valid=np.array([ok for _, ok in torque]),
+            omega_valid=np.array([ok for _, ok in omega]), steer_valid=steer_ok,
+            accel_valid=all(ok for _, ok in accel), gyro_valid=all(ok for _, ok in gyro))]

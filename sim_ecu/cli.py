@@ -239,6 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--plots", type=_out_dir, metavar="DIR",
                      help="also write PNG figures (seed = first)")
     val.add_argument("--config", type=Path, metavar="FILE", help="vehcan estimator config (TOML)")
+    val.add_argument("--sensor-set", choices=("full", "production"), default="full",
+                     help="full: the paper's IMU (a_x a_y a_z, roll pitch yaw rate); production: a "
+                     "production ESC cluster's yaw rate, a_x and a_y only (vehcan told so, the other "
+                     "channels not given)")
     _add_noise_options(val)
 
     camp = sub.add_parser(
@@ -415,7 +419,7 @@ def _cmd_validate(args) -> None:
         md_tmp = outputs.enter_context(atomic_path(args.markdown)) if args.markdown else None
         try:
             doc = v.validate(names, args.seeds, config_path=args.config, plots=plots,
-                             progress=progress, noise=_noise(args))
+                             progress=progress, noise=_noise(args), sensor_set=args.sensor_set)
         except VehcanError as exc:
             raise SimEcuError(str(exc)) from None
         v.write_json(doc, json_tmp)

@@ -60,9 +60,15 @@ class Trace:
     pitch: np.ndarray
 
 
-def sensor_samples(result: SimResult):
+#: sensor sets the strategy can be validated with: channel name -> (array, column) blanked
+SENSOR_SETS = {"full": (), "production": ("accel_z", "roll_rate", "pitch_rate")}
+_CHANNEL = {"accel_z": ("accel", 2), "roll_rate": ("gyro", 0), "pitch_rate": ("gyro", 1)}
+
+
+def sensor_samples(result: SimResult, absent: tuple[str, ...] = ()):
     """The run's sensor readings as the strategy's input, one `SensorSample` per 100 Hz sample
-    (every signal valid), in order."""
+    (every signal valid), in order; the channels in ``absent`` (names of `SENSOR_SETS`) are NaN:
+    the car has no such sensor, and the strategy is told so."""
     from vehcan.estimators.types import SensorSample
 
     c = result.columns
@@ -70,22 +76,36 @@ def sensor_samples(result: SimResult):
     omega = np.column_stack([c[f"omega_m_{w}"] for w in WHEELS])
     accel = np.column_stack([c["ax_m"], c["ay_m"], c["az_m"]])
     gyro = np.column_stack([c["wx_m"], c["wy_m"], c["wz_m"]])
+    for name in absent:
+        array, column = _CHANNEL[name]
+        (accel if array == "accel" else gyro)[:, column] = np.nan
     t, steer = c["t"], c["delta_sw_m"]
     for k in range(result.n):
         yield SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
                            steer_wheel_angle=float(steer[k]), accel=accel[k], gyro=gyro[k])
 
 
-def run_strategy(result: SimResult, config_path: Path | None = None) -> Trace:
+def run_strategy(result: SimResult, config_path: Path | None = None, *,
+                 sensor_set: str = "full") -> Trace:
+    """The strategy over one run; ``sensor_set`` "production": the car has yaw rate, a_x and a_y
+    but no roll rate, pitch rate or a_z (its configuration says so, its samples lack them)."""
+    import dataclasses
+
     from vehcan.config import load_config
     from vehcan.estimators.strategy import Strategy
 
-    strategy = Strategy(load_config(config_path) if config_path else None)
+    config = load_config(config_path) if config_path else load_config()
+    absent = SENSOR_SETS[sensor_set]
+    if absent:
+        sensors = dataclasses.replace(config.sensors,
+                                      absent=tuple(sorted(set(config.sensors.absent) | set(absent))))
+        config = dataclasses.replace(config, sensors=sensors)
+    strategy = Strategy(config)
     n = result.n
     out = {k: np.full((n, 4), np.nan) for k in ("fx", "fy", "fz", "slip")}
     out.update({k: np.full(n, np.nan) for k in ("mass", "vx", "vx_baseline", "roll", "pitch")})
     t = result.columns["t"]
-    for k, sample in enumerate(sensor_samples(result)):
+    for k, sample in enumerate(sensor_samples(result, absent)):
         dt = float(t[k] - t[k - 1]) if k else 0.01
         e = strategy.step(sample, dt)
         out["fx"][k], out["fy"][k], out["fz"][k], out["slip"][k] = e.fx, e.fy, e.fz, e.slip
@@ -144,8 +164,9 @@ def _combine(rows: list[dict]) -> dict:
 
 
 def validate(names: list[str], seeds: list[int], *, config_path: Path | None = None,
-             plots: Path | None = None, progress=None, noise: SensorNoise = SensorNoise()) -> dict:
-    doc = {"seeds": seeds, "noise": {"gyro_var": noise.gyro_var, "accel_var": noise.accel_var,
+             plots: Path | None = None, progress=None, noise: SensorNoise = SensorNoise(),
+             sensor_set: str = "full") -> dict:
+    doc = {"seeds": seeds, "sensor_set": sensor_set, "noise": {"gyro_var": noise.gyro_var, "accel_var": noise.accel_var,
                                      "wheel_speed_var": noise.wheel_speed_var,
                                      "torque_var": noise.torque_var}, "manoeuvres": {}}
     total = len(names) * len(seeds)
@@ -156,7 +177,7 @@ def validate(names: list[str], seeds: list[int], *, config_path: Path | None = N
         rows = []
         for seed in seeds:
             result = simulate(m, seed=seed, noise=noise)
-            trace = run_strategy(result, config_path)
+            trace = run_strategy(result, config_path, sensor_set=sensor_set)
             rows.append(score(result, trace))
             done += 1
             if progress:

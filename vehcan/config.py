@@ -133,8 +133,17 @@ class SensorConfig:
     accel_var: float = 0.0003475      # (m/s^2)^2
     wheel_speed_var: float = 1e-4     # (rad/s)^2
     torque_var: float = 4.0           # (N m)^2
+    #: inputs this car lacks by design (`vehcan.inputs.INPUT_NAMES`), e.g. the production sensor
+    #: set's ["accel_z", "roll_rate", "pitch_rate"]; with [inputs], its absent ones are added
+    absent: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from .inputs import INPUT_NAMES
+
+        for name in self.absent:
+            if name not in INPUT_NAMES:
+                raise ConfigError(f"[sensors] absent: unknown input {name!r} "
+                                  f"(inputs: {', '.join(INPUT_NAMES)})")
         why = sensor_problem(self)
         if why:
             raise ConfigError(f"[sensors] {why}")
@@ -211,6 +220,13 @@ class EstimatorConfig:
     #: relative DBC path is taken from (`vehcan.can.signal_map`)
     inputs: dict[str, Any] = field(default_factory=dict)
     base_dir: Path = Path(".")
+
+    @property
+    def absent_inputs(self) -> frozenset[str]:
+        """Inputs the car lacks by design: [sensors] absent and the [inputs] map's absent ones."""
+        mapped = {name for name, entry in self.inputs.items()
+                  if isinstance(entry, dict) and entry.get("absent") is True}
+        return frozenset(self.sensors.absent) | mapped
 
     def signal_map(self):
         """The [inputs] section checked against its DBC (`load_signal_map`), or None when the
@@ -301,6 +317,12 @@ def _build(cls, table: dict[str, Any], section: str, path: Path):
                 continue
             raise ConfigError(f"{path}: [{section}] {f.name} is missing")
         value = table[f.name]
+        if f.name == "absent":
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise ConfigError(f"{path}: [{section}] absent must be a list of input names, "
+                                  f'e.g. ["accel_z", "roll_rate", "pitch_rate"], not {_shown(value)}')
+            values[f.name] = tuple(value)
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: [{section}] {f.name} must be a number, not {_shown(value)}")
         value = float(value)

@@ -57,6 +57,11 @@ PUBLISHED = (
     PublishedQuantity(name="slip", value="slip", std="slip_std", valid="slip_valid", truth="kappa"),
     PublishedQuantity(name="mu", value="mu", std="mu_std", valid="mu_valid", truth="mu"),
     PublishedQuantity(name="vx", value="vx", std="vx_std", valid="vx_valid", truth="u"),  # m/s
+    # the body's angles (rad); the plant's phi, theta are to the ground, the estimator's to the
+    # road: the same on the campaign's flat roads, off by the bank / grade on a slope
+    PublishedQuantity(name="roll", value="roll", std="roll_std", valid="roll_valid", truth="phi"),
+    PublishedQuantity(name="pitch", value="pitch", std="pitch_std", valid="pitch_valid",
+                      truth="theta"),
 )
 
 

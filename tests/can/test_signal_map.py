@@ -161,15 +161,36 @@ def test_a_not_available_code_or_a_short_frame_is_not_a_reading():
     assert not ingest.inputs_ok(0.045)["WheelSpeedsFront"]      # unhealthy until it recovers
 
 
-def test_an_absent_input_leaves_its_group_invalid():
-    m = _map(accel_z={"absent": True})
-    assert m.absent == {"accel_z"}
+def test_an_absent_input_the_strategy_models_keeps_its_group_and_any_other_loses_it():
+    """A production ESC cluster has no a_z: the strategy takes g for it, so ImuAccel stays usable
+    (a_z NaN, told absent); a car without a steering-angle signal loses the Steering group."""
+    m = _map(accel_z={"absent": True}, steering_wheel_angle={"absent": True})
+    assert m.absent == {"accel_z", "steering_wheel_angle"}
     ingest = MappedIngest(m)
     for k in range(3):
         _feed_all(ingest, k * 0.01)
     (s,) = ingest.due(0.025)
-    assert not s.accel_valid and math.isnan(s.accel[2]) and s.gyro_valid
-    assert ingest.inputs_ok(0.025)["ImuAccel"] is False
+    assert s.accel_valid and math.isnan(s.accel[2]) and s.gyro_valid
+    assert not s.steer_valid and math.isnan(s.steer_wheel_angle)
+    ok = ingest.inputs_ok(0.025)
+    assert ok["ImuAccel"] and not ok["Steering"]
+    cfg = load_config(EXAMPLE)
+    text = EXAMPLE.read_text()
+    assert cfg.absent_inputs == frozenset()
+    assert "accel_z" in load_config_text(text.replace(
+        '[inputs.accel_z]\nsignal = "IMU_Aux.VERT_ACCEL"\nunit = "g"', '[inputs.accel_z]\nabsent = true'),
+        EXAMPLE.parent).absent_inputs
+
+
+def load_config_text(text, directory):
+    import tempfile
+
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", dir=directory, delete=False) as f:
+        f.write(text)
+    try:
+        return load_config(f.name)
+    finally:
+        Path(f.name).unlink()
 
 
 def _oem_frames(result, k):

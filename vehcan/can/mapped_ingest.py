@@ -35,7 +35,7 @@ from .codec import not_available_field
 from .e2e import frame_crc
 from .health import MessageHealth
 from .ingest import IngestStats
-from .signal_map import GROUPS, SignalMap
+from .signal_map import GROUPS, MODELLED_WHEN_ABSENT, SignalMap
 
 PERIOD_S = 0.01
 _WHEELS = ("FL", "FR", "RL", "RR")
@@ -77,8 +77,12 @@ class MappedIngest:
             self._frames[m.key] = (msg, health, m.protection, m.data_id, m.length, tuple(signals))
             self._health_of[m.name] = health
         self._input_message = [entry.message for entry in signal_map.inputs]
-        self._group_inputs = {g: tuple(self._names.get(n) for n in signal_map.group_inputs(g))
-                              for g in GROUPS}
+        # an input the car lacks by design and the strategy models (a_z, roll and pitch rate of
+        # a production ESC cluster) does not count against its group; any other absent one does
+        modelled = signal_map.absent & MODELLED_WHEN_ABSENT
+        self._group_inputs = {g: tuple(self._names.get(n) for n in signal_map.group_inputs(g)
+                                       if n not in modelled) for g in GROUPS}
+        self._modelled = modelled
         self._ever = False
 
     @property
@@ -181,6 +185,11 @@ class MappedIngest:
         omega = [read(f"wheel_speed_{w}") for w in _WHEELS]
         accel = [read(n) for n in ("accel_x", "accel_y", "accel_z")]
         gyro = [read(n) for n in ("roll_rate", "pitch_rate", "yaw_rate")]
+        modelled = self._modelled
+        accel_ok = all(ok for n, (_, ok) in zip(("accel_x", "accel_y", "accel_z"), accel)
+                       if n not in modelled)
+        gyro_ok = all(ok for n, (_, ok) in zip(("roll_rate", "pitch_rate", "yaw_rate"), gyro)
+                      if n not in modelled)
         steer, steer_ok = read("steering_wheel_angle")
         return [SensorSample(
             t=now_s, torque=np.array([v for v, _ in torque]), omega=np.array([v for v, _ in omega]),
@@ -188,4 +197,4 @@ class MappedIngest:
             gyro=np.array([v for v, _ in gyro]),
             torque_valid=np.array([ok for _, ok in torque]),
             omega_valid=np.array([ok for _, ok in omega]), steer_valid=steer_ok,
-            accel_valid=all(ok for _, ok in accel), gyro_valid=all(ok for _, ok in gyro))]
+            accel_valid=accel_ok, gyro_valid=gyro_ok)]

@@ -51,18 +51,7 @@ from ..config import ConfigError
 
 G_STANDARD = 9.80665        # m/s^2, the unit "g"
 
-#: input name -> (group, quantity). The group is the vehcan input message it stands for.
-INPUT_NAMES: dict[str, tuple[str, str]] = {
-    **{f"wheel_speed_{w}": ("WheelSpeedsFront" if w[0] == "F" else "WheelSpeedsRear", "wheel_speed")
-       for w in ("FL", "FR", "RL", "RR")},
-    **{f"drive_torque_{w}": ("MotorTorques", "torque") for w in ("FL", "FR", "RL", "RR")},
-    "steering_wheel_angle": ("Steering", "angle"),
-    "accel_x": ("ImuAccel", "acceleration"), "accel_y": ("ImuAccel", "acceleration"),
-    "accel_z": ("ImuAccel", "acceleration"),
-    "roll_rate": ("ImuRates", "angular_rate"), "pitch_rate": ("ImuRates", "angular_rate"),
-    "yaw_rate": ("ImuRates", "angular_rate"),
-}
-GROUPS = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates", "Steering")
+from ..inputs import GROUPS, INPUT_NAMES, MODELLED_WHEN_ABSENT  # noqa: F401 - re-exported
 
 _RAD_PER_DEG = math.pi / 180.0
 #: quantity -> unit -> SI factor (None: a speed, divided by the dynamic radius)

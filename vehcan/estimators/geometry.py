@@ -20,6 +20,12 @@ class RoadWheels:
     def __init__(self, *, steering_ratio: float, wheelbase: float, track_front: float) -> None:
         self._ratio, self._wheelbase, self._track = steering_ratio, wheelbase, track_front
 
+    @classmethod
+    def for_vehicle(cls, vehicle) -> RoadWheels:
+        """The steering of a `VehicleConfig`."""
+        return cls(steering_ratio=vehicle.steering_ratio, wheelbase=vehicle.wheelbase,
+                   track_front=vehicle.track_front)
+
     def angles(self, steer_wheel_angle: float, ok: bool) -> tuple[float, float, float]:
         """(mean road-wheel angle, FL, FR), rad; straight ahead while the reading is not ``ok``."""
         delta = steer_wheel_angle / self._ratio if ok else 0.0

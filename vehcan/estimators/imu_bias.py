@@ -126,16 +126,18 @@ class ImuBias:
 
     @classmethod
     def for_vehicle(cls, vehicle, sensors, *, gravity: float, period: float,
-                    config: ImuBiasConfig) -> ImuBias:
-        """The offsets of a `SensorConfig`'s IMU on a `VehicleConfig`."""
+                    config: ImuBiasConfig, absent=frozenset()) -> ImuBias:
+        """The offsets of a `SensorConfig`'s IMU on a `VehicleConfig`, none learnt for a channel
+        in ``absent`` (`vehcan.inputs` names: the car has no such sensor)."""
         return cls(track_rear=vehicle.track_rear, wheel_radius=vehicle.wheel_radius_dynamic,
                    gyro_var=sensors.gyro_var, accel_var=sensors.accel_var,
                    wheel_speed_var=sensors.wheel_speed_var, gravity=gravity, period=period,
-                   config=config)
+                   config=config, absent=absent)
 
     def __init__(self, *, track_rear: float, wheel_radius: float, gyro_var: float,
                  accel_var: float, wheel_speed_var: float, gravity: float = 9.81,
-                 period: float = 0.01, config: ImuBiasConfig = ImuBiasConfig()) -> None:
+                 period: float = 0.01, config: ImuBiasConfig = ImuBiasConfig(),
+                 absent=frozenset()) -> None:
         for name, value in (("track_rear", track_rear), ("wheel_radius", wheel_radius),
                             ("gyro_var", gyro_var), ("accel_var", accel_var),
                             ("gravity", gravity), ("period", period)):
@@ -157,6 +159,8 @@ class ImuBias:
                                period=period)
         self._still_s = 0.0
         self._r_lp = 0.0
+        self._learn_p, self._learn_q = "roll_rate" not in absent, "pitch_rate" not in absent
+        self._learn_r, self._learn_az = "yaw_rate" not in absent, "accel_z" not in absent
 
     def correct(self, accel, gyro) -> tuple[tuple, tuple]:
         """The readings less the offsets learnt so far: ((a_x, a_y, a_z), (p, q, r))."""
@@ -176,7 +180,7 @@ class ImuBias:
         if not c.enabled:
             return
         fin = math.isfinite
-        if accel_ok and fin(az_road):
+        if accel_ok and fin(az_road) and self._learn_az:
             self.accel_z.add(az_road + self.accel_z.value - self._g, c.gravity_tolerance)
         still = all(omega_ok) and all(fin(w) and abs(w) < c.standstill_omega for w in omega)
         self._still_s = self._still_s + dt if still else 0.0
@@ -188,8 +192,12 @@ class ImuBias:
             # the slope bound on the yaw rate low-passed (0.5 s): the gyro's noise is not a turn
             self._r_lp += (r_true - self._r_lp) * min(dt / 0.5, 1.0)
             slope = abs(self._r_lp) * c.slope_tolerance
-            self.roll.add(p + r_true * math.tan(pitch), slope)
-            self.pitch.add(q * math.cos(roll) - r_true * math.sin(roll), slope)
+            if self._learn_p:
+                self.roll.add(p + r_true * math.tan(pitch), slope)
+            if self._learn_q:
+                self.pitch.add(q * math.cos(roll) - r_true * math.sin(roll), slope)
+        if not self._learn_r:
+            return
         if self._still_s >= c.standstill_s:
             self.yaw.add(r, 0.0)          # at rest the true yaw rate is 0
             return

@@ -91,6 +91,8 @@ class Screened(NamedTuple):
     gyro_ok: bool
     speeds_ok: bool           # False while the wheel speeds contradict a_x
     implausible: frozenset    # the groups found implausible (`implausible_groups`)
+    accel: tuple              # (a_x, a_y, a_z) m/s^2, a_z = g where the car has no such sensor
+    gyro: tuple               # (p, q, r) rad/s, 0 for a rate the car has no gyro for
 
 
 _NONE: frozenset = frozenset()
@@ -106,18 +108,21 @@ class InputPlausibility:
 
     @classmethod
     def for_vehicle(cls, vehicle, *, max_mass: float, gravity: float,
-                    config: PlausibilityConfig) -> InputPlausibility:
-        """The checks for a `VehicleConfig` carrying up to ``max_mass`` kg."""
+                    config: PlausibilityConfig, absent=frozenset()) -> InputPlausibility:
+        """The checks for a `VehicleConfig` carrying up to ``max_mass`` kg, without the IMU
+        channels in ``absent`` (`vehcan.inputs` names)."""
         return cls(wheel_radius=vehicle.wheel_radius_dynamic, wheel_inertia=vehicle.wheel_inertia,
                    loaded_radius=vehicle.wheel_radius_loaded,
                    steering_ratio=vehicle.steering_ratio, max_mass=max_mass, gravity=gravity,
-                   config=config)
+                   config=config, absent=absent)
 
     def __init__(self, *, wheel_radius: float, wheel_inertia: float, loaded_radius: float,
                  steering_ratio: float, max_mass: float, gravity: float = 9.81,
-                 config: PlausibilityConfig = PlausibilityConfig()) -> None:
+                 config: PlausibilityConfig = PlausibilityConfig(), absent=frozenset()) -> None:
         c = config
         self.config = c
+        fill = tuple(name in absent for name in ("accel_z", "roll_rate", "pitch_rate"))
+        self._fill = fill if any(fill) else ()
         self._r = float(wheel_radius)
         self._inertia = float(wheel_inertia)
         self._g = float(gravity)
@@ -135,8 +140,14 @@ class InputPlausibility:
     def screen(self, torque, omega, steer: float, accel, gyro, torque_valid, omega_valid,
                steer_valid: bool, accel_valid: bool, gyro_valid: bool, dt: float) -> Screened:
         """One sample as it came, flags and all: what is present (flagged valid and finite) and,
-        of that, plausible (`step`); a reading that is not is treated as lost from here on."""
+        of that, plausible (`step`); a reading that is not is treated as lost from here on. A
+        channel the car lacks by design (``absent``: a_z, roll or pitch rate) is filled in first,
+        a_z with g (a level road; `BodyPlanes` makes it consistent), a rate with 0 (unused)."""
         fin = math.isfinite
+        if self._fill:
+            no_az, no_p, no_q = self._fill
+            accel = (accel[0], accel[1], self._g if no_az else accel[2])
+            gyro = (0.0 if no_p else gyro[0], 0.0 if no_q else gyro[1], gyro[2])
         present = tuple(bool(ok) and fin(w) for ok, w in zip(omega_valid, omega))
         torque_ok = tuple(bool(ok) and fin(x) for ok, x in zip(torque_valid, torque))
         accel_in = bool(accel_valid) and fin(accel[0]) and fin(accel[1]) and fin(accel[2])
@@ -149,7 +160,7 @@ class InputPlausibility:
                 or gyro_ok != gyro_in or not speeds_ok):
             groups = implausible_groups(present, omega_ok, steer_in, steer_ok, accel_in, imu_ok,
                                         gyro_in, gyro_ok, speeds_ok)
-        return Screened(torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, groups)
+        return Screened(torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, groups, accel, gyro)
 
     def step(self, omega, torque, torque_ok, omega_ok, steer: float, steer_ok: bool, accel,
              accel_ok: bool, gyro, gyro_ok: bool, dt: float

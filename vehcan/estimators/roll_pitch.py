@@ -39,13 +39,32 @@ class AngleObserverConfig:
 
     The 1-DOF model misses roll/lateral and pitch/heave coupling and the unsprung masses' dynamics:
     a few percent of the driving moment. 150 N m is ~2 % of the roll moment at 8 m/s^2.
+
+    The filter's own 1-sigma counts only that white part; what a spec sheet leaves open is not
+    white: the roll stiffness (springs and bars, +-10 % rate tolerance), the roll-centre height
+    (+-20 mm on a ~0.5 m arm) scale the angle, and ride height sets a static offset. The
+    published 1-sigma (`BodyPlanes`) adds them: ``*_model_error`` of the angle (proportional) and
+    ``*_offset_std`` (absolute): 0.001 rad of roll is 0.8 mm of left/right ride height over the
+    track, 0.002 rad of pitch 2.5 mm front/rear over the wheelbase, and the pitch model has no
+    anti-dive / anti-squat geometry or aerodynamic moment, hence the larger pitch terms. (Measured
+    on the plant's paper manoeuvres: the angle errors are 7-8 % (roll) and 6-13 % (pitch) of the
+    angle's rms, with a pitch offset of up to 0.9 mrad.)
     """
 
     model_moment_std: float = 150.0   # N m
+    roll_model_error: float = 0.08    # 1, of the roll angle
+    pitch_model_error: float = 0.1    # 1, of the pitch angle
+    roll_offset_std: float = 0.001    # rad
+    pitch_offset_std: float = 0.002   # rad
 
     def __post_init__(self) -> None:
         if not (0.0 < self.model_moment_std < 1e5):
             raise VehcanError(f"model_moment_std = {self.model_moment_std} must be in (0, 1e5) N m")
+        for name, hi in (("roll_model_error", 1.0), ("pitch_model_error", 1.0),
+                         ("roll_offset_std", 0.1), ("pitch_offset_std", 0.1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= hi:
+                raise VehcanError(f"{name} = {value!r} must be in [0, {hi}]")
 
 
 class AngleObserver:
@@ -214,6 +233,8 @@ class BodyAngles(NamedTuple):
     pitch_std: float          # rad
     pitch_valid: bool
     pitch_accel: float        # rad/s^2, the pitch model's angular acceleration
+    roll_sigma: float         # rad, published 1-sigma: the filter's and the model's (config)
+    pitch_sigma: float        # rad
     ax_road: float            # m/s^2, the accelerometer's reading rotated by roll, then pitch
     ay_road: float
     az_road: float
@@ -228,15 +249,26 @@ class BodyPlanes:
     h_s - 4 m_u (h_s - R_l) / m, or by m a_x while a wheel's force is unknown. A plane whose driving
     input returns after a gap restarts from its quasi-static angle; its angle is published again
     after ``settle_samples``: the restart error decays with the body's own dynamics (~50 ms time
-    constant in a lane change), 20 samples. Without the rate gyro the angles run on the model
-    alone: used inside (the road-frame rotation), not published.
+    constant in a lane change), 20 samples. While a car's rate gyro is lost the angles run on the
+    model alone: used inside (the road-frame rotation), not published. A car without a roll
+    (pitch) rate gyro by design (``roll_rate`` / ``pitch_rate`` in ``absent``: an ESC cluster)
+    runs that plane on its model, driven by a_y (the wheel forces), and publishes it: the
+    observer's 1-sigma, with no gyro update, grows to the model's own stationary spread and says so.
+    Without an a_z sensor (``accel_z`` in ``absent``) the road-frame vertical specific force is taken as g
+    (a level road, no heave) and the body's a_z as what rotates into it with the measured a_x, a_y:
+    taking the body's a_z as g instead would leave out a_y sin(roll), 0.4 m/s^2 in a hard turn
+    (measured: mass error 0.02 -> 0.17 %, worst-wheel Fz 1.81 -> 2.26 % on the paper's slalom).
     """
 
     settle_samples = 20
 
     def __init__(self, vehicle, *, accel_var: float, gyro_var: float, torque_var: float,
-                 config: AngleObserverConfig = AngleObserverConfig()) -> None:
+                 config: AngleObserverConfig = AngleObserverConfig(), absent=frozenset(),
+                 gravity: float = 9.81) -> None:
         v = vehicle
+        self._has_p, self._has_q, self._has_az = (name not in absent for name in
+                                                  ("roll_rate", "pitch_rate", "accel_z"))
+        self._g = gravity
         a_s = v.sprung_cg_to_front_axle
         h_ra = (v.roll_centre_height_front
                 + (v.roll_centre_height_rear - v.roll_centre_height_front) * a_s / v.wheelbase)
@@ -255,6 +287,8 @@ class BodyPlanes:
         self._unsprung_pitch_arm = 4.0 * v.unsprung_mass * (v.sprung_cg_height - v.wheel_radius_loaded)
         self._roll_driven = self._pitch_driven = True     # the observers start at their priors
         self._warm_roll, self._warm_pitch = Warmup(self.settle_samples), Warmup(self.settle_samples)
+        self._model = (config.roll_model_error, config.roll_offset_std ** 2,
+                       config.pitch_model_error, config.pitch_offset_std ** 2)
 
     def step(self, mass: float, accel, gyro, imu_ok: bool, gyro_ok: bool, fx_sum: float,
              all_fx_valid: bool, dt: float) -> BodyAngles:
@@ -266,22 +300,35 @@ class BodyPlanes:
         roll_obs, pitch_obs = self.roll, self.pitch
         roll_obs.gain = (mass - self._unsprung_4) * self._roll_arm
         pitch_obs.gain = -(self._sprung_cg_height - self._unsprung_pitch_arm / mass)
+        p_aid, q_aid = gyro_ok and self._has_p, gyro_ok and self._has_q
         if imu_ok and not self._roll_driven:
-            roll_obs.restart(ay_m, p_rate if gyro_ok else math.nan)
+            roll_obs.restart(ay_m, p_rate if p_aid else math.nan)
         self._roll_driven = imu_ok
-        roll, roll_rate, roll_std = roll_obs.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=gyro_ok)
+        roll, roll_rate, roll_std = roll_obs.step(ay_m, p_rate, dt, accel_ok=imu_ok, rate_ok=p_aid)
         pitch_in, pitch_in_ok = (fx_sum, True) if all_fx_valid else (mass * ax_m, imu_ok)
         if pitch_in_ok and not self._pitch_driven:
-            pitch_obs.restart(pitch_in, q_rate if gyro_ok else math.nan)
+            pitch_obs.restart(pitch_in, q_rate if q_aid else math.nan)
         self._pitch_driven = pitch_in_ok
         pitch, _, pitch_std = pitch_obs.step(pitch_in, q_rate, dt, accel_ok=pitch_in_ok,
-                                             rate_ok=gyro_ok)
-        roll_valid = self._warm_roll(roll_obs.valid and gyro_ok)
-        pitch_valid = self._warm_pitch(pitch_obs.valid and gyro_ok)
+                                             rate_ok=q_aid)
+        # published: gyro-aided, or on the model by design (never while a fitted gyro is lost)
+        roll_valid = self._warm_roll(roll_obs.valid and (p_aid or not self._has_p))
+        pitch_valid = self._warm_pitch(pitch_obs.valid and (q_aid or not self._has_q))
         # road-frame specific force: rotate the body-axis reading by roll, then pitch
         cr_, sr_ = math.cos(roll), math.sin(roll)
         cp_, sp_ = math.cos(pitch), math.sin(pitch)
+        er, vr, ep, vp = self._model
+        roll_sigma = math.sqrt(roll_std * roll_std + (er * roll) ** 2 + vr)
+        pitch_sigma = math.sqrt(pitch_std * pitch_std + (ep * pitch) ** 2 + vp)
+        if not self._has_az:
+            # no a_z sensor: the road-frame vertical specific force is g (a level road, no heave),
+            # and the body a_z the one that rotates into it with the measured a_x, a_y
+            z_tmp = (self._g + sp_ * ax_m) / cp_
+            return BodyAngles(roll, roll_rate, roll_std, roll_valid, pitch, pitch_std,
+                              pitch_valid, pitch_obs.acceleration, roll_sigma, pitch_sigma,
+                              cp_ * ax_m + sp_ * z_tmp,
+                              cr_ * ay_m - sr_ * (z_tmp - sr_ * ay_m) / cr_, self._g)
         z_tmp = sr_ * ay_m + cr_ * az_m
         return BodyAngles(roll, roll_rate, roll_std, roll_valid, pitch, pitch_std, pitch_valid,
-                          pitch_obs.acceleration, cp_ * ax_m + sp_ * z_tmp, cr_ * ay_m - sr_ * az_m,
-                          -sp_ * ax_m + cp_ * z_tmp)
+                          pitch_obs.acceleration, roll_sigma, pitch_sigma, cp_ * ax_m + sp_ * z_tmp,
+                          cr_ * ay_m - sr_ * az_m, -sp_ * ax_m + cp_ * z_tmp)

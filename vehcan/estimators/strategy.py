@@ -50,14 +50,16 @@ class Strategy:
         self.vehicle = v
         tuning = lambda name: cfg.tuning_for(name, TUNING_SECTIONS[name])  # noqa: E731
         fx_cfg, mass_cfg = tuning("longitudinal_force"), tuning("mass")
+        self.absent = cfg.absent_inputs     # lacking by design (`vehcan.inputs`: a_z, p, q modelled)
         self.plausibility = InputPlausibility.for_vehicle(
-            v, max_mass=v.mass_nominal + mass_cfg.max_extra, gravity=G, config=tuning("plausibility"))
+            v, max_mass=v.mass_nominal + mass_cfg.max_extra, gravity=G, config=tuning("plausibility"),
+            absent=self.absent)
         #: the input groups found implausible in the last sample (`implausible_groups`)
         self.implausible: frozenset[str] = frozenset()
         self.fx = LongitudinalForceObserver.for_vehicle(v, s, fx_cfg)
         self.tyre = TyreForceAtLoad.for_vehicle(v)
-        self.body = BodyPlanes(v, accel_var=s.accel_var, gyro_var=s.gyro_var,
-                               torque_var=s.torque_var, config=tuning("roll_pitch"))
+        self.body = BodyPlanes(v, accel_var=s.accel_var, gyro_var=s.gyro_var, torque_var=s.torque_var,
+                               config=tuning("roll_pitch"), absent=self.absent, gravity=G)
         self.roll, self.pitch = self.body.roll, self.body.pitch
         self.mass = MassEstimator.for_vehicle(v, s, fs=sample_rate_hz, force_observer=fx_cfg,
                                               air_density=AIR_DENSITY, gravity=G, config=mass_cfg)
@@ -72,14 +74,13 @@ class Strategy:
                                  config=tuning("sensor_noise"))
         self._noise_used = (s.accel_var, s.accel_var, s.gyro_var, s.gyro_var, s.gyro_var)
         # the IMU's offsets, learnt where observable (`imu_bias`), taken off its readings
-        self.bias = ImuBias.for_vehicle(v, s, gravity=G, period=PERIOD_S, config=tuning("imu_bias"))
+        self.bias = ImuBias.for_vehicle(v, s, gravity=G, period=PERIOD_S, config=tuning("imu_bias"),
+                                        absent=self.absent)
         # R of the lateral UKF (a_y, yaw rate): the chain decides it, the leaf applies it (each
         # partial step carries it, so a leaf in another process follows too)
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
-        self.steering = RoadWheels(steering_ratio=v.steering_ratio, wheelbase=v.wheelbase,
-                                   track_front=v.track_front)
-        self._vx = 0.0
-        self._slip = (0.0, 0.0, 0.0, 0.0)   # last valid slip per wheel (0 where invalid)
+        self.steering = RoadWheels.for_vehicle(v)
+        self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x, valid slips (0 where invalid)
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
         self.steps = 0
         self._warm_fy = Warmup()
@@ -130,7 +131,7 @@ class Strategy:
         # when an input is missing follows vehcan.degradation.TABLE (the tests hold them together).
         dt = min(max(float(dt), 1e-3), 0.05)
         # 0. plausibility: an implausible reading is treated as a lost one from here on
-        torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, self.implausible = \
+        torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, self.implausible, accel, gyro = \
             self.plausibility.screen(torque, omega, steer_wheel_angle, accel, gyro, torque_valid,
                                      omega_valid, steer_valid, accel_valid, gyro_valid, dt)
         self.noise.step(accel, imu_ok, gyro, gyro_ok, dt)
@@ -218,14 +219,13 @@ class Strategy:
             mass_valid=self.mass.healthy and not self.mass.saturated, vx_valid=bool(vx_ok),
             vx_baseline_valid=bool(vxb_ok), roll_valid=body.roll_valid,
             pitch_valid=body.pitch_valid, slip_std=slip_std, mass_std=mass_std,
-            roll_std=body.roll_std, pitch_std=body.pitch_std, mass_converged=mass_converged,
+            roll_std=body.roll_sigma, pitch_std=body.pitch_sigma, mass_converged=mass_converged,
             noise=self._lateral_noise)
 
     def _apply_noise(self) -> None:
-        """Pass the learnt IMU noise variances on to the filters that use them once one has moved
-        (`SensorNoise.moved`): the lateral UKF's R (a_y, yaw rate; through the partial step to
-        ``leaf_values``), the roll observer's input and gyro noise (a_y, roll rate), the pitch
-        observer's gyro noise (its input is the tyre forces) and the mass's 1-sigma (a_x)."""
+        """Pass the learnt IMU noise variances on once one has moved (`SensorNoise.moved`): the
+        lateral UKF's R (a_y, yaw rate; via the partial step to ``leaf_values``), the roll
+        observer's input and gyro noise, the pitch observer's gyro noise, the mass 1-sigma (a_x)."""
         new = self.noise.moved(self._noise_used)
         if new is None:
             return

@@ -13,7 +13,7 @@ import pytest
 
 from sim_ecu.ecu import write_log
 from vehcan import replay as replay_module
-from vehcan.can import bus
+from vehcan.can import logs
 from vehcan.can.bus import LogError, LogInfo, read_log
 from vehcan.cli import main as vehcan_main
 from vehcan.replay import ReplayError, replay, run_replay
@@ -347,4 +347,4 @@ def test_the_output_is_never_the_log(tmp_path, drive_lines):
 def test_the_line_cap_is_far_above_any_real_line():
     """A CAN FD frame with a 29-bit ID on a 15-character interface is a candump line of ~160."""
     longest = "(1700000000.000000) " + "x" * 15 + " 1FFFFFFF##1" + "AA" * 64 + " R"
-    assert 10 * len(longest) < bus.MAX_LINE < bus._CHUNK
+    assert 10 * len(longest) < logs.MAX_LINE < logs._CHUNK

@@ -15,6 +15,7 @@ import pytest
 from sim_ecu.ecu import write_log
 from sim_ecu.validate import sensor_samples
 from vehcan import replay as replay_module
+from vehcan import replay_pipeline
 from vehcan.errors import VehcanError
 from vehcan.estimators.strategy import GAP_S, Strategy, sample_row
 from vehcan.replay import replay
@@ -93,8 +94,8 @@ def _bus_log(result, path, shifted):
 def test_the_pipelined_replay_writes_the_same_csv(slalom, tmp_path, monkeypatch, shifted):
     log = tmp_path / "two.log"
     _bus_log(slalom, log, shifted)
-    monkeypatch.setattr(replay_module, "BATCH", 37)      # many batches, a restart inside one
-    monkeypatch.setattr(replay_module, "MAX_AHEAD", 2)
+    monkeypatch.setattr(replay_pipeline, "BATCH", 37)    # many batches, a restart inside one
+    monkeypatch.setattr(replay_pipeline, "MAX_AHEAD", 2)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
     n = replay(log, one, jobs=1)
     assert replay(log, two, jobs=2) == n
@@ -125,7 +126,7 @@ def test_restarts_at_and_around_batch_boundaries(slalom, tmp_path, monkeypatch, 
                                                  lengths, trailing):
     log = tmp_path / "drives.log"
     _drives_log(slalom, log, lengths, shifted, trailing_frame=trailing)
-    monkeypatch.setattr(replay_module, "BATCH", batch)
+    monkeypatch.setattr(replay_pipeline, "BATCH", batch)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
     if not lengths:                    # nothing usable: an error, from either, and no CSV
         for out, jobs in ((one, 1), (two, 2)):
@@ -229,16 +230,16 @@ def test_the_cli_replays_with_either_jobs_and_refuses_others(slalom, tmp_path):
 
 _ORPHAN_SCRIPT = """
 import sys, time
-from vehcan import replay
+from vehcan import replay, replay_pipeline
 from vehcan.estimators.strategy import Strategy
 real = Strategy.chain_values
 def slow(self, row, dt):
     time.sleep(0.002)
     return real(self, row, dt)
 Strategy.chain_values = slow
-replay.BATCH = 16
+replay_pipeline.BATCH = 16
 if sys.argv[3] == "no-signal":
-    replay._die_with_parent = lambda: None
+    replay_pipeline._die_with_parent = lambda: None
 replay.replay(sys.argv[1], sys.argv[2], jobs=2)
 """
 

@@ -55,10 +55,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .can.bus import open_bus, read_log, send_frame
+from .can.bus import open_bus, send_frame
 from .can.codec import Codec, CodecError, MessageSpec
 from .can.e2e import protect
 from .can.ingest import INPUTS
+from .can.logs import read_log
 from .errors import VehcanError
 from .filters import jit
 

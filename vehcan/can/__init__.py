@@ -1,1 +1,2 @@
-"""The only package that imports python-can or cantools: bus, codec, E2E, message health."""
+"""The only package that imports python-can or cantools: bus, log reading, codec, E2E, message
+health."""

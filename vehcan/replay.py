@@ -147,12 +147,16 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
     # built once for the whole log: a restart costs a fresh Ingest and Strategy (~1 ms), not
     # a DBC parse (~28 ms) and a config load (~1 ms) as well
     config = config if config is not None else load_config()
+    signal_map = config.signal_map()       # [inputs]: a car's own bus, samples made on ticks
     codec = Codec()
     reading = _Reading(LogInfo())
     with atomic_file(out, "w", newline="") as fh:
         fh.write(",".join(COLUMNS) + "\n")
         writer = _Writer(fh)
-        stream = _sample_stream(log, restart_gap_s, codec, channel, reading)
+        if signal_map is None:
+            stream = _sample_stream(log, restart_gap_s, codec, channel, reading)
+        else:
+            stream = _mapped_stream(log, restart_gap_s, signal_map, channel, reading)
         if jobs == 1:
             _sequential(stream, writer, config, compiled)
         else:
@@ -160,7 +164,7 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
         result = ReplayResult(samples=writer.n, restarts=reading.restarts,
                               valid_percent=writer.valid_percent(), log=reading.info,
                               ingest=reading.ingest_stats(), jobs=jobs, compiled=compiled)
-        _check_usable(Path(log), result, channel)
+        _check_usable(Path(log), result, channel, mapped=signal_map is not None)
     return result
 
 
@@ -170,12 +174,13 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
 MAX_REJECTED_SHARE = 0.5
 
 
-def _check_usable(log: Path, r: ReplayResult, channel: str | None) -> None:
+def _check_usable(log: Path, r: ReplayResult, channel: str | None, mapped: bool = False) -> None:
     """ReplayError if the replay found nothing usable, saying what it found."""
     info = r.log
     on = f" on channel {channel!r}" if channel is not None else ""
     if info.passed == 0:
-        raise ReplayError(f"no vehcan sensor frames{on} in {log} ({info.describe()})")
+        what = "vehcan sensor frames" if not mapped else "sensor frames of the [inputs] messages"
+        raise ReplayError(f"no {what}{on} in {log} ({info.describe()})")
     s = r.ingest
     data_frames = s.frames - s.error_frames
     if r.samples == 0 or s.rejected > MAX_REJECTED_SHARE * data_frames:
@@ -278,6 +283,49 @@ def _sample_stream(log: Path, restart_gap_s: float, codec: Codec, channel: str |
             dt = 0.01 if last_t is None else sample.t - last_t
             last_t = sample.t
             yield sample, dt, offset
+
+
+def _mapped_stream(log: Path, restart_gap_s: float, signal_map, channel: str | None,
+                   reading: _Reading):
+    """`_sample_stream` for a car's own bus (`MappedIngest`): the daemon's 100 Hz ticks replayed
+    on the log's clock, half a period after the first frame and every 10 ms from there, each
+    tick's sample made from the frames logged before it (a live daemon's phase against the ECUs'
+    is arbitrary; half a period is its middle). Sample times count from the first frame of each
+    estimator's stretch, as on vehcan's bus."""
+    from .can.mapped_ingest import MappedIngest
+
+    ingest = MappedIngest(signal_map)
+    reading.ingests.append(ingest)
+    last_t = None
+    first_frame_t = last_frame_t = start = None
+    offset = 0.0
+    tick = 0
+    for t, frame_id, data, is_error in read_log(log, ids=set(ingest.input_ids), channel=channel,
+                                                one_channel=True, info=reading.info):
+        if first_frame_t is None:
+            first_frame_t = start = t
+        elif t - last_frame_t > restart_gap_s:
+            ingest, last_t, start, tick = MappedIngest(signal_map), None, t, 0
+            reading.ingests.append(ingest)
+            reading.restarts += 1
+            offset = round((t - first_frame_t) / 0.01) * 0.01
+            yield _RESTART
+        last_frame_t = t
+        while start + (tick + 0.5) * 0.01 < t:          # the ticks before this frame came in
+            for sample in ingest.due(start + (tick + 0.5) * 0.01):
+                sample_t = tick * 0.01
+                dt = 0.01 if last_t is None else sample_t - last_t
+                last_t = sample_t
+                yield _at(sample, sample_t), dt, offset
+            tick += 1
+        ingest.feed(frame_id, data, t, is_error=is_error)
+
+
+def _at(sample, t: float):
+    """``sample`` with its time set to ``t``."""
+    import dataclasses
+
+    return dataclasses.replace(sample, t=t)
 
 
 def _sequential(stream, writer: _Writer, config: EstimatorConfig, compiled: bool) -> None:

@@ -297,3 +297,32 @@ def test_vehcans_own_bus_is_one_such_map_and_reads_the_same(run_manoeuvre):
         assert same(tick.steer_wheel_angle, s.steer_wheel_angle), k
         assert (tick.accel_valid, tick.gyro_valid) == (s.accel_valid, s.gyro_valid), k
     assert mapped.stats.rejected == counter.stats.rejected == 1
+
+
+def test_a_candump_log_of_the_car_bus_replays_through_the_map(run_manoeuvre, tmp_path):
+    """`vehcan replay --config` with [inputs]: the daemon's ticks replayed on the log's clock; the
+    estimates match the truth as on vehcan's own bus (Fx within 0.3 point, V_x within 0.05)."""
+    import csv
+
+    from sim_ecu.validate import nrms_percent, run_strategy, score
+    from vehcan.replay import run_replay
+
+    result = run_manoeuvre("dlc-dry", 0)
+    log = tmp_path / "car.log"
+    with log.open("w") as fh:
+        for k in range(result.n):
+            for i, (fid, data) in enumerate(_oem_frames(result, k)):
+                fh.write(f"({1000.0 + k * 0.01 + 0.0002 * i:.6f}) can0 {fid:03X}#{data.hex().upper()}\n")
+    out = tmp_path / "e.csv"
+    r = run_replay(log, out, CONFIG, jobs=1)
+    assert r.restarts == 0 and abs(r.samples - result.n) <= 2
+    rows = list(csv.DictReader(out.open()))
+    native = score(result, run_strategy(result))
+    n = min(len(rows), result.n)
+    c = result.columns
+    for w in ("FL", "RR"):
+        fx = np.array([float(row[f"Fx_{w}"]) if row[f"Fx_{w}_valid"] == "1" else np.nan
+                       for row in rows[:n]])
+        assert nrms_percent(c[f"Fx_{w}"][:n], fx) <= native["nrms_percent"]["Fx"][w] + 0.3
+    vx = np.array([float(row["Vx"]) if row["Vx_valid"] == "1" else np.nan for row in rows[:n]])
+    assert nrms_percent(c["u"][:n], vx) <= native["nrms_percent"]["Vx"] + 0.05

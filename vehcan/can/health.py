@@ -19,6 +19,7 @@ GOOD_FRAMES_TO_RECOVER = 2  # after a counter error, this many in-sequence frame
 @dataclass
 class MessageHealth:
     period_s: float
+    modulus: int = 16             # the alive counter's range: 16 for a 4-bit counter (vehcan's)
     last_seen_s: float | None = None
     last_counter: int | None = None
     counter_errors: int = 0
@@ -53,12 +54,13 @@ class MessageHealth:
         stamp = t_s if stamp_s is None else stamp_s
         last_stamp, self._last_stamp = self._last_stamp, stamp
         if self.last_counter is not None:
-            step = (counter - self.last_counter) & 0x0F
-            # the step the timestamps say it is, among step, step + 16, ... (whole wraps lost);
+            wrap = self.modulus
+            step = (counter - self.last_counter) % wrap
+            # the step the timestamps say it is, among step, step + wrap, ... (whole wraps lost);
             # time since the last frame received at all, so that a stuck counter stays a repeat
             elapsed = (stamp - last_stamp) / self.period_s
-            if math.isfinite(elapsed) and elapsed > step + 8:
-                step += 16 * round((elapsed - step) / 16.0)
+            if math.isfinite(elapsed) and elapsed > step + wrap // 2:
+                step += wrap * round((elapsed - step) / wrap)
             if step == 0:                       # repeated: stale data, do not use, no timeout reset
                 self.counter_errors += 1
                 self._good_run = 0

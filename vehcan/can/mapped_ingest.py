@@ -72,9 +72,11 @@ class MappedIngest:
                 lo = -math.inf if sig.minimum is None else float(sig.minimum)
                 hi = math.inf if sig.maximum is None else float(sig.maximum)
                 signals.append((i, sig, not_available_field(sig), (1 << sig.length) - 1, lo, hi,
-                                entry.factor, entry.offset))
-            health = MessageHealth(period_s=m.cycle_s)
-            self._frames[m.key] = (msg, health, m.protection, m.data_id, m.length, tuple(signals))
+                                entry.factor, entry.offset, entry.sign_signal))
+            health = MessageHealth(period_s=m.cycle_s,
+                                   modulus=m.brand.modulus if m.brand is not None else 16)
+            self._frames[m.key] = (msg, health, m.protection, m.data_id, m.length, tuple(signals),
+                                   m.brand)
             self._health_of[m.name] = health
         self._input_message = [entry.message for entry in signal_map.inputs]
         # an input the car lacks by design and the strategy models (a_z, roll and pitch rate of
@@ -107,7 +109,7 @@ class MappedIngest:
         if entry is None:
             stats.unknown_ids += 1
             return []
-        msg, health, protection, data_id, length, signals = entry
+        msg, health, protection, data_id, length, signals, brand = entry
         if len(data) != length:
             health.reject("dlc")
             stats.rejected += 1
@@ -119,6 +121,15 @@ class MappedIngest:
                 stats.rejected += 1
                 return []
             counter = data[1] & 0x0F
+        elif brand is not None:
+            checksum_ok, counter = brand.verify(data)
+            if not checksum_ok:
+                health.reject("crc")
+                stats.rejected += 1
+                return []
+            if counter is None:        # a checksum but no counter: every frame is the next one
+                counter = ((health.last_counter if health.last_counter is not None else 0) + 1) \
+                    % health.modulus
         else:
             # no counter on the wire: every frame counts as the next one (timeouts still apply)
             counter = ((health.last_counter if health.last_counter is not None else 15) + 1) & 0x0F
@@ -132,7 +143,7 @@ class MappedIngest:
             stats.rejected += 1
             return []
         values, seen, prev, prev_seen = self._value, self._seen, self._prev, self._prev_seen
-        for i, sig, na_code, mask, lo, hi, factor, offset in signals:
+        for i, sig, na_code, mask, lo, hi, factor, offset, sign in signals:
             prev[i], prev_seen[i] = values[i], seen[i]
             code = raw[sig.name]
             if na_code >= 0 and (int(code) & mask) == na_code:
@@ -143,6 +154,8 @@ class MappedIngest:
                 values[i] = math.nan
                 stats.implausible += 1
                 continue
+            if sign is not None and raw[sign]:
+                physical = -physical
             values[i] = factor * physical + offset
             seen[i] = t_s
         self._ever = True

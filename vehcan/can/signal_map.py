@@ -36,10 +36,15 @@ the slope of its last two frames for up to one cycle (``"extrapolate"``, the def
 message: a held 50 Hz wheel speed would step every other tick, and the wheel dynamics read each
 step as a 0.03 m/s speed jump in 10 ms, i.e. 3 m/s^2 of wheel acceleration that is not there).
 
+A sign carried apart (Volkswagen's ``..._VZ_...`` bits: a magnitude signal and a sign bit) is
+``sign_signal = "SIGNAL"`` in the same message: the value is negated when that bit is 1.
+
 End-to-end protection, per message (``protection`` for all, ``[inputs.messages.NAME] protection``
-for one): ``"none"``, only DLC and the DBC's signal ranges are checked, or ``"vehcan"``, the CRC-8
-in byte 0 and the alive counter in byte 1 of `dbc/E2E.md` with the data ID in the DBC. (A brand's
-own counters and checksums come with the ``[cars]`` extra.)
+for one): ``"none"``, only DLC and the DBC's signal ranges are checked; ``"vehcan"``, the CRC-8
+in byte 0 and the alive counter in byte 1 of `dbc/E2E.md` with the data ID in the DBC; or
+``"opendbc"``, the brand's own checksum and counter as opendbc defines them for the DBC (the
+optional ``[cars]`` extra, `vehcan.can.brands`). ``dbc = "opendbc:vw_mqb"`` takes a DBC from
+opendbc's catalogue.
 """
 from __future__ import annotations
 
@@ -64,8 +69,8 @@ UNITS: dict[str, dict[str, float | None]] = {
     "acceleration": {"m/s^2": 1.0, "m/s2": 1.0, "g": G_STANDARD},
 }
 _SPEED_UNITS = {"km/h": 1.0 / 3.6, "m/s": 1.0}
-PROTECTIONS = ("none", "vehcan")
-_INPUT_KEYS = {"signal", "unit", "scale", "offset", "stale_s", "policy", "absent"}
+PROTECTIONS = ("none", "vehcan", "opendbc")
+_INPUT_KEYS = {"signal", "unit", "scale", "offset", "stale_s", "policy", "absent", "sign_signal"}
 POLICIES = ("hold", "extrapolate")
 TICK_S = 0.01
 DEFAULT_CYCLE_S = 0.01
@@ -86,6 +91,7 @@ class MappedInput:
     stale_s: float
     cycle_s: float            # its message's cycle time
     policy: str               # between frames: "hold" or "extrapolate"
+    sign_signal: str | None = None   # a sign bit in the same message: 1 = negative
 
 
 @dataclass(frozen=True)
@@ -98,6 +104,7 @@ class MappedMessage:
     cycle_s: float
     protection: str
     data_id: int              # the vehcan protection's data ID (0 when unprotected)
+    brand: object = None      # `vehcan.can.brands.BrandCheck` for protection "opendbc"
 
 
 @dataclass(frozen=True)
@@ -122,8 +129,21 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
     dbc = table.get("dbc")
     if not isinstance(dbc, str) or not dbc:
         raise ConfigError(f"{where} dbc: the car's DBC file is missing (dbc = \"car.dbc\")")
-    path = Path(dbc) if Path(dbc).is_absolute() else base_dir / dbc
-    db = database if database is not None else _load_dbc(path, where)
+    from .brands import CATALOGUE_PREFIX, load_catalogue
+
+    if dbc.startswith(CATALOGUE_PREFIX):
+        brand_dbc = dbc[len(CATALOGUE_PREFIX):]
+        path = Path(dbc)
+        if database is None:
+            try:
+                database = load_catalogue(brand_dbc)
+            except ConfigError as exc:
+                raise ConfigError(f"{where} dbc: {exc}") from None
+        db = database
+    else:
+        path = Path(dbc) if Path(dbc).is_absolute() else base_dir / dbc
+        brand_dbc = str(path)
+        db = database if database is not None else _load_dbc(path, where)
     default_protection = _protection(table.get("protection", "none"), f"{where} protection")
     per_message = table.get("messages", {})
     if not isinstance(per_message, dict):
@@ -173,8 +193,12 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         policy = entry.get("policy", "extrapolate" if cycle > 1.05 * TICK_S else "hold")
         if policy not in POLICIES:
             raise ConfigError(f"{key} policy = {policy!r}: one of {', '.join(POLICIES)}")
+        sign = entry.get("sign_signal")
+        if sign is not None and (not isinstance(sign, str)
+                                 or sign not in [x.name for x in msg.signals]):
+            raise ConfigError(f"{key} sign_signal {sign!r}: message {message} has no such signal")
         inputs.append(MappedInput(name, group, message, signal, unit, factor * scale, offset, stale,
-                                  cycle, policy))
+                                  cycle, policy, sign))
         used.setdefault(message, msg)
     for name in per_message:
         if name not in used:
@@ -186,14 +210,18 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
             raise ConfigError(f"{where}.messages.{name} takes only protection = \"...\"")
         protection = _protection(own.get("protection", default_protection),
                                  f"{where}.messages.{name} protection")
-        data_id = 0
+        data_id, brand = 0, None
         if protection == "vehcan":
             data_id = _data_id(msg, f"{where}.messages.{name}")
+        elif protection == "opendbc":
+            from .brands import brand_check
+
+            brand = brand_check(brand_dbc, name, f"{where}.messages.{name}")
         from .codec import frame_key
 
         messages.append(MappedMessage(name, frame_key(msg.frame_id, msg.is_extended_frame),
                                       msg.length, (msg.cycle_time or 10.0) / 1000.0, protection,
-                                      data_id))
+                                      data_id, brand))
     return SignalMap(path, tuple(inputs), frozenset(absent), tuple(messages), db)
 
 

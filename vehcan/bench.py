@@ -39,12 +39,12 @@ Figures (all measured in this process or in child processes started here, none e
 
 The log: ``--log FILE`` (a candump -L log, e.g. from ``sim-ecu hil --log``), or, by default, a
 60 s log the test bench (`sim_ecu.bench`, looked up only when asked for: vehcan never depends on
-the plant) generates into a temporary folder from the paper's manoeuvres.
+the plant) generates into a temporary folder from the paper's manoeuvres. The statistics (the
+percentiles, the per-module summary) and the table are `vehcan.bench_report`'s.
 """
 from __future__ import annotations
 
 import importlib
-import json
 import math
 import os
 import resource
@@ -52,9 +52,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
+# the figures' statistics and formatting (table and write_json re-exported: `vehcan.bench.table`)
+from .bench_report import Percentiles, _summary, table, write_json  # noqa: F401
 from .can.bus import open_bus, send_frame
 from .can.codec import Codec, CodecError, MessageSpec
 from .can.e2e import protect
@@ -94,30 +95,6 @@ class ReferenceCodec(Codec):
         except Exception as exc:  # noqa: BLE001 - cantools raises several types
             raise CodecError(f"{name}: {exc}") from None
         return bytes(protect(raw, spec.data_id, counter))
-
-
-@dataclass(frozen=True)
-class Percentiles:
-    p50: float
-    p99: float
-    max: float
-
-    @classmethod
-    def of(cls, values: list[float]) -> Percentiles:
-        s = sorted(values)
-        if not s:
-            return cls(math.nan, math.nan, math.nan)
-        return cls(p50=_rank(s, 0.50), p99=_rank(s, 0.99), max=s[-1])
-
-    def as_dict(self, digits: int = 1) -> dict[str, float]:
-        return {"p50": round(self.p50, digits), "p99": round(self.p99, digits),
-                "max": round(self.max, digits)}
-
-
-def _rank(sorted_values: list[float], q: float) -> float:
-    """Nearest-rank percentile of a sorted list."""
-    k = max(0, min(len(sorted_values) - 1, math.ceil(q * len(sorted_values)) - 1))
-    return sorted_values[k]
 
 
 def sample_groups(log: Path, codec: Codec) -> list[list[tuple[int, bytes]]]:
@@ -235,21 +212,6 @@ def _instrument(service, per_tick: dict[str, float]) -> list[str]:
     for label, attr, method in MODULES:
         wrap(getattr(service.strategy, attr), method, f"module/{label}")
     return labels
-
-
-def _summary(timers: dict[str, list[float]], warmup: int) -> dict[str, dict[str, float]]:
-    """Mean and p99 per tick of every timer, after the warm-up ticks."""
-    out = {}
-    for label, values in timers.items():
-        steady = values[warmup:]
-        out[label] = {"mean": round(sum(steady) / len(steady), 2),
-                      "p99": round(Percentiles.of(steady).p99, 2)}
-    modules = [k for k in out if k.startswith("module/")]
-    if "stage/strategy" in out:
-        glue = out["stage/strategy"]["mean"] - sum(out[k]["mean"] for k in modules)
-        out["module/strategy glue (strategy.py outside the modules)"] = {
-            "mean": round(glue, 2), "p99": math.nan}
-    return out
 
 
 #: replay runs timed: (label, compiled, jobs); None is replay's own default for this log
@@ -396,42 +358,6 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
                        "replay_x_realtime >= 100": replay["default_x_realtime"] >= 100,
                        "rss_mb <= 150": rss <= 150},
     }
-
-
-def table(doc: dict) -> str:
-    """The figures as a plain-text table."""
-    t, r, f = doc["tick_cpu_us"], doc["reference"]["tick_cpu_us"], doc["compiled"]["tick_cpu_us"]
-    head = (f"service tick, CPU us ({doc['ticks']} ticks after {doc['warmup_ticks']} warm-up; "
-            f"first tick {doc['first_tick_ms']} ms)")
-    lines = [head, f"  {'':44} {'p50':>8} {'p99':>8} {'max':>8}"]
-    for label, row, extra in (("vehcan daemon (interpreted kernels)", t, ""),
-                              ("reference codec (cantools generic)", r,
-                               f"   x{doc['reference']['ratio_p50']} at p50"),
-                              ("compiled kernels (as replay runs them)", f, "")):
-        lines.append(f"  {label:44} {row['p50']:8.1f} {row['p99']:8.1f} {row['max']:8.1f}{extra}")
-    lines.append(f"per tick, us (instrumented)   {'daemon mean':>30} {'p99':>8} {'compiled mean':>14}")
-    fast = doc["compiled"]["modules_us"]
-    for label, v in doc["modules_us"].items():
-        c = fast.get(label, {}).get("mean", math.nan)
-        lines.append(f"  {label[:52]:52} {v['mean']:8.2f} {v['p99']:8.2f} {c:10.2f}")
-    replay = (f"replay ({doc['log']['seconds']:.0f} s log): {doc['replay_x_realtime']:.0f}x real "
-              f"time in-process, {doc['replay_jobs']} process(es) "
-              f"({doc['replay_x_realtime_cpu']:.0f}x per CPU second); kernels compiled "
-              f"{doc['replay_compiled_x_realtime']:.0f}x, interpreted "
-              f"{doc['replay_interpreted_x_realtime']:.0f}x; in one process "
-              f"{doc['replay_one_process_x_realtime']:.0f}x (compiled "
-              f"{doc['replay_one_process_compiled_x_realtime']:.0f}x); "
-              f"{doc['replay_process_x_realtime']:.0f}x as a whole CLI process")
-    lines += [replay, f"daemon peak RSS: {doc['rss_mb']:.1f} MB",
-              f"(load average during the run: {doc['load_average']}; 2 cores shared)"]
-    return "\n".join(lines)
-
-
-def write_json(doc: dict, path: Path) -> None:
-    try:
-        path.write_text(json.dumps(doc, indent=2) + "\n")
-    except OSError as exc:
-        raise VehcanError(f"cannot write {path}: {exc.strerror}") from None
 
 
 if __name__ == "__main__":

@@ -67,6 +67,7 @@ from collections.abc import Sequence
 from ..errors import VehcanError
 from ..filters.iir import FohSecondOrder, SosFilter
 from ..filters.rls import ColouredNoiseSum, ScalarRLS
+from . import mass_state
 from .mass_config import MassConfig
 
 
@@ -364,11 +365,10 @@ class MassEstimator:
             self._noise.step(0.0)
         return self.mass
 
-    # ---- persistence --------------------------------------------------------------------------
-    _STATE_KEYS = ("prior_kg", "theta", "p", "updates", "noise_quadratic")
-
+    # ---- persistence (the saved form and its checks: `vehcan.estimators.mass_state`) -----------
     def state(self) -> dict[str, float]:
-        """The learned state as plain floats (e.g. to survive a daemon restart)."""
+        """The learned state as plain floats (e.g. to survive a daemon restart), keyed by
+        `mass_state.STATE_KEYS`."""
         return {"prior_kg": self._prior, "theta": self._rls.theta, "p": self._rls.P,
                 "updates": float(self.updates), "noise_quadratic": self._noise.quadratic}
 
@@ -376,35 +376,16 @@ class MassEstimator:
         """The mass, kg, that ``state()``'s output stands for (what this estimator published when
         it was saved); VehcanError if the state is unusable (missing, non-numeric, non-finite or
         out-of-range values). Changes nothing."""
-        try:
-            vals = {k: float(state[k]) for k in self._STATE_KEYS}
-        except (KeyError, TypeError, ValueError) as exc:
-            raise VehcanError(f"mass state needs numeric {', '.join(self._STATE_KEYS)}: {exc}") from None
-        c = self.config
-        if not (all(math.isfinite(v) for v in vals.values()) and vals["p"] > 0
-                and vals["updates"] >= 0 and vals["noise_quadratic"] >= 0
-                and self.nominal - c.max_less <= vals["prior_kg"] <= self.nominal + c.max_extra):
-            raise VehcanError(f"mass state out of range: {vals}")
-        if vals["updates"] < c.release_updates_s * self._fs:
-            return vals["prior_kg"]
-        return min(max(self._mass_of(vals["theta"]), self.nominal - c.max_less),
-                   self.nominal + c.max_extra)
+        return mass_state.implied_mass(state, nominal=self.nominal, fs=self._fs, config=self.config,
+                                       mass_of=self._mass_of)
 
     def restore(self, state: dict[str, float], *, new_journey: bool = False,
                 mass_kg: float | None = None, std_kg: float = 0.0) -> None:
-        """Start from ``state()``'s output: a fresh estimation whose prior is the saved estimate.
-        Within a journey (``new_journey`` False: a restart after a crash or an update) its 1-sigma
-        is the saved one, ``std_kg``, but at least ``restore_std``: the new data can correct a
-        wrong saved value (`MassConfig.restore_std`). After a long gap (``new_journey``: people
-        and luggage may have changed) it is the configured ``prior_std``, as after a long
-        standstill. ``mass_kg``: the mass the saved file names; a state that implies another
-        (the two parts of the file contradict each other) is refused. VehcanError, and nothing
-        changed, if the state is unusable."""
+        """Start from ``state()``'s output: a fresh estimation whose prior is the saved estimate,
+        with the 1-sigma `mass_state.restored_prior_std` gives (the saved ``std_kg``, at least
+        ``restore_std``, within a journey; ``prior_std`` after a long gap, ``new_journey``).
+        ``mass_kg``: the mass the saved file names; a state that implies another is refused.
+        VehcanError, and nothing changed, if the state is unusable."""
         mass = self.implied_mass(state)
-        if mass_kg is not None and not abs(mass - mass_kg) <= 0.5:
-            raise VehcanError(f"the saved estimator state gives {mass:.1f} kg, the file says "
-                              f"{mass_kg:.1f} kg")
-        if not (math.isfinite(std_kg) and std_kg >= 0.0):
-            raise VehcanError(f"saved 1-sigma {std_kg!r} kg is not a finite non-negative number")
-        c = self.config
-        self._new_journey(mass, c.prior_std if new_journey else max(std_kg, c.restore_std))
+        self._new_journey(mass, mass_state.restored_prior_std(
+            mass, new_journey=new_journey, mass_kg=mass_kg, std_kg=std_kg, config=self.config))

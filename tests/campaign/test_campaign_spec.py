@@ -108,3 +108,19 @@ def test_common_ranges_go_to_every_sampling_family_and_its_own_keys_win(tmp_path
         parse_spec(_spec(tmp_path, '[common]\nlevels = { mu = [1] }\n' + GOOD_FAMILY))
     with pytest.raises(SpecError, match=r"common.ranges: no family of the campaign has a parameter 'muu'"):
         parse_spec(_spec(tmp_path, '[common]\nranges = { muu = [0.3, 1.0] }\n' + GOOD_FAMILY))
+
+
+def test_the_production_sensor_campaign_and_its_baseline_differ_only_in_the_config():
+    """campaigns/production_sensors.toml against its full-IMU twin: the same cases, only the
+    estimator configuration differs (and that only in [sensors] absent)."""
+    prod = parse_spec(REPO / "campaigns" / "production_sensors.toml")
+    base = parse_spec(REPO / "campaigns" / "production_sensors_baseline.toml")
+    assert prod.families == base.families and prod.runs == base.runs
+    assert prod.config_path.name == "production_sensors.toml"
+    assert base.config_path.name == "vehicle_midsize.toml"
+    full = (REPO / "config" / "vehicle_midsize.toml").read_text().splitlines()
+    lines = prod.config_path.read_text().splitlines()
+    body = [line for line in lines if not line.startswith("absent = ")]
+    assert body[-len(full):] == full                  # the same file but the header and one line
+    assert [line for line in lines if line.startswith("absent = ")] == [
+        'absent = ["accel_z", "roll_rate", "pitch_rate"]   # the production sensor set']

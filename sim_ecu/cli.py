@@ -243,6 +243,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="full: the paper's IMU (a_x a_y a_z, roll pitch yaw rate); production: a "
                      "production ESC cluster's yaw rate, a_x and a_y only (vehcan told so, the other "
                      "channels not given)")
+    val.add_argument("--drivetrain", choices=("in_wheel", "front_axle", "rear_axle"),
+                     default="in_wheel",
+                     help="in_wheel: a motor per wheel, its torque measured (the paper's car); "
+                     "front_axle / rear_axle: one motor on that axle through an open differential, "
+                     "friction brakes known as a pressure (all drive torque on that axle)")
+    val.add_argument("--brake-gain-scale", type=float, default=1.0, metavar="K",
+                     help="the car's true brake gain / the spec's, e.g. 1.1 (default 1: as specified)")
     _add_noise_options(val)
 
     camp = sub.add_parser(
@@ -418,8 +425,13 @@ def _cmd_validate(args) -> None:
         json_tmp = outputs.enter_context(atomic_path(args.json))
         md_tmp = outputs.enter_context(atomic_path(args.markdown)) if args.markdown else None
         try:
+            from .drivetrain import Drivetrain
+
+            drivetrain = None if args.drivetrain == "in_wheel" and args.brake_gain_scale == 1.0 \
+                else Drivetrain(kind=args.drivetrain, gain_scale=args.brake_gain_scale)
             doc = v.validate(names, args.seeds, config_path=args.config, plots=plots,
-                             progress=progress, noise=_noise(args), sensor_set=args.sensor_set)
+                             progress=progress, noise=_noise(args), sensor_set=args.sensor_set,
+                             drivetrain=drivetrain)
         except VehcanError as exc:
             raise SimEcuError(str(exc)) from None
         v.write_json(doc, json_tmp)

@@ -6,6 +6,7 @@ vehcan.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -65,14 +66,19 @@ SENSOR_SETS = {"full": (), "production": ("accel_z", "roll_rate", "pitch_rate")}
 _CHANNEL = {"accel_z": ("accel", 2), "roll_rate": ("gyro", 0), "pitch_rate": ("gyro", 1)}
 
 
-def sensor_samples(result: SimResult, absent: tuple[str, ...] = ()):
+def sensor_samples(result: SimResult, absent: tuple[str, ...] = (), torque=None):
     """The run's sensor readings as the strategy's input, one `SensorSample` per 100 Hz sample
     (every signal valid), in order; the channels in ``absent`` (names of `SENSOR_SETS`) are NaN:
-    the car has no such sensor, and the strategy is told so."""
+    the car has no such sensor, and the strategy is told so. ``torque`` ((n, 4) values, (n, 4)
+    flags): the wheel torques as the car's drivetrain gives them (`drivetrain_torques`)."""
     from vehcan.estimators.types import SensorSample
 
     c = result.columns
-    torque = np.column_stack([c[f"T_m_{w}"] for w in WHEELS])
+    torque_valid = brake = None
+    if torque is not None:
+        torque, torque_valid, brake = torque
+    else:
+        torque = np.column_stack([c[f"T_m_{w}"] for w in WHEELS])
     omega = np.column_stack([c[f"omega_m_{w}"] for w in WHEELS])
     accel = np.column_stack([c["ax_m"], c["ay_m"], c["az_m"]])
     gyro = np.column_stack([c["wx_m"], c["wy_m"], c["wz_m"]])
@@ -81,12 +87,43 @@ def sensor_samples(result: SimResult, absent: tuple[str, ...] = ()):
         (accel if array == "accel" else gyro)[:, column] = np.nan
     t, steer = c["t"], c["delta_sw_m"]
     for k in range(result.n):
-        yield SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
-                           steer_wheel_angle=float(steer[k]), accel=accel[k], gyro=gyro[k])
+        if torque_valid is None:
+            yield SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
+                               steer_wheel_angle=float(steer[k]), accel=accel[k], gyro=gyro[k])
+        else:
+            yield SensorSample(t=float(t[k]), torque=torque[k], omega=omega[k],
+                               steer_wheel_angle=float(steer[k]), accel=accel[k], gyro=gyro[k],
+                               torque_valid=torque_valid[k], brake_torque=brake[k])
+
+
+def drivetrain_torques(result: SimResult, drivetrain, *, seed: int, torque_std: float = 0.0):
+    """The run's wheel torques as a car of ``drivetrain`` (`sim_ecu.drivetrain.Drivetrain`)
+    measures them: its motor torque and brake pressures (`sim_ecu.drivetrain.readings`) through
+    vehcan's drivetrain box with the *spec* brake gains (the estimator's [drivetrain]); returns
+    ((n, 4) N m, (n, 4) flags, (n, 4) N m the brakes' part) and that [drivetrain] config."""
+    from vehcan.estimators.drivetrain import Drivetrain, DrivetrainConfig
+
+    from .drivetrain import readings
+
+    config = DrivetrainConfig(kind=drivetrain.kind, gear_ratio=drivetrain.gear_ratio,
+                              brake_gain_front=drivetrain.brake_gain_front,
+                              brake_gain_rear=drivetrain.brake_gain_rear)
+    ch = readings(result.columns, drivetrain, seed=seed, torque_std=torque_std)
+    box = Drivetrain(config)
+    c = result.columns
+    n = len(c["t"])
+    values, flags, brakes = np.empty((n, 4)), np.zeros((n, 4), bool), np.zeros((n, 4))
+    for k in range(n):
+        torque, ok, brake = box.wheel_torques(
+            (ch["motor_torque_m_front"][k], ch["motor_torque_m_rear"][k]), (True, True),
+            tuple(ch[f"brake_pressure_m_{w}"][k] for w in WHEELS), (True,) * 4,
+            tuple(c[f"omega_m_{w}"][k] for w in WHEELS))
+        values[k], flags[k], brakes[k] = torque, ok, brake
+    return (values, flags, brakes), config
 
 
 def run_strategy(result: SimResult, config_path: Path | None = None, *,
-                 sensor_set: str = "full") -> Trace:
+                 sensor_set: str = "full", drivetrain=None) -> Trace:
     """The strategy over one run; ``sensor_set`` "production": the car has yaw rate, a_x and a_y
     but no roll rate, pitch rate or a_z (its configuration says so, its samples lack them)."""
     import dataclasses
@@ -100,12 +137,19 @@ def run_strategy(result: SimResult, config_path: Path | None = None, *,
         sensors = dataclasses.replace(config.sensors,
                                       absent=tuple(sorted(set(config.sensors.absent) | set(absent))))
         config = dataclasses.replace(config, sensors=sensors)
+    torque = None
+    if drivetrain is not None and drivetrain.kind != "in_wheel":
+        c = result.columns
+        plant_noise = float(np.std(c["T_m_FL"] - c["T_FL"]))     # the run's torque-sensor noise
+        torque, dt_config = drivetrain_torques(result, drivetrain, seed=result.seed,
+                                               torque_std=plant_noise)
+        config = dataclasses.replace(config, drivetrain=dt_config)
     strategy = Strategy(config)
     n = result.n
     out = {k: np.full((n, 4), np.nan) for k in ("fx", "fy", "fz", "slip")}
     out.update({k: np.full(n, np.nan) for k in ("mass", "vx", "vx_baseline", "roll", "pitch")})
     t = result.columns["t"]
-    for k, sample in enumerate(sensor_samples(result, absent)):
+    for k, sample in enumerate(sensor_samples(result, absent, torque)):
         dt = float(t[k] - t[k - 1]) if k else 0.01
         e = strategy.step(sample, dt)
         out["fx"][k], out["fy"][k], out["fz"][k], out["slip"][k] = e.fx, e.fy, e.fz, e.slip
@@ -165,7 +209,13 @@ def _combine(rows: list[dict]) -> dict:
 
 def validate(names: list[str], seeds: list[int], *, config_path: Path | None = None,
              plots: Path | None = None, progress=None, noise: SensorNoise = SensorNoise(),
-             sensor_set: str = "full") -> dict:
+             sensor_set: str = "full", drivetrain=None) -> dict:
+    """The paper's manoeuvres ``names`` over noise ``seeds``; ``drivetrain``
+    (`sim_ecu.drivetrain.Drivetrain`, None: the paper's in-wheel motors) puts every manoeuvre's
+    drive torque on its driven axle and gives the strategy the wheel torques as that car
+    measures them."""
+    from .drivetrain import driven_manoeuvre
+
     doc = {"seeds": seeds, "sensor_set": sensor_set, "noise": {"gyro_var": noise.gyro_var, "accel_var": noise.accel_var,
                                      "wheel_speed_var": noise.wheel_speed_var,
                                      "torque_var": noise.torque_var}, "manoeuvres": {}}
@@ -174,10 +224,13 @@ def validate(names: list[str], seeds: list[int], *, config_path: Path | None = N
     t_start = time.perf_counter()
     for name in names:
         m = get_manoeuvre(name)
+        if drivetrain is not None:
+            m = driven_manoeuvre(m, drivetrain)
+            doc["drivetrain"] = dataclasses.asdict(drivetrain)
         rows = []
         for seed in seeds:
             result = simulate(m, seed=seed, noise=noise)
-            trace = run_strategy(result, config_path, sensor_set=sensor_set)
+            trace = run_strategy(result, config_path, sensor_set=sensor_set, drivetrain=drivetrain)
             rows.append(score(result, trace))
             done += 1
             if progress:

@@ -209,6 +209,15 @@ class EstimatorConfig:
     #: relative DBC path is taken from (`vehcan.can.signal_map`)
     inputs: dict[str, Any] = field(default_factory=dict)
     base_dir: Path = Path(".")
+    #: [drivetrain]: the layout of the car's torque path (`vehcan.estimators.drivetrain`)
+    drivetrain: Any = None
+
+    @property
+    def drivetrain_config(self):
+        """[drivetrain] as a `DrivetrainConfig` (in-wheel motors when the file has none)."""
+        from .estimators.drivetrain import DrivetrainConfig
+
+        return self.drivetrain if self.drivetrain is not None else DrivetrainConfig()
 
     @property
     def absent_inputs(self) -> frozenset[str]:
@@ -225,7 +234,8 @@ class EstimatorConfig:
         from .can.signal_map import load_signal_map
 
         return load_signal_map(self.inputs, base_dir=self.base_dir,
-                               wheel_radius=self.vehicle.wheel_radius_dynamic)
+                               wheel_radius=self.vehicle.wheel_radius_dynamic,
+                               drivetrain=self.drivetrain_config)
 
     def tuning_for(self, module: str, cls):
         """Build ``cls`` (a module's frozen tuning dataclass) with overrides from [tuning.<module>].
@@ -247,7 +257,26 @@ class EstimatorConfig:
             raise ConfigError(f"[tuning.{module}] {_one_line(exc)}") from None
 
 
-_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs")
+_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs", "drivetrain")
+
+
+def _drivetrain(table: dict[str, Any], path: Path):
+    """[drivetrain] as a `DrivetrainConfig`: ``kind`` a string, the rest numbers."""
+    from .estimators.drivetrain import DrivetrainConfig
+
+    if not table:
+        return None
+    names = {f.name for f in fields(DrivetrainConfig)}
+    for key, value in table.items():
+        if key not in names:
+            raise ConfigError(f"{path}: [drivetrain] unknown key {key!r} "
+                              f"(allowed: {', '.join(sorted(names))})")
+        if key == "kind" and not isinstance(value, str):
+            raise ConfigError(f"{path}: [drivetrain] kind must be a string, not {_shown(value)}")
+    try:
+        return DrivetrainConfig(**table)
+    except VehcanError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
@@ -302,8 +331,9 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
             raise ConfigError(f"{path}: unknown section [tuning.{module}] "
                               f"(allowed: {', '.join(sorted(TUNING_SECTIONS))})")
     inputs = _table(raw, "inputs", path)
+    drivetrain = _drivetrain(_table(raw, "drivetrain", path), path)
     config = EstimatorConfig(vehicle=vehicle, sensors=sensors, service=service, tuning=tuning,
-                             inputs=inputs, base_dir=path.parent)
+                             inputs=inputs, base_dir=path.parent, drivetrain=drivetrain)
     try:
         for module, cls in TUNING_SECTIONS.items():
             config.tuning_for(module, cls)

@@ -18,8 +18,24 @@ INPUT_NAMES: dict[str, tuple[str, str]] = {
     "accel_z": ("ImuAccel", "acceleration"),
     "roll_rate": ("ImuRates", "angular_rate"), "pitch_rate": ("ImuRates", "angular_rate"),
     "yaw_rate": ("ImuRates", "angular_rate"),
+    # a drivetrain other than in-wheel motors (`vehcan.estimators.drivetrain`): the axle motors'
+    # torque at the shaft and each wheel's brake pressure, in the torque group
+    "motor_torque_front": ("MotorTorques", "torque"), "motor_torque_rear": ("MotorTorques", "torque"),
+    **{f"brake_pressure_{w}": ("MotorTorques", "pressure") for w in WHEELS},
 }
 GROUPS = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates", "Steering")
+
+_BRAKES = tuple(f"brake_pressure_{w}" for w in WHEELS)
+#: the torque inputs of each drivetrain layout; the others' torque inputs are not used
+TORQUE_INPUTS = {"in_wheel": tuple(f"drive_torque_{w}" for w in WHEELS),
+                 "front_axle": ("motor_torque_front", *_BRAKES),
+                 "rear_axle": ("motor_torque_rear", *_BRAKES)}
+_ALL_TORQUE = frozenset(n for names in TORQUE_INPUTS.values() for n in names)
+
+
+def inputs_of(drivetrain: str) -> tuple[str, ...]:
+    """The inputs a car of that drivetrain layout has (each mapped or declared absent)."""
+    return tuple(n for n in INPUT_NAMES if n not in _ALL_TORQUE or n in TORQUE_INPUTS[drivetrain])
 
 #: Inputs a car may lack by design with every estimate still given: a production ESC cluster has
 #: yaw rate, a_x and a_y only. Without a_z the strategy takes g (a level road, no heave); without

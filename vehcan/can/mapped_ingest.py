@@ -85,6 +85,12 @@ class MappedIngest:
         self._group_inputs = {g: tuple(self._names.get(n) for n in signal_map.group_inputs(g)
                                        if n not in modelled) for g in GROUPS}
         self._modelled = modelled
+        kind = signal_map.drivetrain.kind if signal_map.drivetrain is not None else "in_wheel"
+        self._drivetrain = None
+        if kind != "in_wheel":        # axle motors and brakes: composed into wheel torques
+            from ..estimators.drivetrain import Drivetrain
+
+            self._drivetrain = Drivetrain(signal_map.drivetrain)
         self._ever = False
 
     @property
@@ -194,8 +200,17 @@ class MappedIngest:
                     v += (v - v0) * min(max(now_s - self._seen[i], 0.0), cycle) / cycle
             return v, True
 
-        torque = [read(f"drive_torque_{w}") for w in _WHEELS]
         omega = [read(f"wheel_speed_{w}") for w in _WHEELS]
+        brake = (0.0,) * 4
+        if self._drivetrain is None:
+            torque = [read(f"drive_torque_{w}") for w in _WHEELS]
+        else:
+            motor = [read(f"motor_torque_{axle}") for axle in ("front", "rear")]
+            pressure = [read(f"brake_pressure_{w}") for w in _WHEELS]
+            values, flags, brake = self._drivetrain.wheel_torques(
+                [v for v, _ in motor], [ok for _, ok in motor], [v for v, _ in pressure],
+                [ok for _, ok in pressure], [v for v, _ in omega])
+            torque = list(zip(values, flags))
         accel = [read(n) for n in ("accel_x", "accel_y", "accel_z")]
         gyro = [read(n) for n in ("roll_rate", "pitch_rate", "yaw_rate")]
         modelled = self._modelled
@@ -210,4 +225,4 @@ class MappedIngest:
             gyro=np.array([v for v, _ in gyro]),
             torque_valid=np.array([ok for _, ok in torque]),
             omega_valid=np.array([ok for _, ok in omega]), steer_valid=steer_ok,
-            accel_valid=accel_ok, gyro_valid=gyro_ok)]
+            accel_valid=accel_ok, gyro_valid=gyro_ok, brake_torque=np.array(brake))]

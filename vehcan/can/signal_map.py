@@ -56,7 +56,7 @@ from ..config import ConfigError
 
 G_STANDARD = 9.80665        # m/s^2, the unit "g"
 
-from ..inputs import GROUPS, INPUT_NAMES, MODELLED_WHEN_ABSENT  # noqa: F401 - re-exported
+from ..inputs import GROUPS, INPUT_NAMES, MODELLED_WHEN_ABSENT, inputs_of  # noqa: F401
 
 _RAD_PER_DEG = math.pi / 180.0
 #: quantity -> unit -> SI factor (None: a speed, divided by the dynamic radius)
@@ -67,6 +67,8 @@ UNITS: dict[str, dict[str, float | None]] = {
     "angle": {"rad": 1.0, "deg": _RAD_PER_DEG},
     "angular_rate": {"rad/s": 1.0, "deg/s": _RAD_PER_DEG},
     "acceleration": {"m/s^2": 1.0, "m/s2": 1.0, "g": G_STANDARD},
+    # brake pressure in bar: the brake gains are N m/bar (`vehcan.estimators.drivetrain`)
+    "pressure": {"bar": 1.0, "kPa": 0.01, "MPa": 10.0, "Pa": 1e-5, "psi": 0.0689476},
 }
 _SPEED_UNITS = {"km/h": 1.0 / 3.6, "m/s": 1.0}
 PROTECTIONS = ("none", "vehcan", "opendbc")
@@ -114,13 +116,19 @@ class SignalMap:
     absent: frozenset[str]
     messages: tuple[MappedMessage, ...]
     database: object = field(default=None, compare=False, repr=False)   # the cantools DBC
+    drivetrain: object = None       # `DrivetrainConfig`: which torque inputs the car has
+
+    @property
+    def used(self) -> tuple[str, ...]:
+        """The inputs of this car's drivetrain layout (`vehcan.inputs.inputs_of`)."""
+        return inputs_of(self.drivetrain.kind if self.drivetrain is not None else "in_wheel")
 
     def group_inputs(self, group: str) -> tuple[str, ...]:
-        return tuple(name for name, (g, _) in INPUT_NAMES.items() if g == group)
+        return tuple(name for name in self.used if INPUT_NAMES[name][0] == group)
 
 
 def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: str = "[inputs]",
-                    database=None) -> SignalMap:
+                    database=None, drivetrain=None) -> SignalMap:
     """The ``[inputs]`` table checked against its DBC; any problem is one ConfigError line naming
     the key. ``wheel_radius`` m turns a wheel's circumferential speed into rad/s. ``database``: the
     DBC already loaded (cantools), else it is read from ``dbc``."""
@@ -148,12 +156,23 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
     per_message = table.get("messages", {})
     if not isinstance(per_message, dict):
         raise ConfigError(f"{where}.messages must hold one table per message")
+    if drivetrain is None:
+        from ..estimators.drivetrain import DrivetrainConfig
+
+        drivetrain = DrivetrainConfig()
+    wanted = inputs_of(drivetrain.kind)
     unknown = set(table) - {"dbc", "protection", "messages"} - set(INPUT_NAMES)
     if unknown:
         name = sorted(unknown)[0]
-        raise ConfigError(f"{where}: unknown input {name!r} (inputs: {', '.join(INPUT_NAMES)})")
+        raise ConfigError(f"{where}: unknown input {name!r} (inputs: {', '.join(wanted)})")
+    unused = set(table) & (set(INPUT_NAMES) - set(wanted))
+    if unused:
+        raise ConfigError(f"{where}: {sorted(unused)[0]} is not an input of a {drivetrain.kind} "
+                          f"drivetrain ([drivetrain] kind; its torque inputs: "
+                          f"{', '.join(n for n in wanted if INPUT_NAMES[n][0] == 'MotorTorques')})")
     inputs, absent, used = [], set(), {}
-    for name, (group, quantity) in INPUT_NAMES.items():
+    for name in wanted:
+        group, quantity = INPUT_NAMES[name]
         key = f"{where[:-1]}.{name}]" if where.endswith("]") else f"{where}.{name}"
         entry = table.get(name)
         if entry is None:
@@ -222,7 +241,7 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         messages.append(MappedMessage(name, frame_key(msg.frame_id, msg.is_extended_frame),
                                       msg.length, (msg.cycle_time or 10.0) / 1000.0, protection,
                                       data_id, brand))
-    return SignalMap(path, tuple(inputs), frozenset(absent), tuple(messages), db)
+    return SignalMap(path, tuple(inputs), frozenset(absent), tuple(messages), db, drivetrain)
 
 
 def load_map_file(path: Path, *, wheel_radius: float, database=None) -> SignalMap:
@@ -244,7 +263,8 @@ def native_order(path: Path) -> dict[str, tuple[str, ...]]:
 
     table = tomllib.loads(Path(path).read_text(encoding="utf-8"))["inputs"]
     order: dict[str, list[str]] = {g: [] for g in GROUPS}
-    for name, (group, _) in INPUT_NAMES.items():
+    for name in inputs_of("in_wheel"):
+        group = INPUT_NAMES[name][0]
         message, signal = table[name]["signal"].split(".")
         if message != group:
             raise ConfigError(f"{path}: [inputs.{name}] is in {message}, not in {group}")

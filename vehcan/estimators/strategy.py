@@ -16,6 +16,8 @@ import math
 
 from ..config import EstimatorConfig, load_config
 from .geometry import RoadWheels
+from .learned import LearnedState
+from .brake_gain import FrictionBrakes
 from .imu_bias import ImuBias
 from .lateral_force import LateralForceEstimator
 from .longitudinal_force import LongitudinalForceObserver, TyreForceAtLoad
@@ -41,7 +43,7 @@ PERIOD_S = 0.01     # s, the sample period
 GAP_S = 0.055       # s: a longer step means more than four samples never arrived (silent bus)
 
 
-class Strategy:
+class Strategy(LearnedState):
     """All modules of Figure 1 for one vehicle. Usable as soon as constructed."""
 
     def __init__(self, config: EstimatorConfig | None = None, *, sample_rate_hz: float = 100.0) -> None:
@@ -51,6 +53,8 @@ class Strategy:
         tuning = lambda name: cfg.tuning_for(name, TUNING_SECTIONS[name])  # noqa: E731
         fx_cfg, mass_cfg = tuning("longitudinal_force"), tuning("mass")
         self.absent = cfg.absent_inputs     # lacking by design (`vehcan.inputs`: a_z, p, q modelled)
+        self.brakes = FrictionBrakes.for_vehicle(     # brakes known as a pressure: `brake_gain`
+            v, s, cfg.drivetrain_config, air_density=AIR_DENSITY, gravity=G, config=tuning("brake_gain"))
         self.plausibility = InputPlausibility.for_vehicle(
             v, max_mass=v.mass_nominal + mass_cfg.max_extra, gravity=G, config=tuning("plausibility"),
             absent=self.absent)
@@ -76,11 +80,10 @@ class Strategy:
         # the IMU's offsets, learnt where observable (`imu_bias`), taken off its readings
         self.bias = ImuBias.for_vehicle(v, s, gravity=G, period=PERIOD_S, config=tuning("imu_bias"),
                                         absent=self.absent)
-        # R of the lateral UKF (a_y, yaw rate): the chain decides it, the leaf applies it (each
-        # partial step carries it, so a leaf in another process follows too)
+        # the lateral UKF's R (a_y, yaw rate): the chain decides, each partial step carries it
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
         self.steering = RoadWheels.for_vehicle(v)
-        self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x, valid slips (0 where invalid)
+        self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x; slips (inf where not valid)
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
         self.steps = 0
         self._warm_fy = Warmup()
@@ -124,12 +127,14 @@ class Strategy:
         return complete(partial, fy if fy_ok else NAN4, fy_ok, fy_std)
 
     def _chain(self, t: float, torque, omega, steer_wheel_angle: float, accel, gyro, torque_valid,
-               omega_valid, steer_valid: bool, accel_valid: bool, gyro_valid: bool,
+               omega_valid, steer_valid: bool, accel_valid: bool, gyro_valid: bool, brake,
                dt: float) -> ChainStep:
         # Per-wheel quantities are tuples of four Python floats end to end (numpy's per-call cost
         # dominates at this size; the modules' ``step_values`` take and return them). What is used
         # when an input is missing follows vehcan.degradation.TABLE (the tests hold them together).
         dt = min(max(float(dt), 1e-3), 0.05)
+        if self.brakes:
+            torque = self.brakes.corrected(torque, brake)
         # 0. plausibility: an implausible reading is treated as a lost one from here on
         torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, self.implausible, accel, gyro = \
             self.plausibility.screen(torque, omega, steer_wheel_angle, accel, gyro, torque_valid,
@@ -169,7 +174,11 @@ class Strategy:
                               loads=fz_prev, speed=self._vx, ay=body.ay_road,
                               yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
                               max_abs_slip=max(abs(s) for s in self._slip),
-                              valid=imu_ok and angles_ok and steer_ok and all_fx_valid and speeds_ok)
+                              valid=imu_ok and angles_ok and steer_ok and all_fx_valid and speeds_ok
+                              and not (self.brakes and self.brakes.braking(brake)))
+        if self.brakes:
+            self.brakes.learn(fx, (c_fl, c_fr), brake, self.mass, body, self._vx,
+                              imu_ok and angles_ok and all_fx_valid and speeds_ok)
 
         # 3. vertical forces
         fz = self.fz.step_values(mass=mass, ax_road=body.ax_road, ay_road=body.ay_road,
@@ -196,7 +205,7 @@ class Strategy:
             vx_ok, dt)
         if vx_ok:
             self._vx = vx
-        self._slip = tuple(s if ok else 0.0 for s, ok in zip(slip, slip_valid))
+        self._slip = tuple(s if ok else math.inf for s, ok in zip(slip, slip_valid))
 
         self.steps += 1
         mass_std, mass_converged = self.mass.std_converged()
@@ -234,17 +243,3 @@ class Strategy:
         self.body.roll.set_noise(accel_var=ay, gyro_var=p)
         self.body.pitch.set_noise(gyro_var=q)
         self.mass.set_accel_noise(ax)
-
-    # -- persistence (the daemon saves and restores this) -----------------------------------------
-    def learned_state(self) -> dict:
-        """What this strategy has learned that outlives a restart: the mass estimate, kg, its
-        1-sigma, kg, whether it counts as converged, and the estimator's own state to restore."""
-        return {"mass": self.mass.mass, "std": self.mass.std, "converged": self.mass.converged,
-                "estimator": self.mass.state()}
-
-    def restore_learned(self, estimator: dict, *, new_journey: bool, mass_kg: float | None = None,
-                        std_kg: float = 0.0) -> None:
-        """Start from ``learned_state()['estimator']`` (`MassEstimator.restore`: the saved mass
-        ``mass_kg`` with 1-sigma ``std_kg`` becomes the prior of a fresh estimation); raises
-        VehcanError, changing nothing, if it is unusable or contradicts ``mass_kg``."""
-        self.mass.restore(estimator, new_journey=new_journey, mass_kg=mass_kg, std_kg=std_kg)

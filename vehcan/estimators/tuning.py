@@ -1,6 +1,7 @@
 """The [tuning.<module>] sections of the configuration: which dataclass each one overrides."""
 from __future__ import annotations
 
+from .brake_gain import BrakeGainConfig
 from .imu_bias import ImuBiasConfig
 from .lateral_force import LateralForceConfig
 from .longitudinal_force import ForceObserverConfig
@@ -16,4 +17,5 @@ TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": Angl
                    "mass": MassConfig, "slip": SlipConfig, "velocity": VelocityConfig,
                    "velocity_aided": AidedVelocityConfig,
                    "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig,
-                   "sensor_noise": SensorNoiseConfig, "imu_bias": ImuBiasConfig}
+                   "sensor_noise": SensorNoiseConfig, "imu_bias": ImuBiasConfig,
+                   "brake_gain": BrakeGainConfig}

@@ -32,6 +32,10 @@ class SensorSample:
     steer_valid: bool = True
     accel_valid: bool = True
     gyro_valid: bool = True
+    #: (4,) N m >= 0: the friction-brake share of ``torque`` at the spec's brake gain (a
+    #: drivetrain with brakes known as a pressure, `vehcan.estimators.drivetrain`); 0 for the
+    #: paper's in-wheel motors, whose torque is measured whole
+    brake_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
 
 @dataclass(kw_only=True)

@@ -44,7 +44,7 @@ def test_at_a_standstill_every_gyro_offset_is_learnt():
         value, std = est.estimates()[name]
         assert abs(value - true) <= 2 * std, name
         # roll and pitch keep the bound of an angle excursion over the 20 s; yaw has none at rest
-        assert std < (0.3 if name == "yaw_rate" else 0.6) * prior, name
+        assert std < (0.5 if name == "yaw_rate" else 0.7) * prior, name
 
 
 def test_rolling_slowly_the_rear_wheels_give_the_yaw_offset():

@@ -64,6 +64,9 @@ class ImuBiasConfig:
     min_speed: float = 2.0            # m/s, the wheel-speed yaw reference below this: not used
     max_ay: float = 2.0               # m/s^2, lateral load transfer limit of that reference
     free_fx: float = 0.1              # 1, |Fx| / Fz of a freely rolling rear wheel
+    every: int = 4                    # samples: one in this many is averaged (the offsets move
+                                      # over minutes; a quarter of the samples costs a factor 2 in
+                                      # the noise part of the 1-sigma and saves 3/4 of the work)
     enabled: bool = True              # False: learn nothing, correct nothing
 
     def __post_init__(self) -> None:
@@ -77,6 +80,8 @@ class ImuBiasConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
                 raise VehcanError(f"ImuBiasConfig.{name} = {value!r} is outside {lo}..{hi}")
+        if isinstance(self.every, bool) or not isinstance(self.every, int) or not 1 <= self.every <= 100:
+            raise VehcanError(f"ImuBiasConfig.every = {self.every!r} must be an integer in 1..100")
         if not isinstance(self.enabled, bool):
             raise VehcanError(f"ImuBiasConfig.enabled = {self.enabled!r} must be true or false")
 
@@ -144,6 +149,8 @@ class ImuBias:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise VehcanError(f"ImuBias: {name} = {value!r} must be positive")
         c = self.config = config
+        period = period * c.every                 # the averaged samples' spacing
+        self._k = 0
         self._g = float(gravity)
         self._r_over_t = wheel_radius / track_rear
         self._t_r = float(track_rear)
@@ -177,8 +184,10 @@ class ImuBias:
         speeds (rad/s) with their flags, ``fx`` and ``fz`` the tyre forces (N) with the Fx flags,
         ``speed`` the last V_x (m/s)."""
         c = self.config
-        if not c.enabled:
+        self._k += 1
+        if not c.enabled or self._k % c.every:
             return
+        dt *= c.every
         fin = math.isfinite
         if accel_ok and fin(az_road) and self._learn_az:
             self.accel_z.add(az_road + self.accel_z.value - self._g, c.gravity_tolerance)

@@ -148,8 +148,14 @@ class InputPlausibility:
             no_az, no_p, no_q = self._fill
             accel = (accel[0], accel[1], self._g if no_az else accel[2])
             gyro = (0.0 if no_p else gyro[0], 0.0 if no_q else gyro[1], gyro[2])
-        present = tuple(bool(ok) and fin(w) for ok, w in zip(omega_valid, omega))
-        torque_ok = tuple(bool(ok) and fin(x) for ok, x in zip(torque_valid, torque))
+        w0, w1, w2, w3 = omega
+        v0, v1, v2, v3 = omega_valid
+        present = (bool(v0) and fin(w0), bool(v1) and fin(w1), bool(v2) and fin(w2),
+                   bool(v3) and fin(w3))
+        t0, t1, t2, t3 = torque
+        v0, v1, v2, v3 = torque_valid
+        torque_ok = (bool(v0) and fin(t0), bool(v1) and fin(t1), bool(v2) and fin(t2),
+                     bool(v3) and fin(t3))
         accel_in = bool(accel_valid) and fin(accel[0]) and fin(accel[1]) and fin(accel[2])
         gyro_in = bool(gyro_valid) and fin(gyro[0]) and fin(gyro[1]) and fin(gyro[2])
         steer_in = bool(steer_valid and fin(steer))

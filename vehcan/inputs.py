@@ -22,20 +22,28 @@ INPUT_NAMES: dict[str, tuple[str, str]] = {
     # torque at the shaft and each wheel's brake pressure, in the torque group
     "motor_torque_front": ("MotorTorques", "torque"), "motor_torque_rear": ("MotorTorques", "torque"),
     **{f"brake_pressure_{w}": ("MotorTorques", "pressure") for w in WHEELS},
+    "brake_pressure_front": ("MotorTorques", "pressure"),
+    "brake_pressure_rear": ("MotorTorques", "pressure"),
+    "brake_pressure": ("MotorTorques", "pressure"),        # the master cylinder's, one for all
 }
 GROUPS = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates", "Steering")
 
-_BRAKES = tuple(f"brake_pressure_{w}" for w in WHEELS)
-#: the torque inputs of each drivetrain layout; the others' torque inputs are not used
-TORQUE_INPUTS = {"in_wheel": tuple(f"drive_torque_{w}" for w in WHEELS),
-                 "front_axle": ("motor_torque_front", *_BRAKES),
-                 "rear_axle": ("motor_torque_rear", *_BRAKES)}
-_ALL_TORQUE = frozenset(n for names in TORQUE_INPUTS.values() for n in names)
+#: the brake pressures a car measures: per wheel, per axle, or the master cylinder's alone
+BRAKE_INPUTS = {"wheel": tuple(f"brake_pressure_{w}" for w in WHEELS),
+                "axle": ("brake_pressure_front", "brake_pressure_rear"),
+                "master": ("brake_pressure",)}
+#: the motor torque inputs of each drivetrain layout
+MOTOR_INPUTS = {"in_wheel": tuple(f"drive_torque_{w}" for w in WHEELS),
+                "front_axle": ("motor_torque_front",), "rear_axle": ("motor_torque_rear",)}
+_ALL_TORQUE = frozenset(n for group in (BRAKE_INPUTS, MOTOR_INPUTS) for names in group.values()
+                        for n in names)
 
 
-def inputs_of(drivetrain: str) -> tuple[str, ...]:
-    """The inputs a car of that drivetrain layout has (each mapped or declared absent)."""
-    return tuple(n for n in INPUT_NAMES if n not in _ALL_TORQUE or n in TORQUE_INPUTS[drivetrain])
+def inputs_of(drivetrain: str, brakes: str = "wheel") -> tuple[str, ...]:
+    """The inputs a car of that drivetrain layout has (each mapped or declared absent); its
+    brake pressures as ``brakes`` says (an in-wheel car's motors brake: no pressures)."""
+    own = MOTOR_INPUTS[drivetrain] + (BRAKE_INPUTS[brakes] if drivetrain != "in_wheel" else ())
+    return tuple(n for n in INPUT_NAMES if n not in _ALL_TORQUE or n in own)
 
 #: Inputs a car may lack by design with every estimate still given: a production ESC cluster has
 #: yaw rate, a_x and a_y only. Without a_z the strategy takes g (a level road, no heave); without

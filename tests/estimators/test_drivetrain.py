@@ -155,3 +155,44 @@ def test_a_mapped_fwd_bus_composes_the_wheel_torques():
     assert s.torque[0] == pytest.approx(225.0) and s.torque[1] == pytest.approx(225.0 - 40.0, abs=1e-3)
     assert s.torque[2] == pytest.approx(-10.0, abs=1e-3) and s.brake_torque[2] == pytest.approx(10.0, abs=1e-3)
     assert dataclasses.is_dataclass(s)
+
+
+@pytest.mark.parametrize("pressures, inputs", [
+    ("axle", ("brake_pressure_front", "brake_pressure_rear")), ("master", ("brake_pressure",))])
+def test_a_car_may_measure_its_brake_pressure_per_axle_or_at_the_master_cylinder(pressures, inputs):
+    from vehcan.inputs import inputs_of
+
+    used = inputs_of("front_axle", pressures)
+    assert all(name in used for name in inputs)
+    assert not any(name.startswith("brake_pressure_F") or name == "brake_pressure_RL"
+                   for name in used if name not in inputs)
+    with pytest.raises(VehcanError, match="brake_pressures = 'pedal'"):
+        DrivetrainConfig(kind="front_axle", brake_pressures="pedal")
+
+
+def test_a_master_cylinder_pressure_brakes_every_wheel():
+    import cantools
+
+    from vehcan.can.mapped_ingest import MappedIngest
+    from vehcan.can.signal_map import load_signal_map
+
+    cfg = load_config(ROOT / "config" / "example_oem_bus.toml")
+    db = cantools.database.load_file(str(ROOT / "dbc" / "examples" / "oem_example.dbc"))
+    table = {k: v for k, v in cfg.inputs.items() if not k.startswith("drive_torque")}
+    table["motor_torque_front"] = {"signal": "EDU_Torques.TORQUE_FL", "unit": "N.m"}
+    table["brake_pressure"] = {"signal": "EDU_Torques.TORQUE_RL", "unit": "bar"}
+    m = load_signal_map(table, base_dir=cfg.base_dir, wheel_radius=0.3043,
+                        drivetrain=DrivetrainConfig(kind="front_axle", brake_pressures="master"))
+    ingest = MappedIngest(m)
+    frames = {"ESP_WheelSpeeds": {f"WHEEL_SPEED_{w}": 36.0 for w in ("FL", "FR", "RL", "RR")},
+              "ESP_Motion": {"YAW_RATE": 0, "LAT_ACCEL": 0, "LONG_ACCEL": 0},
+              "IMU_Aux": {"ROLL_RATE": 0, "PITCH_RATE": 0, "VERT_ACCEL": 1.0},
+              "SAS_Steering": {"STEER_ANGLE": 0},
+              "EDU_Torques": {"TORQUE_FL": 0.0, "TORQUE_FR": 0.0, "TORQUE_RL": 2.0, "TORQUE_RR": 0.0}}
+    for k in range(3):
+        for name, values in frames.items():
+            msg = db.get_message_by_name(name)
+            ingest.feed(msg.frame_id, msg.encode(values), k * 0.01)
+    (s,) = ingest.due(0.025)
+    assert s.torque == pytest.approx([-40.0, -40.0, -20.0, -20.0], abs=1e-3)
+    assert all(s.torque_valid)

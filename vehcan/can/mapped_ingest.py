@@ -183,6 +183,16 @@ class MappedIngest:
         a car's bus: only the mapped messages are read)."""
         return now_s - self.last_junk_s <= 10 * PERIOD_S
 
+    def _pressures(self, read) -> list[tuple[float, bool]]:
+        """Each wheel's brake pressure (bar) with its flag, from what the car measures."""
+        kind = self.map.drivetrain.brake_pressures
+        if kind == "wheel":
+            return [read(f"brake_pressure_{w}") for w in _WHEELS]
+        if kind == "axle":
+            front, rear = read("brake_pressure_front"), read("brake_pressure_rear")
+            return [front, front, rear, rear]
+        return [read("brake_pressure")] * 4
+
     def due(self, now_s: float) -> list[SensorSample]:
         """The tick's sample at ``now_s`` (none before the first mapped frame)."""
         if not self._ever:
@@ -206,7 +216,7 @@ class MappedIngest:
             torque = [read(f"drive_torque_{w}") for w in _WHEELS]
         else:
             motor = [read(f"motor_torque_{axle}") for axle in ("front", "rear")]
-            pressure = [read(f"brake_pressure_{w}") for w in _WHEELS]
+            pressure = self._pressures(read)
             values, flags, brake = self._drivetrain.wheel_torques(
                 [v for v, _ in motor], [ok for _, ok in motor], [v for v, _ in pressure],
                 [ok for _, ok in pressure], [v for v, _ in omega])

@@ -121,7 +121,8 @@ class SignalMap:
     @property
     def used(self) -> tuple[str, ...]:
         """The inputs of this car's drivetrain layout (`vehcan.inputs.inputs_of`)."""
-        return inputs_of(self.drivetrain.kind if self.drivetrain is not None else "in_wheel")
+        d = self.drivetrain
+        return inputs_of(d.kind, d.brake_pressures) if d is not None else inputs_of("in_wheel")
 
     def group_inputs(self, group: str) -> tuple[str, ...]:
         return tuple(name for name in self.used if INPUT_NAMES[name][0] == group)
@@ -160,7 +161,7 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         from ..estimators.drivetrain import DrivetrainConfig
 
         drivetrain = DrivetrainConfig()
-    wanted = inputs_of(drivetrain.kind)
+    wanted = inputs_of(drivetrain.kind, drivetrain.brake_pressures)
     unknown = set(table) - {"dbc", "protection", "messages"} - set(INPUT_NAMES)
     if unknown:
         name = sorted(unknown)[0]

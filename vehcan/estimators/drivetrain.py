@@ -39,10 +39,16 @@ class DrivetrainConfig:
     brake_gain_front: float = 20.0      # N m/bar at each front wheel
     brake_gain_rear: float = 10.0       # N m/bar at each rear wheel
     brake_gain_tolerance: float = 0.1   # 1, relative 1-sigma of both gains
+    #: the pressures measured: "wheel" (each wheel's), "axle" (front and rear circuits) or
+    #: "master" (the master cylinder's, every wheel's while ABS is not modulating it)
+    brake_pressures: str = "wheel"
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise VehcanError(f"[drivetrain] kind = {self.kind!r}: one of {', '.join(KINDS)}")
+        if self.brake_pressures not in ("wheel", "axle", "master"):
+            raise VehcanError(f"[drivetrain] brake_pressures = {self.brake_pressures!r}: one of "
+                              "wheel, axle, master")
         for name, lo, hi in (("gear_ratio", 0.5, 50.0), ("brake_gain_front", 0.1, 500.0),
                              ("brake_gain_rear", 0.1, 500.0), ("brake_gain_tolerance", 0.0, 1.0)):
             value = getattr(self, name)

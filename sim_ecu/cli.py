@@ -427,7 +427,7 @@ def _cmd_validate(args) -> None:
         try:
             from .drivetrain import Drivetrain
 
-            drivetrain = None if args.drivetrain == "in_wheel" and args.brake_gain_scale == 1.0 \
+            drivetrain = None if args.drivetrain == "in_wheel" \
                 else Drivetrain(kind=args.drivetrain, gain_scale=args.brake_gain_scale)
             doc = v.validate(names, args.seeds, config_path=args.config, plots=plots,
                              progress=progress, noise=_noise(args), sensor_set=args.sensor_set,
@@ -480,7 +480,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if (args.command == "validate" and args.drivetrain == "in_wheel"
+                and args.brake_gain_scale != 1.0):
+            parser.error("--brake-gain-scale needs --drivetrain front_axle or rear_axle (in-wheel "
+                         "motors brake with their measured torque)")
         if args.command == "manoeuvres":
             _cmd_manoeuvres()
         elif args.command == "simulate":

@@ -122,6 +122,11 @@ def _signal_map(config: EstimatorConfig, path: Path, codec: Codec) -> SignalMap 
     except ConfigError as exc:
         raise ConfigError(f"{path}: {_one_line(exc)}") from None
     if signal_map is None:
+        kind = config.drivetrain_config.kind
+        if kind != "in_wheel":
+            raise ConfigError(f"{path}: [drivetrain] kind = \"{kind}\" needs its motor torque and "
+                              "brake pressures mapped in [inputs]: vehcan's own bus carries the "
+                              "wheel torques of in-wheel motors only")
         return None
     own = {codec.by_name[name].key: name for name in OUTPUTS}
     for m in signal_map.messages:

@@ -18,7 +18,8 @@ G0 = 9.80665
 def _mqb_map(**changes):
     table = {
         "dbc": "opendbc:vw_mqb", "protection": "opendbc",
-        "messages": {"ESP_19": {"protection": "none"}},
+        "messages": {"ESP_19": {"protection": "none", "cycle_s": 0.01},
+                     "ESP_02": {"cycle_s": 0.01}, "LWI_01": {"cycle_s": 0.01}},
         **{f"wheel_speed_{w}": {"signal": f"ESP_19.ESP_{c}_Radgeschw_02", "unit": "km/h"}
            for w, c in (("FL", "VL"), ("FR", "VR"), ("RL", "HL"), ("RR", "HR"))},
         **{f"drive_torque_{w}": {"absent": True} for w in ("FL", "FR", "RL", "RR")},
@@ -46,7 +47,10 @@ def test_a_catalogue_dbc_and_the_brands_protection_are_mapped():
 def test_a_message_the_brand_leaves_unprotected_must_say_so():
     with pytest.raises(ConfigError, match=r"ESP_19 has no checksum or counter in opendbc's vw_mqb: "
                                           r"declare its protection = \"none\""):
-        _mqb_map(messages={})
+        _mqb_map(messages={"ESP_19": {"cycle_s": 0.01}, "ESP_02": {"cycle_s": 0.01},
+                           "LWI_01": {"cycle_s": 0.01}})
+    with pytest.raises(ConfigError, match=r"\[inputs.messages.(ESP_02|LWI_01)\]: the DBC gives no cycle time .* give it as cycle_s"):
+        _mqb_map(messages={"ESP_19": {"protection": "none", "cycle_s": 0.01}})
     with pytest.raises(ConfigError, match=r"opendbc has no DBC 'vw_mqx'"):
         _mqb_map(dbc="opendbc:vw_mqx")
 

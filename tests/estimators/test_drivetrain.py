@@ -109,7 +109,7 @@ def dlc_fwd():
 def test_on_the_plant_a_fwd_car_with_a_wrong_brake_gain_is_estimated_as_one_with_the_right(dlc_fwd):
     """The paper's lane change on a front-wheel-drive car (motor torque and four brake
     pressures), its true brake gain 10 % above the spec: the brake gain is learnt and the
-    worst wheel's Fx comes out within 0.7 point of the exact-gain car's (measured 1.50 -> 2.07;
+    worst wheel's Fx comes out within 0.7 point of the exact-gain car's (measured 1.50 -> 2.08;
     unlearnt 3.87), every wheel within 1.2; the mass does not learn from the brakes at all (the
     same error either way)."""
     from sim_ecu.validate import run_strategy, score
@@ -196,3 +196,40 @@ def test_a_master_cylinder_pressure_brakes_every_wheel():
     (s,) = ingest.due(0.025)
     assert s.torque == pytest.approx([-40.0, -40.0, -20.0, -20.0], abs=1e-3)
     assert all(s.torque_valid)
+
+
+def test_the_brake_gain_is_never_known_better_than_the_mass_nor_worse_than_the_spec():
+    r, m = 0.31, 1720.0
+    gain = BrakeGain(tolerance=0.1, accel_var=3.5e-4, loaded_radius=r, drag_area=0.0,
+                     air_density=1.2)
+    for _ in range(360000):                 # an hour without braking: back to the prior, no more
+        gain.step(forces=(0.0,) * 4, cos_delta=(1.0, 1.0), brake=(0.0,) * 4, mass=m,
+                  mass_std=34.4, mass_converged=True, ax=0.0, ay=0.0, speed=20.0, ok=True)
+    assert gain.std == pytest.approx(0.1)
+    brake = (600.0, 600.0, 400.0, 400.0)
+    for _ in range(2000):                   # 20 s of steady braking, mass known to 2 %
+        forces = tuple(-gain.scale * b / r for b in brake)
+        gain.step(forces=forces, cos_delta=(1.0, 1.0), brake=brake, mass=m, mass_std=34.4,
+                  mass_converged=True, ax=-sum(brake) / r / m, ay=0.0, speed=20.0, ok=True)
+    assert gain.std >= 0.02 - 1e-9 and gain.updates > 0
+
+
+def test_an_axle_drivetrain_without_a_signal_map_is_refused(tmp_path):
+    from vehcan.preflight import preflight
+
+    path = tmp_path / "fwd.toml"
+    path.write_text((ROOT / "config" / "vehicle_midsize.toml").read_text()
+                    + '\n[drivetrain]\nkind = "front_axle"\n')
+    with pytest.raises(ConfigError, match=r'kind = "front_axle" needs its motor torque and brake '
+                                          r"pressures mapped in \[inputs\]"):
+        preflight(path, for_run=False)
+
+
+def test_a_brake_gain_scale_for_in_wheel_motors_is_a_usage_error():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "sim_ecu.cli", "validate", "--manoeuvre", "all",
+                          "--seeds", "0", "--brake-gain-scale", "1.1", "--json", "/tmp/never.json"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2 and "--brake-gain-scale needs --drivetrain" in out.stderr

@@ -60,6 +60,10 @@ class MappedIngest:
         self._seen = [-math.inf] * len(signal_map.inputs)
         self._prev = [math.nan] * len(signal_map.inputs)       # the frame before, for the slope
         self._prev_seen = [-math.inf] * len(signal_map.inputs)
+        # the frames' own bus timestamps: whether two frames are consecutive (receive times are
+        # the daemon's tick, quantised to 10 ms)
+        self._stamp = [-math.inf] * len(signal_map.inputs)
+        self._prev_stamp = [-math.inf] * len(signal_map.inputs)
         self._stale = [entry.stale_s for entry in signal_map.inputs]
         self._cycle = [entry.cycle_s for entry in signal_map.inputs]
         self._extrapolate = [entry.policy == "extrapolate" for entry in signal_map.inputs]
@@ -149,8 +153,10 @@ class MappedIngest:
             stats.rejected += 1
             return []
         values, seen, prev, prev_seen = self._value, self._seen, self._prev, self._prev_seen
+        stamps, prev_stamps = self._stamp, self._prev_stamp
         for i, sig, na_code, mask, lo, hi, factor, offset, sign in signals:
-            prev[i], prev_seen[i] = values[i], seen[i]
+            prev[i], prev_seen[i], prev_stamps[i] = values[i], seen[i], stamps[i]
+            stamps[i] = stamp
             code = raw[sig.name]
             if na_code >= 0 and (int(code) & mask) == na_code:
                 values[i] = math.nan              # 'not available': missing, not a reading
@@ -206,7 +212,7 @@ class MappedIngest:
             v = value[i]
             if self._extrapolate[i]:
                 cycle, v0 = self._cycle[i], self._prev[i]
-                if math.isfinite(v0) and self._seen[i] - self._prev_seen[i] <= 1.5 * cycle:
+                if math.isfinite(v0) and self._stamp[i] - self._prev_stamp[i] <= 1.5 * cycle:
                     v += (v - v0) * min(max(now_s - self._seen[i], 0.0), cycle) / cycle
             return v, True
 

@@ -29,7 +29,8 @@ Every input must be mapped or declared absent. What follows from an absent input
 input messages: ``WheelSpeedsFront`` = wheel_speed_FL and _FR, ...).
 
 Rates and staleness. Each input has a limit ``stale_s``: by default three of its message's cycle
-times (the DBC's ``GenMsgCycleTime``; 10 ms where the DBC has none); older, it is flagged invalid.
+times (``[inputs.messages.NAME] cycle_s``, else the DBC's ``GenMsgCycleTime``; a message with
+neither is refused); older, it is flagged invalid.
 Between its frames `vehcan.can.mapped_ingest` gives the tick either the newest value (``policy =
 "hold"``, the default for a message at the tick's 100 Hz or faster) or that value carried on along
 the slope of its last two frames for up to one cycle (``"extrapolate"``, the default for a slower
@@ -168,7 +169,15 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         raise ConfigError(f"{where}: unknown input {name!r} (inputs: {', '.join(wanted)})")
     unused = set(table) & (set(INPUT_NAMES) - set(wanted))
     if unused:
-        raise ConfigError(f"{where}: {sorted(unused)[0]} is not an input of a {drivetrain.kind} "
+        name = sorted(unused)[0]
+        from ..inputs import BRAKE_INPUTS
+
+        setting = next((k for k, names in BRAKE_INPUTS.items() if name in names), None)
+        if setting is not None and drivetrain.kind != "in_wheel":
+            raise ConfigError(f"{where}: {name} is the brake pressure of [drivetrain] "
+                              f"brake_pressures = \"{setting}\", not of the \""
+                              f"{drivetrain.brake_pressures}\" this car is configured with")
+        raise ConfigError(f"{where}: {name} is not an input of a {drivetrain.kind} "
                           f"drivetrain ([drivetrain] kind; its torque inputs: "
                           f"{', '.join(n for n in wanted if INPUT_NAMES[n][0] == 'MotorTorques')})")
     inputs, absent, used = [], set(), {}
@@ -206,7 +215,7 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         if scale == 0.0:
             raise ConfigError(f"{key} scale must not be 0")
         msg = db.get_message_by_name(message)
-        cycle = (msg.cycle_time or DEFAULT_CYCLE_S * 1000.0) / 1000.0
+        cycle = _cycle_s(msg, per_message.get(message), _sub(where, f"messages.{message}"))
         stale = _number(entry.get("stale_s", STALE_CYCLES * cycle), f"{key} stale_s")
         if not 0.0 < stale <= 1.0:
             raise ConfigError(f"{key} stale_s = {stale} must be in (0, 1] s")
@@ -226,8 +235,9 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
     messages = []
     for name, msg in used.items():
         own = per_message.get(name, {})
-        if not isinstance(own, dict) or set(own) - {"protection"}:
-            raise ConfigError(f"{where}.messages.{name} takes only protection = \"...\"")
+        if not isinstance(own, dict) or set(own) - {"protection", "cycle_s"}:
+            raise ConfigError(f"{where}.messages.{name} takes only protection = \"...\" and "
+                              "cycle_s")
         protection = _protection(own.get("protection", default_protection),
                                  f"{where}.messages.{name} protection")
         data_id, brand = 0, None
@@ -240,9 +250,29 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         from .codec import frame_key
 
         messages.append(MappedMessage(name, frame_key(msg.frame_id, msg.is_extended_frame),
-                                      msg.length, (msg.cycle_time or 10.0) / 1000.0, protection,
-                                      data_id, brand))
+                                      msg.length, _cycle_s(msg, own, _sub(where, f"messages.{name}")),
+                                      protection, data_id, brand))
     return SignalMap(path, tuple(inputs), frozenset(absent), tuple(messages), db, drivetrain)
+
+
+def _sub(where: str, key: str) -> str:
+    """'[inputs]', 'messages.X' -> '[inputs.messages.X]' (and 'FILE: [inputs]' likewise)."""
+    return f"{where[:-1]}.{key}]" if where.endswith("]") else f"{where}.{key}"
+
+
+def _cycle_s(msg, own, where: str) -> float:
+    """The message's cycle time, s: the map's ``cycle_s``, else the DBC's GenMsgCycleTime; a
+    message with neither is refused (staleness, the between-frames policy and the counter's
+    continuity all rest on it, and most catalogue DBCs leave it out)."""
+    if isinstance(own, dict) and "cycle_s" in own:
+        value = _number(own["cycle_s"], f"{where} cycle_s")
+        if not 0.001 <= value <= 1.0:
+            raise ConfigError(f"{where} cycle_s = {value} must be in 0.001..1 s")
+        return value
+    if msg.cycle_time:
+        return msg.cycle_time / 1000.0
+    raise ConfigError(f"{where}: the DBC gives no cycle time (GenMsgCycleTime) for {msg.name}: "
+                      f"give it as cycle_s = ... (s) in that table")
 
 
 def load_map_file(path: Path, *, wheel_radius: float, database=None) -> SignalMap:

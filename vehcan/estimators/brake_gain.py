@@ -23,8 +23,11 @@ One sample's measurement carries the accelerometer's noise m sigma_a, the mass's
 a_x, and a model part (``model_error`` of the braking force: drag and rolling-resistance spec,
 the force observers' 20 Hz lag at a brake onset) correlated over ``correlation_s``; a scalar
 Kalman filter averages them, with the gain drifting as a random walk of ``drift_per_s``
-(brakes heat and cool over tens of seconds). Converges in about one second of braking at 0.3 g
-to ~1 %; its 1-sigma is published with the scale (`BrakeGain.std`).
+(brakes heat and cool over tens of seconds), never less known than the spec's tolerance. A mass
+error goes one for one into the scale and does not average out: the variance never falls below
+(mass 1-sigma / mass)^2. Measured (0.34 g steady braking, noise-free mass): 1-sigma 2.6 % after
+1 s of braking, 1.2 % after 5 s; with a mass 2 % off, the scale is 2 % off and so is its 1-sigma.
+`BrakeGain.std` is its 1-sigma (not on the bus, not persisted: relearnt each journey).
 """
 from __future__ import annotations
 
@@ -66,7 +69,7 @@ class BrakeGain:
                  config: BrakeGainConfig = BrakeGainConfig()) -> None:
         self.config = config
         self.scale = 1.0
-        self.var = max(tolerance, 1e-6) ** 2
+        self.var = self._prior_var = max(tolerance, 1e-6) ** 2
         self._accel_var = accel_var
         self._r = loaded_radius
         self._half_rho_cda = 0.5 * air_density * drag_area
@@ -87,7 +90,7 @@ class BrakeGain:
         (front left, front right), ``brake`` (4,) N m the brakes' torques at the spec's gain,
         the mass (kg) with its 1-sigma and converged flag, the road-frame specific forces ax,
         ay (m/s^2), the speed (m/s); ``ok``: every one of them valid."""
-        self.var += self._q
+        self.var = min(self.var + self._q, self._prior_var)   # never less known than the spec
         c = self.config
         b_force = sum(brake) / self._r
         last, self._last_b = self._last_b, b_force
@@ -108,7 +111,8 @@ class BrakeGain:
         if abs(new - 1.0) > c.max_scale_error:
             return                      # not a brake gain: a wrong pressure signal or spec
         self.scale = new
-        self.var *= 1.0 - gain
+        # what does not average out over a braking: the mass's error, one for one in the scale
+        self.var = max(self.var * (1.0 - gain), (mass_std / mass) ** 2)
         self.updates += 1
 
 
@@ -152,4 +156,5 @@ class FrictionBrakes:
         return tuple(t - extra * b for t, b in zip(torque, brake))
 
     def braking(self, brake) -> bool:
-        return sum(brake) > self._floor
+        """The brakes act by more than the floor (either way round: reversing too)."""
+        return sum(abs(b) for b in brake) > self._floor

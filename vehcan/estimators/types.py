@@ -32,9 +32,9 @@ class SensorSample:
     steer_valid: bool = True
     accel_valid: bool = True
     gyro_valid: bool = True
-    #: (4,) N m >= 0: the friction-brake share of ``torque`` at the spec's brake gain (a
-    #: drivetrain with brakes known as a pressure, `vehcan.estimators.drivetrain`); 0 for the
-    #: paper's in-wheel motors, whose torque is measured whole
+    #: (4,) N m: the friction brakes' part of ``torque`` at the spec's brake gain, signed as it
+    #: opposes the rotation (+ while rolling forward; a drivetrain with brakes known as a
+    #: pressure, `vehcan.estimators.drivetrain`); 0 for the paper's in-wheel motors
     brake_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
 

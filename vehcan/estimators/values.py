@@ -45,8 +45,9 @@ class LateralInputs(NamedTuple):
 
 
 class ChainStep(NamedTuple):
-    """One step of the chain: every output but the leaf's, published form (NaN where invalid),
-    with the leaf's inputs and the IMU noise the leaf's filter is to use."""
+    """One step of the chain: every output but the leaf's, published form (the values NaN where
+    their flag is off; the mass and the 1-sigmas as they are, their flags say), with the leaf's
+    inputs and the IMU noise the leaf's filter is to use."""
 
     lateral: LateralInputs
     t: float

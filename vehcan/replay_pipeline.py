@@ -156,7 +156,7 @@ class _Batch:
         self.floats.append([s.t, *s.torque.tolist(), *s.omega.tolist(), s.steer_wheel_angle,
                             *s.accel.tolist(), *s.gyro.tolist(), *s.brake_torque.tolist()])
         self.flags.append([*s.torque_valid.tolist(), *s.omega_valid.tolist(), s.steer_valid,
-                           s.accel_valid, s.gyro_valid])
+                           s.accel_valid, s.gyro_valid, *s.imu_fresh.tolist()])
         self.dts.append(dt)
 
     def __getstate__(self):
@@ -169,7 +169,7 @@ class _Batch:
         """(`sample_row`, dt) of each sample, in order."""
         for f, b, dt in zip(self.floats.tolist(), self.flags.tolist(), self.dts):
             yield (f[0], f[1:5], f[5:9], f[9], f[10:13], f[13:16], b[0:4], b[4:8], b[8], b[9],
-                   b[10], f[16:20]), dt
+                   b[10], f[16:20], b[11:17]), dt
 
 
 class _WorkerFailed:

@@ -326,3 +326,29 @@ def test_a_candump_log_of_the_car_bus_replays_through_the_map(run_manoeuvre, tmp
         assert nrms_percent(c[f"Fx_{w}"][:n], fx) <= native["nrms_percent"]["Fx"][w] + 0.3
     vx = np.array([float(row["Vx"]) if row["Vx_valid"] == "1" else np.nan for row in rows[:n]])
     assert nrms_percent(c["u"][:n], vx) <= native["nrms_percent"]["Vx"] + 0.05
+
+
+def test_a_held_reading_is_not_a_sample_of_the_sensors_noise():
+    """An IMU message slower than the tick (here the ESC cluster every other tick): its held or
+    extrapolated values are flagged not fresh, and the learnt noise of those channels stays at
+    the configured variance instead of reading the hold as a quiet sensor."""
+    from vehcan.estimators.sensor_noise import SensorNoise
+
+    ingest = MappedIngest(CONFIG.signal_map())
+    motion = DB.get_message_by_name("ESP_Motion").frame_id
+    rng = np.random.default_rng(0)
+    fresh_y, noise = [], SensorNoise(accel_var=CONFIG.sensors.accel_var, gyro_var=CONFIG.sensors.gyro_var)
+    for k in range(2000):
+        frames = {}
+        if k % 2:
+            frames[motion] = None                          # ESP_Motion at 50 Hz
+        else:
+            frames[motion] = _frame("ESP_Motion", YAW_RATE=0.0, LAT_ACCEL=float(rng.normal(0, 0.02)),
+                                    LONG_ACCEL=0.0)[1]
+        _feed_all(ingest, k * 0.01, frames)
+        (s,) = ingest.due(k * 0.01 + 0.005)
+        fresh_y.append(bool(s.imu_fresh[1]))
+        noise.step(s.accel, s.accel_valid, s.gyro, s.gyro_valid, 0.01, tuple(s.imu_fresh))
+    assert fresh_y[:6] == [True, False, True, False, True, False]
+    (_, ay, _), _ = noise.variances()
+    assert ay == pytest.approx(CONFIG.sensors.accel_var)   # never learnt from the hold

@@ -96,6 +96,7 @@ class MappedIngest:
 
             self._drivetrain = Drivetrain(signal_map.drivetrain)
         self._ever = False
+        self._last_due = -math.inf        # the previous tick: a frame seen after it is fresh
 
     @property
     def input_ids(self) -> tuple[int, ...]:
@@ -229,6 +230,13 @@ class MappedIngest:
             torque = list(zip(values, flags))
         accel = [read(n) for n in ("accel_x", "accel_y", "accel_z")]
         gyro = [read(n) for n in ("roll_rate", "pitch_rate", "yaw_rate")]
+        last, self._last_due = self._last_due, now_s
+
+        def fresh_of(name: str) -> bool:
+            i = names.get(name)
+            return i is not None and self._seen[i] > last
+        imu_fresh = [fresh_of(n) for n in ("accel_x", "accel_y", "accel_z", "roll_rate",
+                                           "pitch_rate", "yaw_rate")]
         modelled = self._modelled
         accel_ok = all(ok for n, (_, ok) in zip(("accel_x", "accel_y", "accel_z"), accel)
                        if n not in modelled)
@@ -241,4 +249,5 @@ class MappedIngest:
             gyro=np.array([v for v, _ in gyro]),
             torque_valid=np.array([ok for _, ok in torque]),
             omega_valid=np.array([ok for _, ok in omega]), steer_valid=steer_ok,
-            accel_valid=accel_ok, gyro_valid=gyro_ok, brake_torque=np.array(brake))]
+            accel_valid=accel_ok, gyro_valid=gyro_ok, brake_torque=np.array(brake),
+            imu_fresh=np.array(imu_fresh))]

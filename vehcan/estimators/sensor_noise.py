@@ -116,16 +116,21 @@ class SensorNoise:
         self.gyro = tuple(ChannelNoise(prior_var=gyro_var, period=period, config=config)
                           for _ in range(3))
 
-    def step(self, accel, accel_ok: bool, gyro, gyro_ok: bool, dt: float) -> None:
-        """One IMU sample: ``accel`` (a_x, a_y, a_z) m/s^2 and ``gyro`` (p, q, r) rad/s."""
+    def step(self, accel, accel_ok: bool, gyro, gyro_ok: bool, dt: float,
+             fresh=(True,) * 6) -> None:
+        """One IMU sample: ``accel`` (a_x, a_y, a_z) m/s^2 and ``gyro`` (p, q, r) rad/s;
+        ``fresh`` (6,) False for a channel whose value is a held or extrapolated older reading
+        (a car's message slower than the tick): that is no sample of the sensor's noise, and a
+        channel that is never fresh twice in a row keeps its configured variance."""
+        fa, fb, fc, fp, fq, fr = fresh
         ax, ay, az = self.accel
-        ax.step(accel[0], accel_ok, dt)
-        ay.step(accel[1], accel_ok, dt)
-        az.step(accel[2], accel_ok, dt)
+        ax.step(accel[0], accel_ok and fa, dt)
+        ay.step(accel[1], accel_ok and fb, dt)
+        az.step(accel[2], accel_ok and fc, dt)
         gp, gq, gr = self.gyro
-        gp.step(gyro[0], gyro_ok, dt)
-        gq.step(gyro[1], gyro_ok, dt)
-        gr.step(gyro[2], gyro_ok, dt)
+        gp.step(gyro[0], gyro_ok and fp, dt)
+        gq.step(gyro[1], gyro_ok and fq, dt)
+        gr.step(gyro[2], gyro_ok and fr, dt)
 
     def variances(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """((a_x, a_y, a_z) (m/s^2)^2, (p, q, r) (rad/s)^2), the learnt variances."""

@@ -128,7 +128,7 @@ class Strategy(LearnedState):
 
     def _chain(self, t: float, torque, omega, steer_wheel_angle: float, accel, gyro, torque_valid,
                omega_valid, steer_valid: bool, accel_valid: bool, gyro_valid: bool, brake,
-               dt: float) -> ChainStep:
+               imu_fresh, dt: float) -> ChainStep:
         # Per-wheel quantities are tuples of four Python floats end to end (numpy's per-call cost
         # dominates at this size; the modules' ``step_values`` take and return them). What is used
         # when an input is missing follows vehcan.degradation.TABLE (the tests hold them together).
@@ -139,7 +139,7 @@ class Strategy(LearnedState):
         torque_ok, omega_ok, steer_ok, imu_ok, gyro_ok, speeds_ok, self.implausible, accel, gyro = \
             self.plausibility.screen(torque, omega, steer_wheel_angle, accel, gyro, torque_valid,
                                      omega_valid, steer_valid, accel_valid, gyro_valid, dt)
-        self.noise.step(accel, imu_ok, gyro, gyro_ok, dt)
+        self.noise.step(accel, imu_ok, gyro, gyro_ok, dt, imu_fresh)
         if self.steps % 10 == 0:
             self._apply_noise()
         (accel, gyro), raw_gyro = self.bias.correct(accel, gyro), gyro

@@ -36,6 +36,9 @@ class SensorSample:
     #: opposes the rotation (+ while rolling forward; a drivetrain with brakes known as a
     #: pressure, `vehcan.estimators.drivetrain`); 0 for the paper's in-wheel motors
     brake_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    #: (6,) whether each IMU channel (a_x, a_y, a_z, p, q, r) is a new reading at this sample;
+    #: False where a car's slower message was held or extrapolated (`vehcan.can.mapped_ingest`)
+    imu_fresh: np.ndarray = field(default_factory=lambda: np.ones(6, bool))
 
 
 @dataclass(kw_only=True)

@@ -87,16 +87,16 @@ def complete(c: ChainStep, fy: tuple, fy_ok: bool, fy_std: tuple) -> tuple:
 
 def sample_row(s: SensorSample) -> tuple:
     """A sample as `Strategy.chain_values` takes it: (t, torque, omega, steer_wheel_angle, accel,
-    gyro, torque_valid, omega_valid, steer_valid, accel_valid, gyro_valid, brake_torque), the
-    arrays as lists of Python floats / bools, the form the step works on."""
+    gyro, torque_valid, omega_valid, steer_valid, accel_valid, gyro_valid, brake_torque,
+    imu_fresh), the arrays as lists of Python floats / bools, the form the step works on."""
     return (s.t, _floats(s.torque), _floats(s.omega), s.steer_wheel_angle, _floats(s.accel),
             _floats(s.gyro), _bools(s.torque_valid), _bools(s.omega_valid), s.steer_valid,
-            s.accel_valid, s.gyro_valid, _floats(s.brake_torque))
+            s.accel_valid, s.gyro_valid, _floats(s.brake_torque), _bools(s.imu_fresh))
 
 
 #: the all-missing sample a silent bus is stepped over as (``Strategy.step``)
 NOTHING_ROW = (math.nan, NAN4, NAN4, math.nan, (math.nan,) * 3, (math.nan,) * 3, (False,) * 4,
-               (False,) * 4, False, False, False, (0.0,) * 4)
+               (False,) * 4, False, False, False, (0.0,) * 4, (False,) * 6)
 
 
 # -- `Estimates` from a `VALUE_FIELDS` tuple, by name ------------------------------------------------

@@ -225,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--seed", type=_seed, default=0)
     rec.add_argument("--out", "-o", type=_out_path, required=True, metavar="FILE.log")
     rec.add_argument("--no-truth", action="store_true", help="leave out the truth frames")
+    rec.add_argument("--config", type=Path, metavar="FILE",
+                     help="a vehcan configuration with an [inputs] signal map: write the car's "
+                     "own bus instead (its DBC, rates and protection; no truth frames)")
 
     val = sub.add_parser("validate", help="closed-loop offline validation of vehcan (NRMS vs the paper)",
                          description="Run plant -> sensors -> vehcan strategy for each manoeuvre and "
@@ -514,9 +517,25 @@ def _main(argv: list[str] | None) -> int:
             from .ecu import write_log
             from .simulate import simulate
 
+            signal_map = None
+            if args.config is not None:
+                from vehcan.config import load_config
+
+                try:
+                    signal_map = load_config(args.config).signal_map()
+                except VehcanError as exc:
+                    raise SimEcuError(str(exc)) from None
+                if signal_map is None:
+                    raise SimEcuError(f"{args.config} has no [inputs] signal map: without --config "
+                                      "the log is of vehcan's own bus")
             result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
             with atomic_path(args.out) as tmp:
-                n = write_log(result, tmp, truth=not args.no_truth)
+                if signal_map is None:
+                    n = write_log(result, tmp, truth=not args.no_truth)
+                else:
+                    from .car_bus import write_car_log
+
+                    n = write_car_log(result, signal_map, tmp)
             print(f"{args.manoeuvre}: {result.n} samples, {n} frames -> {args.out}")
     except BaseException as exc:       # noqa: BLE001 - sorted below; anything else re-raised
         status = _exit_status(exc)

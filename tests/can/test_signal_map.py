@@ -193,21 +193,14 @@ def load_config_text(text, directory):
         Path(f.name).unlink()
 
 
-def _oem_frames(result, k):
-    """The plant's sensors at sample k as the example car bus carries them: wheel speeds in
-    km/h every other sample (50 Hz), the rest every sample; yaw rate and steering clockwise."""
-    c = result.columns
-    out = []
-    if k % 2 == 0:
-        out.append(_frame("ESP_WheelSpeeds", **{f"WHEEL_SPEED_{w}": c[f"omega_m_{w}"][k] * R_DYN * 3.6
-                                                 for w in ("FL", "FR", "RL", "RR")}))
-    out.append(_frame("ESP_Motion", YAW_RATE=-math.degrees(c["wz_m"][k]),
-                      LAT_ACCEL=c["ay_m"][k] / G0, LONG_ACCEL=c["ax_m"][k] / G0))
-    out.append(_frame("IMU_Aux", ROLL_RATE=math.degrees(c["wx_m"][k]),
-                      PITCH_RATE=math.degrees(c["wy_m"][k]), VERT_ACCEL=c["az_m"][k] / G0))
-    out.append(_frame("SAS_Steering", STEER_ANGLE=-math.degrees(c["delta_sw_m"][k])))
-    out.append(_frame("EDU_Torques", **{f"TORQUE_{w}": c[f"T_m_{w}"][k] for w in ("FL", "FR", "RL", "RR")}))
-    return out
+def _oem_frames(result, k, _bus={}):
+    """The plant's sensors at sample k as the example car bus carries them, by the sim-ECU's own
+    encoder (`sim_ecu.car_bus`): wheel speeds in km/h every other sample (50 Hz), the rest every
+    sample; yaw rate and steering clockwise."""
+    from sim_ecu.car_bus import CarBus
+
+    bus = _bus.setdefault("bus", CarBus(CONFIG.signal_map()))
+    return [(fid, data) for fid, data, _ in bus.frames(result, k)]
 
 
 def test_the_daemon_on_a_car_bus_estimates_as_on_its_own(run_manoeuvre):
@@ -300,19 +293,19 @@ def test_vehcans_own_bus_is_one_such_map_and_reads_the_same(run_manoeuvre):
 
 
 def test_a_candump_log_of_the_car_bus_replays_through_the_map(run_manoeuvre, tmp_path):
-    """`vehcan replay --config` with [inputs]: the daemon's ticks replayed on the log's clock; the
-    estimates match the truth as on vehcan's own bus (Fx within 0.3 point, V_x within 0.05)."""
+    """`sim-ecu record --config` writes the car's bus, `vehcan replay --config` reads it back: the
+    daemon's ticks replayed on the log's clock; the estimates match the truth as on vehcan's own
+    bus (Fx within 0.3 point, V_x within 0.05)."""
     import csv
 
     from sim_ecu.validate import nrms_percent, run_strategy, score
     from vehcan.replay import run_replay
 
+    from sim_ecu.car_bus import write_car_log
+
     result = run_manoeuvre("dlc-dry", 0)
     log = tmp_path / "car.log"
-    with log.open("w") as fh:
-        for k in range(result.n):
-            for i, (fid, data) in enumerate(_oem_frames(result, k)):
-                fh.write(f"({1000.0 + k * 0.01 + 0.0002 * i:.6f}) can0 {fid:03X}#{data.hex().upper()}\n")
+    write_car_log(result, CONFIG.signal_map(), log)          # what `sim-ecu record --config` writes
     out = tmp_path / "e.csv"
     r = run_replay(log, out, CONFIG, jobs=1)
     assert r.restarts == 0 and abs(r.samples - result.n) <= 2

@@ -142,9 +142,11 @@ class MappedIngest:
                 counter = ((health.last_counter if health.last_counter is not None else 0) + 1) \
                     % health.modulus
         else:
-            # no counter on the wire: every frame counts as the next one (timeouts still apply)
+            # no counter on the wire: every frame counts as the next one (timeouts still apply;
+            # no bus timestamp either: a gap in it would read as lost frames of a counter that
+            # is not there)
             counter = ((health.last_counter if health.last_counter is not None else 15) + 1) & 0x0F
-        if not health.accept(counter, t_s, stamp):
+        if not health.accept(counter, t_s, stamp if protection != "none" else t_s):
             stats.repeated += 1
             return []
         try:
@@ -213,7 +215,11 @@ class MappedIngest:
             v = value[i]
             if self._extrapolate[i]:
                 cycle, v0 = self._cycle[i], self._prev[i]
-                if math.isfinite(v0) and self._stamp[i] - self._prev_stamp[i] <= 1.5 * cycle:
+                # consecutive frames: by the bus timestamps (the receive times are quantised to
+                # our ticks), or by the receive times when the stamps say otherwise (a receiver
+                # that stamps late); a lost frame shows as 2 cycles on both
+                if math.isfinite(v0) and (self._stamp[i] - self._prev_stamp[i] <= 1.5 * cycle
+                                          or self._seen[i] - self._prev_seen[i] < 1.5 * cycle):
                     v += (v - v0) * min(max(now_s - self._seen[i], 0.0), cycle) / cycle
             return v, True
 

@@ -1,7 +1,6 @@
 """The production sensor set (issue 14 item 6): yaw rate, a_x and a_y only, as an ESC cluster
 gives them; every estimate still out, roll and pitch on their models with an honest 1-sigma."""
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -73,11 +72,10 @@ def test_sensors_absent_names_inputs_or_is_refused(tmp_path):
     bad.write_text(base.replace("[sensors]\n", '[sensors]\nabsent = ["accel_w"]\n', 1))
     with pytest.raises(ConfigError, match="absent: unknown input 'accel_w'"):
         load_config(bad)
-    bad.write_text(base.replace("[sensors]\n", 'absent = "accel_z"\n[sensors]\n', 1)
-                   .replace("[sensors]\n", '[sensors]\nabsent = "accel_z"\n', 1))
-    with pytest.raises(ConfigError):
+    bad.write_text(base.replace("[sensors]\n", '[sensors]\nabsent = "accel_z"\n', 1))
+    with pytest.raises(ConfigError, match=r"\[sensors\] absent must be a list of input names"):
         load_config(bad)
     good = tmp_path / "good.toml"
     good.write_text(base.replace("[sensors]\n", '[sensors]\nabsent = ["accel_z", "roll_rate", "pitch_rate"]\n', 1))
     assert load_config(good).absent_inputs == {"accel_z", "roll_rate", "pitch_rate"}
-    assert not math.isnan(Strategy(load_config(good)).vehicle.mass_nominal)
+    assert Strategy(load_config(good)).absent == {"accel_z", "roll_rate", "pitch_rate"}

@@ -33,7 +33,10 @@ class FakeClock:
 
 def test_service_ticks_publish_estimates_and_go_invalid_on_silence(run_manoeuvre):
     result = run_manoeuvre("dlc-dry", 0)
-    plant = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False)
+    # the plant stamps its frames with the simulated time: a VM stall between two sends must not
+    # read as a silent bus (ingest numbers samples by counter and bus timestamp)
+    plant = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False,
+                    preserve_timestamps=True)
     dut = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False)
     probe = can.Bus(interface="virtual", channel="t-service", receive_own_messages=False)
     clock = FakeClock()
@@ -47,7 +50,8 @@ def test_service_ticks_publish_estimates_and_go_invalid_on_silence(run_manoeuvre
         assert first and first[-1]["SampleKnown"] == 0, "no sample used yet, and the status says so"
         for k in range(150):
             for frame_id, data in sample_frames(result, k, CODEC):
-                plant.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+                plant.send(can.Message(timestamp=clock.t, arbitration_id=frame_id, data=data,
+                                       is_extended_id=False))
             clock.t += 0.01
             tick = service.tick()
             assert tick.samples == 1 and tick.frames_out == 7

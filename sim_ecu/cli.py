@@ -70,6 +70,21 @@ def _manoeuvre(text: str) -> str:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+CAR_HELP = ("play a production car (sim_ecu/data/cars: its spec sheet and drivetrain) on its "
+            "own bus (its vehcan profile: the opendbc DBC, signal map, rates, checksums); the "
+            "vehcan side runs on that profile")
+
+
+def _car(text: str):
+    """A test-bench car by name (a usage error otherwise, before any work)."""
+    from .cars import load_car
+
+    try:
+        return load_car(text)
+    except (SimEcuError, VehcanError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _manoeuvre_or_all(text: str) -> str:
     return text if text == "all" else _manoeuvre(text)
 
@@ -246,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="full: the paper's IMU (a_x a_y a_z, roll pitch yaw rate); production: a "
                      "production ESC cluster's yaw rate, a_x and a_y only (vehcan told so, the other "
                      "channels not given)")
+    val.add_argument("--car", type=_car, metavar="NAME", help=CAR_HELP)
     val.add_argument("--drivetrain", choices=("in_wheel", "front_axle", "rear_axle"),
                      default="in_wheel",
                      help="in_wheel: a motor per wheel, its torque measured (the paper's car); "
@@ -434,7 +450,7 @@ def _cmd_validate(args) -> None:
                 else Drivetrain(kind=args.drivetrain, gain_scale=args.brake_gain_scale)
             doc = v.validate(names, args.seeds, config_path=args.config, plots=plots,
                              progress=progress, noise=_noise(args), sensor_set=args.sensor_set,
-                             drivetrain=drivetrain)
+                             drivetrain=drivetrain, car=args.car)
         except VehcanError as exc:
             raise SimEcuError(str(exc)) from None
         v.write_json(doc, json_tmp)

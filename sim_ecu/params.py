@@ -97,11 +97,12 @@ _MAY_BE_ZERO = {"antiroll_front", "antiroll_rear", "drag_area",
                 "roll_centre_height_front", "roll_centre_height_rear"}
 
 
-def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleSpec:
-    """Load and check a vehicle file; every error names the file and the key."""
+def load_vehicle(path: Path | str = DEFAULT_VEHICLE, *, extra: tuple[str, ...] = ()) -> VehicleSpec:
+    """Load and check a vehicle file; every error names the file and the key. ``extra``: the
+    further top-level keys or sections a caller reads itself (a car file's drivetrain)."""
     path = Path(path)
     raw = load_toml(path)
-    known_sections = {s for s, _, _ in _SPEC_LAYOUT.values()} | {"name"}
+    known_sections = {s for s, _, _ in _SPEC_LAYOUT.values()} | {"name", *extra}
     for section in raw:
         if section not in known_sections:
             raise ParameterError(f"{path}: unknown section [{section}] "

@@ -107,8 +107,12 @@ def drivetrain_torques(result: SimResult, drivetrain, *, seed: int, torque_std: 
 
     config = DrivetrainConfig(kind=drivetrain.kind, gear_ratio=drivetrain.gear_ratio,
                               brake_gain_front=drivetrain.brake_gain_front,
-                              brake_gain_rear=drivetrain.brake_gain_rear)
+                              brake_gain_rear=drivetrain.brake_gain_rear,
+                              brake_pressures=drivetrain.brake_pressures)
     ch = readings(result.columns, drivetrain, seed=seed, torque_std=torque_std)
+    if drivetrain.brake_pressures == "master":       # the one pressure in every caliper
+        for w in WHEELS:
+            ch[f"brake_pressure_m_{w}"] = ch["brake_pressure_m"]
     box = Drivetrain(config)
     c = result.columns
     n = len(c["t"])
@@ -132,7 +136,9 @@ def run_strategy(result: SimResult, config_path: Path | None = None, *,
     from vehcan.estimators.strategy import Strategy
 
     config = load_config(config_path) if config_path else load_config()
-    absent = SENSOR_SETS[sensor_set]
+    # what the sensor set lacks, and what the configuration says the car lacks (a car profile)
+    absent = tuple(sorted(set(SENSOR_SETS[sensor_set])
+                          | (set(config.absent_inputs) & set(_CHANNEL))))
     if absent:
         sensors = dataclasses.replace(config.sensors,
                                       absent=tuple(sorted(set(config.sensors.absent) | set(absent))))
@@ -209,11 +215,16 @@ def _combine(rows: list[dict]) -> dict:
 
 def validate(names: list[str], seeds: list[int], *, config_path: Path | None = None,
              plots: Path | None = None, progress=None, noise: SensorNoise = SensorNoise(),
-             sensor_set: str = "full", drivetrain=None) -> dict:
+             sensor_set: str = "full", drivetrain=None, car=None) -> dict:
     """The paper's manoeuvres ``names`` over noise ``seeds``; ``drivetrain``
     (`sim_ecu.drivetrain.Drivetrain`, None: the paper's in-wheel motors) puts every manoeuvre's
     drive torque on its driven axle and gives the strategy the wheel torques as that car
-    measures them."""
+    measures them. ``car`` (`sim_ecu.cars.Car`): the plant is that car, with its drivetrain,
+    and the strategy runs on its vehcan profile (unless ``config_path`` names another)."""
+    spec = None
+    if car is not None:
+        spec, drivetrain = car.spec, car.drivetrain
+        config_path = config_path or car.profile
     from .drivetrain import driven_manoeuvre
 
     doc = {"seeds": seeds, "sensor_set": sensor_set, "noise": {"gyro_var": noise.gyro_var, "accel_var": noise.accel_var,
@@ -227,9 +238,11 @@ def validate(names: list[str], seeds: list[int], *, config_path: Path | None = N
         if drivetrain is not None:
             m = driven_manoeuvre(m, drivetrain)
             doc["drivetrain"] = dataclasses.asdict(drivetrain)
+        if car is not None:
+            doc["car"] = car.name
         rows = []
         for seed in seeds:
-            result = simulate(m, seed=seed, noise=noise)
+            result = simulate(m, seed=seed, noise=noise, spec=spec)
             trace = run_strategy(result, config_path, sensor_set=sensor_set, drivetrain=drivetrain)
             rows.append(score(result, trace))
             done += 1

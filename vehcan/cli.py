@@ -1,11 +1,12 @@
 """``vehcan``: the estimator service's command line.
 
   vehcan run [--interface I --channel C] [--bitrate N] [--fd] [--bus-option K=V]
-             [--config FILE] [--state-dir DIR]                       the 100 Hz daemon
+             [--config FILE | --car NAME] [--state-dir DIR]          the 100 Hz daemon
   vehcan interfaces                        every --interface, and the driver each one needs
   vehcan replay FILE.log --out FILE.csv [--config FILE] [--jobs N] [--channel NAME]
                                                            the strategy over a bus log
-  vehcan check-config [FILE]                      check a configuration as `run` would, do not start
+  vehcan check-config [FILE | --car NAME]         check a configuration as `run` would, do not start
+  vehcan cars                                       the shipped car profiles (--car NAME)
   vehcan demo [--manoeuvre NAME] [--out DIR]               zero-setup demo on an in-process bus
   vehcan bench [--json FILE] [--log FILE.log]              CPU per tick, replay speed, daemon RSS
 """
@@ -34,6 +35,10 @@ hold_interrupts_if_quiet_child()      # a child of `vehcan bench`: see vehcan.cl
 # worker threads that scipy's expm wakes for them then spin ~0.1 s of CPU each time (measured),
 # on the core that the other replay process or the daemon needs. The systemd unit sets the same.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+CAR_HELP = ("a car profile instead of --config: a shipped one's name (vehcan cars) or a profile "
+            "file's path; its DBC, signal map, drivetrain and spec sheet")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -75,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "in a 'candump -L any' log; python-can's channel in .asc/.blf); needed when "
                      "the sensor frames come from more than one channel")
     rep.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
+    rep.add_argument("--car", metavar="NAME|FILE", help=CAR_HELP)
     rep.add_argument("--jobs", "-j", type=int, choices=(1, 2), default=None,
                      help="processes: 1, or 2 (a pipeline over two cores, the same CSV); default: "
                      "2 when this machine lets it use two CPUs and the log is over 1 MB (~12-30 s "
@@ -90,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "[service], vcan0)")
     add_bus_arguments(run)
     run.add_argument("--config", type=Path, metavar="FILE", help="estimator config (TOML)")
+    run.add_argument("--car", metavar="NAME|FILE", help=CAR_HELP)
     run.add_argument("--state-dir", metavar="DIR",
                      help="where the learned mass is kept across restarts (default: the config's "
                      "[service] state_directory, /var/lib/vehcan); 'none' = do not persist")
@@ -108,6 +115,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "reported as warnings. Exit 1 on an error.")
     chk.add_argument("file", type=Path, metavar="FILE", nargs="?",
                      help="the configuration (default: the one shipped with vehcan)")
+    chk.add_argument("--car", metavar="NAME|FILE", help=CAR_HELP)
+    sub.add_parser("cars", help="list the shipped car profiles (--car NAME)",
+                   description="The production cars vehcan ships a profile for: each one's opendbc "
+                   "DBC, drivetrain and missing sensors. A profile is a configuration file; a car "
+                   "not listed gets a profile of its own (see README, 'Your own car').")
     demo = sub.add_parser("demo", help="zero-setup demo: plant and vehcan on an in-process virtual bus",
                           description="Run the sim-ECU and the vehcan service on python-can's "
                           "in-process virtual bus (no root, no vcan) for one manoeuvre in real time, "
@@ -237,7 +249,20 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if getattr(args, "car", None):
+            from .cars import resolve
+
+            own = getattr(args, "config", None) or getattr(args, "file", None)
+            if own is not None:
+                parser.error(f"--car and a configuration file ({own}) exclude each other: a "
+                             "profile is a configuration")
+            path = resolve(args.car)
+            if args.command == "check-config":
+                args.file = path
+            else:
+                args.config = path
         if args.command == "run":
             # a SIGTERM during the daemon's start-up kills it by the signal, as before, which
             # systemd counts as a clean stop (an exit status 143 would be a failure to it)
@@ -248,6 +273,10 @@ def _main(argv: list[str] | None) -> int:
             _cmd_run(args)
         elif args.command == "bench":
             _cmd_bench(args)
+        elif args.command == "cars":
+            from .cars import listing
+
+            print(listing())
         elif args.command == "interfaces":
             from .can.interfaces import listing
 

@@ -257,7 +257,7 @@ class EstimatorConfig:
             raise ConfigError(f"[tuning.{module}] {_one_line(exc)}") from None
 
 
-_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs", "drivetrain")
+_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs", "drivetrain", "car")
 
 
 def _drivetrain(table: dict[str, Any], path: Path):
@@ -332,6 +332,10 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
                               f"(allowed: {', '.join(sorted(TUNING_SECTIONS))})")
     inputs = _table(raw, "inputs", path)
     drivetrain = _drivetrain(_table(raw, "drivetrain", path), path)
+    if "car" in raw:                  # a car profile's description (`vehcan.cars`)
+        from .cars import check_car_table
+
+        check_car_table(_table(raw, "car", path), path)
     config = EstimatorConfig(vehicle=vehicle, sensors=sensors, service=service, tuning=tuning,
                              inputs=inputs, base_dir=path.parent, drivetrain=drivetrain)
     try:

@@ -14,12 +14,14 @@ vehcan's `MessageHealth` (a repeated value is a frozen sender, a jump lost frame
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..config import ConfigError
 
 CATALOGUE_PREFIX = "opendbc:"
+_ORPHAN_COMMENT = re.compile(r"^CM_ \d+ ")      # a comment with no BO_/SG_/BU_ before the id
 _EXTRA = ("opendbc is not installed: a brand's DBC catalogue and checksums come with vehcan's "
           "optional extra, pip install 'vehcan[cars]' (opendbc needs Python 3.11 or 3.12)")
 
@@ -52,13 +54,23 @@ def load_catalogue(name: str):
 
     path = Path(DBC_PATH) / f"{name}.dbc"
     generated = get_generated_dbcs()
-    try:
-        if path.is_file():
-            return cantools.database.load_file(str(path), strict=False)
-        if name in generated:
-            return cantools.database.load_string(generated[name], strict=False)
-    except Exception as exc:       # noqa: BLE001 - cantools raises several types
-        raise ConfigError(f"opendbc's {name}: cantools cannot read it ({' '.join(str(exc).split())[:160]})") from None
+    text = None
+    if path.is_file():
+        text = path.read_text(encoding="utf-8", errors="replace")
+    elif name in generated:
+        text = generated[name]
+    if text is not None:
+        try:
+            return cantools.database.load_string(text, strict=False)
+        except Exception as exc:       # noqa: BLE001 - cantools raises several types
+            first = " ".join(str(exc).split())[:160]
+        # opendbc's own parser skips a comment it cannot place; cantools refuses the file.
+        # hyundai_kia_generic has one: 'CM_ 145 "..."' without its object type (BO_).
+        kept = "\n".join(line for line in text.splitlines() if not _ORPHAN_COMMENT.match(line))
+        try:
+            return cantools.database.load_string(kept, strict=False)
+        except Exception:              # noqa: BLE001
+            raise ConfigError(f"opendbc's {name}: cantools cannot read it ({first})") from None
     known = sorted({p.stem for p in Path(DBC_PATH).glob("*.dbc")} | set(generated))
     near = [k for k in known if k.split("_")[0] == name.split("_")[0]] or known[:12]
     del odbc

@@ -64,7 +64,9 @@ _RAD_PER_DEG = math.pi / 180.0
 UNITS: dict[str, dict[str, float | None]] = {
     "wheel_speed": {"rad/s": 1.0, "rpm": 2.0 * math.pi / 60.0, "deg/s": _RAD_PER_DEG,
                     "km/h": None, "m/s": None},
-    "torque": {"N.m": 1.0, "Nm": 1.0, "N m": 1.0, "kN.m": 1000.0},
+    # "%": of a reference torque given beside it (``reference`` N m at 100 %), as engine ECUs
+    # send their torque (Hyundai/Kia EMS11 TQI_ACOR, of the engine's standard torque)
+    "torque": {"N.m": 1.0, "Nm": 1.0, "N m": 1.0, "kN.m": 1000.0, "%": None},
     "angle": {"rad": 1.0, "deg": _RAD_PER_DEG},
     "angular_rate": {"rad/s": 1.0, "deg/s": _RAD_PER_DEG},
     "acceleration": {"m/s^2": 1.0, "m/s2": 1.0, "g": G_STANDARD},
@@ -73,7 +75,8 @@ UNITS: dict[str, dict[str, float | None]] = {
 }
 _SPEED_UNITS = {"km/h": 1.0 / 3.6, "m/s": 1.0}
 PROTECTIONS = ("none", "vehcan", "opendbc")
-_INPUT_KEYS = {"signal", "unit", "scale", "offset", "stale_s", "policy", "absent", "sign_signal"}
+_INPUT_KEYS = {"signal", "unit", "scale", "offset", "stale_s", "policy", "absent", "sign_signal",
+               "reference"}
 POLICIES = ("hold", "extrapolate")
 TICK_S = 0.01
 DEFAULT_CYCLE_S = 0.01
@@ -208,7 +211,16 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
             raise ConfigError(f"{key} unit {unit!r} does not fit a {quantity.replace('_', ' ')} "
                               f"(units: {', '.join(units)})")
         factor = units[unit]
-        if factor is None:
+        if ("reference" in entry) != (unit == "%"):
+            raise ConfigError(f"{key}: a torque in % needs reference = N m at 100 %, and only "
+                              "a torque in % takes a reference")
+        if unit == "%":
+            reference = _number(entry["reference"], f"{key} reference")
+            if not 1.0 <= reference <= 20000.0:
+                raise ConfigError(f"{key} reference = {reference} must be a torque in N m "
+                                  "(1..20000)")
+            factor = reference / 100.0
+        elif factor is None:
             factor = _SPEED_UNITS[unit] / wheel_radius
         scale = _number(entry.get("scale", 1.0), f"{key} scale")
         offset = _number(entry.get("offset", 0.0), f"{key} offset")

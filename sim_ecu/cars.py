@@ -30,6 +30,27 @@ class Car:
     drivetrain: Drivetrain
     profile: Path              # vehcan's profile of the car: its bus
 
+    def signal_map(self):
+        """The signal map of the car's bus (its vehcan profile's [inputs]); SimEcuError if it
+        cannot be loaded (opendbc missing, say)."""
+        from vehcan.config import load_config
+        from vehcan.errors import VehcanError
+
+        try:
+            return load_config(self.profile).signal_map()
+        except VehcanError as exc:
+            raise SimEcuError(str(exc)) from None
+
+    def simulate(self, manoeuvre: str, *, seed: int = 0, **kwargs):
+        """The paper's (or any named) manoeuvre driven by this car: its spec sheet, all the drive
+        torque on its driven axle (`sim_ecu.drivetrain.driven_manoeuvre`)."""
+        from .drivetrain import driven_manoeuvre
+        from .manoeuvres import get_manoeuvre
+        from .simulate import simulate
+
+        return simulate(driven_manoeuvre(get_manoeuvre(manoeuvre), self.drivetrain), seed=seed,
+                        spec=self.spec, **kwargs)
+
 
 def names() -> tuple[str, ...]:
     return tuple(p.stem for p in sorted(CARS_DIR.glob("*.toml")))

@@ -25,7 +25,8 @@ import numpy as np
 from vehcan.cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_MULTICAST_HELP,
                                UsageError, atomic_path, check_output_dir, check_output_file,
                                hold_interrupts_if_quiet_child, interrupt_in,
-                               interrupts_raise_once, report_interrupt, staged_dir)
+                               interrupts_raise_once, report_interrupt, staged_dir,
+                               write_text_atomic)
 from vehcan.can.interfaces import INTERFACE_HELP, add_bus_arguments, interface_type
 from vehcan.errors import VehcanError
 
@@ -118,13 +119,37 @@ def _variance(text: str) -> float:
     return value
 
 
-def _faults(text: str):
+def _faults(text: str) -> str:
+    """The SPEC's grammar checked now; its targets once the bus is known (`_resolve_faults`)."""
     from .faults import FaultSpecError, parse_spec
 
     try:
-        return parse_spec(text)
+        parse_spec(text, messages=None)
     except FaultSpecError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _resolve_faults(command: str, args) -> tuple:
+    """``--faults`` on the bus it is played on: vehcan's sensor messages, or with ``--car`` the
+    car's mapped messages (`sim_ecu.car_bus.car_schedule`); a target the bus lacks is a usage
+    error (exit 2), like a bad SPEC."""
+    from .faults import FaultSpecError, parse_spec
+
+    text = getattr(args, "faults", None)
+    if not isinstance(text, str):
+        return ()
+    try:
+        if getattr(args, "car", None) is None:
+            return parse_spec(text)
+        from .car_bus import car_schedule
+
+        return car_schedule(parse_spec(text, messages=None), args.car.signal_map())
+    except FaultSpecError as exc:
+        sys.stderr.write(f"sim-ecu {command}: error: argument --faults: {exc}\n")
+        sys.exit(2)
+
+
 
 
 def _check_faults_fit(command: str, faults, names: list[str]) -> None:
@@ -209,6 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--loop", action="store_true", help="repeat the manoeuvre until stopped")
     run.add_argument("--no-truth", action="store_true", help="leave out the truth frames")
     run.add_argument("--faults", type=_faults, default=(), metavar="SPEC", help=FAULTS_HELP)
+    run.add_argument("--car", type=_car, metavar="NAME", help=CAR_HELP)
 
     hil = sub.add_parser("hil", help="HIL on virtual CAN: sim-ECU and vehcan as separate processes",
                          description="Start the sim-ECU and the vehcan daemon as separate OS processes "
@@ -219,6 +245,8 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument("--seed", type=_seed, default=0)
     hil.add_argument("--json", type=_out_path, required=True, metavar="FILE")
     hil.add_argument("--log", type=_out_path, metavar="FILE.log", help="candump -L log of all frames")
+    hil.add_argument("--car", type=_car, metavar="NAME", help=CAR_HELP + "; the JSON gains the "
+                     "check of every car frame (cantools decode, brand checksum, counter)")
     hil.add_argument("--faults", type=_faults, default=(), metavar="SPEC", help=FAULTS_HELP + " The JSON then gains per-fault "
                      "detection / recovery times, daemon_alive and nonfinite_outputs.")
 
@@ -243,6 +271,19 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--config", type=Path, metavar="FILE",
                      help="a vehcan configuration with an [inputs] signal map: write the car's "
                      "own bus instead (its DBC, rates and protection; no truth frames)")
+    rec.add_argument("--car", type=_car, metavar="NAME", help=CAR_HELP + " (with truth frames "
+                     "unless --no-truth)")
+
+    chk = sub.add_parser("check-log", help="check a car's frames in a log as its receiver would",
+                         description="Decode every frame of the car's mapped messages in a log "
+                         "(candump -L .log or any log python-can reads) with cantools against "
+                         "the car's DBC, check it against the brand's checksum (opendbc's) and its "
+                         "counter for continuity; print a table per message. Exit 1 if any frame "
+                         "fails or none was found.")
+    chk.add_argument("log", type=Path, metavar="FILE.log")
+    chk.add_argument("--car", type=_car, metavar="NAME", required=True,
+                     help="the car whose bus the log is of (sim_ecu/data/cars)")
+    chk.add_argument("--json", type=_out_path, metavar="FILE", help="also write the figures as JSON")
 
     val = sub.add_parser("validate", help="closed-loop offline validation of vehcan (NRMS vs the paper)",
                          description="Run plant -> sensors -> vehcan strategy for each manoeuvre and "
@@ -407,14 +448,21 @@ def _cmd_run(args) -> None:
     from .simulate import simulate
 
     _check_faults_fit("run", args.faults, [args.manoeuvre])
-    result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
+    car_bus = None
+    if args.car is not None:
+        from .car_bus import CarBus
+
+        result = args.car.simulate(args.manoeuvre, seed=args.seed)
+        car_bus = CarBus(args.car.signal_map(), args.car.drivetrain, faults=args.faults, seed=args.seed)
+    else:
+        result = simulate(get_manoeuvre(args.manoeuvre), seed=args.seed)
     try:
         bus = open_bus(args.interface, args.channel, bitrate=args.bitrate, fd=args.fd,
                        options=args.bus_options)
     except VehcanError as exc:
         raise SimEcuError(str(exc)) from None
-    player = Player(bus, result, loop=args.loop, truth=not args.no_truth, faults=args.faults,
-                    seed=args.seed)
+    player = Player(bus, result, loop=args.loop, truth=not args.no_truth,
+                    faults=args.faults if car_bus is None else (), seed=args.seed, car_bus=car_bus)
     signal.signal(signal.SIGINT, lambda *_: player.stop())
     signal.signal(signal.SIGTERM, lambda *_: player.stop())
     try:
@@ -484,6 +532,37 @@ def _cmd_campaign(args) -> int:
     return campaign_main(args)
 
 
+def _cmd_check_log(args) -> int:
+    import json
+
+    from vehcan.can.codec import EFF_FLAG
+    from vehcan.can.logs import LogError, read_log
+
+    from .car_bus import check_frames
+
+    signal_map = args.car.signal_map()
+    try:
+        frames = [(key & ~EFF_FLAG, bool(key & EFF_FLAG), data)
+                  for _, key, data, is_error in read_log(args.log) if not is_error]
+    except LogError as exc:
+        raise SimEcuError(str(exc)) from None
+    report = check_frames(frames, signal_map)
+    print(f"{args.log}: the {args.car.title}'s bus ({signal_map.dbc})")
+    print(f"{'message':<14} {'protection':<10} {'frames':>7} {'decode err':>10} {'checksum':>9} "
+          f"{'counter jumps':>13}")
+    for name, row in report["messages"].items():
+        print(f"{name:<14} {row['protection']:<10} {row['frames']:>7} {row['decode_errors']:>10} "
+              f"{row['checksum_failures']:>9} {row['counter_jumps']:>13}")
+    print(f"{'all':<25} {report['frames']:>7} {report['decode_errors']:>10} "
+          f"{report['checksum_failures']:>9} {report['counter_jumps']:>13}   "
+          f"({report['other_frames']} frames of other IDs)")
+    if args.json:
+        write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
+    print("ok" if report["ok"] else "FAILED: " + ("no frame of the car's mapped messages"
+                                                  if not report["frames"] else "see the table"))
+    return 0 if report["ok"] else 1
+
+
 def _usage(command: str, message: str) -> None:
     sys.stderr.write(f"sim-ecu {command}: error: {message} (see 'sim-ecu {command} --help')\n")
     sys.exit(2)
@@ -501,6 +580,8 @@ def _main(argv: list[str] | None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+        if hasattr(args, "faults"):
+            args.faults = _resolve_faults(args.command, args)
         if (args.command == "validate" and args.drivetrain == "in_wheel"
                 and args.brake_gain_scale != 1.0):
             parser.error("--brake-gain-scale needs --drivetrain front_axle or rear_axle (in-wheel "
@@ -529,11 +610,26 @@ def _main(argv: list[str] | None) -> int:
             return attack_main(args.json, args.manoeuvre)
         elif args.command == "campaign":
             return _cmd_campaign(args)
+        elif args.command == "check-log":
+            return _cmd_check_log(args)
         elif args.command == "record":
             from .ecu import write_log
             from .simulate import simulate
 
             signal_map = None
+            if args.car is not None and args.config is not None:
+                parser.error("record takes --car or --config, not both (a car's profile is its "
+                             "configuration)")
+            if args.car is not None:
+                from .car_bus import write_car_log
+
+                result = args.car.simulate(args.manoeuvre, seed=args.seed)
+                with atomic_path(args.out) as tmp:
+                    n = write_car_log(result, args.car.signal_map(), tmp,
+                                      drivetrain=args.car.drivetrain, truth=not args.no_truth)
+                print(f"{args.manoeuvre} on the {args.car.title}: {result.n} samples, {n} frames "
+                      f"-> {args.out}")
+                return 0
             if args.config is not None:
                 from vehcan.config import load_config
 

@@ -47,6 +47,12 @@ def sample_frames(result: SimResult, k: int, codec: Codec, *, truth: bool = True
             for name, values in groups.items()]
 
 
+def truth_frames(result: SimResult, k: int, codec: Codec) -> list[tuple[int, bytes]]:
+    """Sample k's truth frames alone (with a car's bus, whose own messages carry the sensors)."""
+    ids = {codec.by_name[n].frame_id for n in ("TruthFx", "TruthFy", "TruthFz", "TruthMotion")}
+    return [(fid, data) for fid, data in sample_frames(result, k, codec) if fid in ids]
+
+
 def write_log(result: SimResult, path: Path, *, truth: bool = True) -> int:
     """Write all samples as a candump -L log (python-can's .log format); returns the frame count."""
     import can

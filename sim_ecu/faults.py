@@ -8,8 +8,9 @@ score). Grammar of ``--faults SPEC``::
     fault  := KIND [':' TARGET] '@' START_S '+' DURATION_S
     KIND   := drop | crc | stuck | dlc | junk | range | silence
     TARGET := a sensor message of the DBC (WheelSpeedsFront, WheelSpeedsRear, MotorTorques,
-              ImuAccel, ImuRates, Steering) for drop/crc/stuck/dlc/range; 'bus' (the default, may
-              be left out) for junk and silence
+              ImuAccel, ImuRates, Steering) for drop/crc/stuck/dlc/range, or with --car a mapped
+              message of the car's DBC (`sim_ecu.car_bus`: crc and stuck only on a protected
+              one, no range); 'bus' (the default, may be left out) for junk and silence
 
 e.g. ``drop:ImuAccel@3.0+0.5,junk@7+0.2``. Times are seconds of manoeuvre time (sample k is at
 k * 10 ms); a fault covers the samples with START_S <= t < START_S + DURATION_S.
@@ -63,7 +64,9 @@ HELP = ("fault schedule: 'standard' (every kind once on a 15 s paper manoeuvre, 
         "stuck (alive counter frozen, data repeated), dlc (frame truncated), range (every signal at "
         "its largest raw code: out of range), junk (2000 frames/s of unknown IDs + error frames), "
         "silence (no sensor frame). "
-        "TARGET: WheelSpeedsFront, WheelSpeedsRear, MotorTorques, ImuAccel, ImuRates or Steering; "
+        "TARGET: WheelSpeedsFront, WheelSpeedsRear, MotorTorques, ImuAccel, ImuRates or Steering "
+        "(with --car: a mapped message of the car, e.g. ESP_02; crc and stuck only where the car "
+        "protects it, no range; 'standard' puts the same kinds on the car's messages); "
         "'bus' or nothing for junk and silence. Times in s of manoeuvre time. Truth frames are never "
         "faulted.")
 
@@ -123,19 +126,22 @@ STANDARD: tuple[Fault, ...] = (
 )
 
 _NUMBER = r"[0-9]+(?:\.[0-9]*)?|\.[0-9]+"
-_TOKEN = re.compile(rf"(?P<kind>[a-z]+)(?::(?P<target>[A-Za-z]+))?@(?P<start>{_NUMBER})\+(?P<dur>{_NUMBER})")
+_TOKEN = re.compile(rf"(?P<kind>[a-z]+)(?::(?P<target>[A-Za-z][A-Za-z0-9_]*))?@(?P<start>{_NUMBER})"
+                    rf"\+(?P<dur>{_NUMBER})")
 
 
-def parse_spec(spec: str) -> tuple[Fault, ...]:
+def parse_spec(spec: str, messages: tuple[str, ...] | None = SENSOR_MESSAGES) -> tuple[Fault, ...]:
     """``'standard'`` or comma-separated ``kind[:target]@start_s+duration_s`` -> faults sorted by
     start. Raises ``FaultSpecError`` naming the bad token and what is allowed; overlapping faults
-    are refused (their detection and recovery could not be told apart)."""
+    are refused (their detection and recovery could not be told apart). ``messages``: the
+    targets allowed (vehcan's sensor messages); None: any message name, to be checked against
+    the bus it is played on (a car's: `sim_ecu.car_bus.car_schedule`)."""
     text = spec.strip()
     if text == "standard":
         return STANDARD
     if not text:
         raise FaultSpecError("empty fault spec; give 'standard' or kind[:target]@start_s+duration_s, ...")
-    faults = [_parse_token(tok.strip()) for tok in text.split(",")]
+    faults = [_parse_token(tok.strip(), messages) for tok in text.split(",")]
     faults.sort(key=lambda f: f.start_s)
     for a, b in itertools.pairwise(faults):
         if b.start_s < a.end_s:
@@ -143,7 +149,7 @@ def parse_spec(spec: str) -> tuple[Fault, ...]:
     return tuple(faults)
 
 
-def _parse_token(tok: str) -> Fault:
+def _parse_token(tok: str, messages: tuple[str, ...] | None = SENSOR_MESSAGES) -> Fault:
     grammar = "kind[:target]@start_s+duration_s, e.g. drop:ImuAccel@3.0+0.5"
     if not tok:
         raise FaultSpecError(f"empty fault in the list; each fault is {grammar}")
@@ -158,9 +164,10 @@ def _parse_token(tok: str) -> Fault:
             raise FaultSpecError(f"fault {tok!r}: {kind} acts on the whole bus; its target is 'bus' "
                                  "or left out")
         target = "bus"
-    elif target not in SENSOR_MESSAGES:
+    elif target is None or (messages is not None and target not in messages):
         what = "needs a target" if target is None else f"has unknown target {target!r}"
-        raise FaultSpecError(f"fault {tok!r}: {kind} {what}; allowed: {', '.join(SENSOR_MESSAGES)}")
+        allowed = ", ".join(messages) if messages is not None else "a message of the bus"
+        raise FaultSpecError(f"fault {tok!r}: {kind} {what}; allowed: {allowed}")
     start, duration = float(m["start"]), float(m["dur"])
     if duration <= 0:
         raise FaultSpecError(f"fault {tok!r}: the duration must be > 0 s")
@@ -221,7 +228,7 @@ class FaultInjector:
             if bad is not None:
                 out.append(BusFrame(frame_id, bad))
         if any(f.kind == "junk" for f in active):
-            out.extend(self._junk())
+            out.extend(self.junk_frames())
         return out
 
     def _corrupt(self, fault: Fault, name: str, frame_id: int, data: bytes) -> bytes | None:
@@ -242,7 +249,8 @@ class FaultInjector:
             self._frozen[key] = self._last_sent.get(frame_id)
         return self._frozen[key]
 
-    def _junk(self) -> list[BusFrame]:
+    def junk_frames(self) -> list[BusFrame]:
+        """One period's junk: random unknown IDs and payloads, an error frame every 100 ms."""
         n = JUNK_FRAMES_PER_PERIOD
         ids = self._rng.choice(self._junk_ids, size=n)
         lengths = self._rng.integers(0, 9, size=n)

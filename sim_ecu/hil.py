@@ -88,17 +88,23 @@ def manoeuvre_names(manoeuvre: str) -> list[str]:
     return list(PAPER_MANOEUVRES) if manoeuvre == "all" else [get_manoeuvre(manoeuvre).name]
 
 
-def _run_one(name: str, seed: int, interface: str, channel: str, writer, faults=()) -> dict:
+def _run_one(name: str, seed: int, interface: str, channel: str, writer, faults=(), car=None,
+             car_map=None) -> dict:
+    """One manoeuvre; ``car`` (`sim_ecu.cars.Car`, ``car_map`` its bus's signal map): the plant
+    plays that car on its own bus and the daemon runs on the car's profile."""
     m = get_manoeuvre(name)
     probe = open_bus(interface, channel)
-    recorder = Recorder(log_writer=writer)
+    recorder = Recorder(log_writer=writer, car_map=car_map)
     # --max-seconds is only a backstop: this process stops the daemon with SIGTERM after the tail
-    vehcan = subprocess.Popen([sys.executable, "-m", "vehcan.cli", "run", "--interface", interface,
-                               "--channel", channel, "--max-seconds", str(m.duration + 60.0),
-                               "--state-dir", "none"],     # every run starts from the nominal mass
-                              stderr=subprocess.PIPE, text=True)
+    vehcan_cmd = [sys.executable, "-m", "vehcan.cli", "run", "--interface", interface,
+                  "--channel", channel, "--max-seconds", str(m.duration + 60.0),
+                  "--state-dir", "none"]     # every run starts from the nominal mass
     plant_cmd = [sys.executable, "-m", "sim_ecu", "run", "--manoeuvre", name, "--seed", str(seed),
                  "--interface", interface, "--channel", channel]
+    if car is not None:
+        vehcan_cmd += ["--car", str(car.profile)]
+        plant_cmd += ["--car", car.name]
+    vehcan = subprocess.Popen(vehcan_cmd, stderr=subprocess.PIPE, text=True)
     if faults:
         plant_cmd += ["--faults", spec_text(faults)]
     alive = False
@@ -152,6 +158,10 @@ def _run_one(name: str, seed: int, interface: str, channel: str, writer, faults=
     row["timing"].update({"frames_lost": recorder.frames_lost, "counter_jumps": recorder.counter_jumps,
                           "late_ticks": int(recorder.last_status.get("LateTicks", -1)),
                           "frames_recorded": recorder.frames})
+    if car_map is not None:
+        from .car_bus import check_frames
+
+        row["car_frames"] = check_frames(recorder.car_frames, car_map)
     if faults:
         row["faults"] = recorder.score_faults(faults)
         row["daemon_alive"] = alive
@@ -165,6 +175,8 @@ def main(args) -> int:
     transport = _transport()
     if transport is None:
         argv = ["hil", "--manoeuvre", args.manoeuvre, "--seed", str(args.seed), "--json", str(args.json)]
+        if args.car is not None:
+            argv += ["--car", args.car.name]
         if args.log:
             argv += ["--log", str(args.log)]
         if args.faults:
@@ -178,6 +190,10 @@ def main(args) -> int:
     interface, channel = transport
     names = manoeuvre_names(args.manoeuvre)
     doc = {"seeds": [args.seed], "transport": f"{interface} {channel}", "manoeuvres": {}}
+    car_map = None
+    if args.car is not None:
+        car_map = args.car.signal_map()
+        doc["car"] = args.car.name
     with contextlib.ExitStack() as outputs:
         writer = None
         if args.log:         # under a temporary name until the JSON is written too
@@ -186,7 +202,8 @@ def main(args) -> int:
             outputs.callback(writer.stop)                 # before the rename
         for i, name in enumerate(names, 1):
             sys.stderr.write(f"[{i}/{len(names)}] {name}: playing in real time over {interface}...\n")
-            doc["manoeuvres"][name] = _run_one(name, args.seed, interface, channel, writer, args.faults)
+            doc["manoeuvres"][name] = _run_one(name, args.seed, interface, channel, writer,
+                                               args.faults, args.car, car_map)
         if args.faults:
             _fault_summary(doc, args.faults)
         try:
@@ -200,6 +217,10 @@ def main(args) -> int:
               f"age p50 {t['p50']:.1f} p99 {t['p99']:.1f} max {t['max']:.1f} ms | "
               f"late ticks {row['timing']['late_ticks']}, frames lost {row['timing']['frames_lost']}, "
               f"CRC failures {row['timing']['crc_failures']}")
+        if "car_frames" in row:
+            c = row["car_frames"]
+            print(f"  {args.car.name} frames {c['frames']}: decode errors {c['decode_errors']}, "
+                  f"checksum failures {c['checksum_failures']}, counter jumps {c['counter_jumps']}")
     for f in doc.get("faults", []):
         print(f"  {f['manoeuvre']} {f['name']:<30} detected {_opt(f['detected_ms'])} ms, recovered "
               f"{_opt(f['recovered_ms'])} ms, outputs flagged {f['outputs_flagged']}, kept {f['outputs_kept']}")

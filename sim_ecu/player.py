@@ -6,7 +6,7 @@ import time
 
 from vehcan.can.codec import Codec
 
-from .ecu import sample_frames
+from .ecu import sample_frames, truth_frames
 from .faults import Fault, FaultInjector
 from .simulate import SimResult
 
@@ -18,10 +18,15 @@ class Player:
     fault times are manoeuvre time, so with ``loop`` the schedule repeats every pass."""
 
     def __init__(self, bus, result: SimResult, *, loop: bool = False, truth: bool = True,
-                 faults: tuple[Fault, ...] = (), seed: int = 0,
+                 faults: tuple[Fault, ...] = (), seed: int = 0, car_bus=None,
                  clock=time.monotonic, sleep=time.sleep) -> None:
+        """``car_bus`` (`sim_ecu.car_bus.CarBus`, with its own fault schedule): play the car's
+        own messages instead of vehcan's sensor frames; the truth frames go out as ever."""
         self.bus, self.result, self.loop, self.truth = bus, result, loop, truth
         self.codec = Codec()
+        self.car_bus = car_bus
+        if car_bus is not None and faults:
+            raise ValueError("a car's faults are its CarBus's schedule")
         self.injector = FaultInjector.from_codec(faults, self.codec, seed=seed) if faults else None
         self.clock, self.sleep = clock, sleep
         self.sent = 0
@@ -36,7 +41,19 @@ class Player:
     @property
     def faulted(self) -> int:
         """Frames dropped, changed or added by the fault schedule so far."""
+        if self.car_bus is not None:
+            return self.car_bus.injected
         return 0 if self.injector is None else self.injector.injected
+
+    def bus_frames(self, k: int) -> list[tuple[int, bytes, bool, bool]]:
+        """What goes on the bus for sample k: (id, data, is_error_frame, 29-bit id)."""
+        if self.car_bus is None:
+            return [(fid, data, error, False) for fid, data, error in self.frames(k)]
+        out = [(fid, data, error, extended)
+               for fid, data, extended, error in self.car_bus.bus_frames(self.result, k)]
+        if self.truth:
+            out += [(fid, data, False, False) for fid, data in truth_frames(self.result, k, self.codec)]
+        return out
 
     def frames(self, k: int) -> list[tuple[int, bytes, bool]]:
         """What goes on the bus for sample k: (id, data, is_error_frame) in sending order."""
@@ -59,9 +76,10 @@ class Player:
                 now = self.clock()
                 if due > now:
                     self.sleep(due - now)
-                for frame_id, data, is_error in self.frames(k):
+                for frame_id, data, is_error, extended in self.bus_frames(k):
                     try:
-                        self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False,
+                        self.bus.send(can.Message(arbitration_id=frame_id, data=data,
+                                                  is_extended_id=extended,
                                                   is_error_frame=is_error), timeout=0.0)
                         self.sent += 1
                     except (can.CanError, OSError):

@@ -1,7 +1,14 @@
 """Listen to a bus (test bench): keep every frame (optionally as a candump log), and score the
-estimates vehcan published against the truth frames of the samples they used."""
+estimates vehcan published against the truth frames of the samples they used.
+
+On a car's own bus (``car_map``: the car's signal map) the sensor frames are the car's, kept for
+`sim_ecu.car_bus.check_frames`, and vehcan makes its samples on its own tick (its status names no
+plant sample): each tick's estimates are scored against the newest truth sample that had arrived
+before the tick's first estimate frame (the newest the daemon could have used), so the scores
+carry the bus's and the tick's latency as a car's user would see it."""
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -35,8 +42,18 @@ class Recorder:
     truth: dict = field(default_factory=dict)          # sample index -> {name: value}
     truth_time: dict = field(default_factory=dict)     # sample index -> arrival time
     rows: list = field(default_factory=list)
+    car_map: object | None = None          # the car's signal map: a car's own bus
 
     def __post_init__(self) -> None:
+        #: a car's bus: its frames as (identifier, 29-bit, payload), for `car_bus.check_frames`
+        self.car_frames: list[tuple[int, bool, bytes]] = []
+        self._vehcan_keys = None
+        if self.car_map is not None:      # only vehcan's outputs and the truth are vehcan's here
+            self._vehcan_keys = {spec.frame_id for name, spec in self.codec.by_name.items()
+                                 if name.startswith(("Est", "Truth", "VehcanStatus"))}
+        self._truth_arrivals: list[float] = []
+        self._truth_order: list[int] = []
+        self._tick_first_est: float | None = None
         self._last_counter: dict[int, int] = {}
         self._index_of_counter: dict[int, int] = {}
         self._est: dict[str, dict] = {}
@@ -52,6 +69,11 @@ class Recorder:
         self.frames += 1
         if self.log_writer is not None:
             self.log_writer.on_message_received(msg)
+        if self._vehcan_keys is not None and (msg.is_extended_id or msg.is_error_frame or
+                                              msg.arbitration_id not in self._vehcan_keys):
+            if not msg.is_error_frame:
+                self.car_frames.append((msg.arbitration_id, bool(msg.is_extended_id), bytes(msg.data)))
+            return
         spec, reason = self.codec.check(frame_key(msg.arbitration_id, msg.is_extended_id),
                                         bytes(msg.data))
         if spec is None:
@@ -76,7 +98,11 @@ class Recorder:
             self.truth_time[idx] = msg.timestamp
             self._index_of_counter[counter] = idx
             self._index_of_seq[idx & 0xFF] = idx
+            self._truth_arrivals.append(msg.timestamp)
+            self._truth_order.append(idx)
         elif name.startswith("Est"):
+            if self._tick_first_est is None:
+                self._tick_first_est = msg.timestamp
             self._est[name] = values
             self.output_log.append((msg.timestamp, name, values))
             self.nonfinite_outputs += _nonfinite(values)
@@ -85,17 +111,29 @@ class Recorder:
             self.output_log.append((msg.timestamp, name, values))
             # sent last in each tick: the tick's estimates are complete; SampleCounter names the
             # newest sensor sample they used
+            tick_start, self._tick_first_est = self._tick_first_est, None
             if not values["SampleKnown"]:
                 return                  # vehcan has not used a sample yet: nothing to score
-            idx = self._truth_index(int(values["SampleCounter"]), int(values["SampleSeq"]))
+            if self.car_map is not None:
+                idx = self._newest_truth_before(tick_start)
+            else:
+                idx = self._truth_index(int(values["SampleCounter"]), int(values["SampleSeq"]))
             if idx is None or idx <= self._last_scored or not all(n in self._est for n in _EST):
                 return                  # each sample is scored once, by the first estimate using it
             self._last_scored = idx
             merged = {}
             for n in _EST:
                 merged.update(self._est[n])
-            age = msg.timestamp - self.truth_time.get(idx, msg.timestamp)
+            age = (tick_start if self.car_map is not None else msg.timestamp) \
+                - self.truth_time.get(idx, msg.timestamp)
             self.rows.append(_Row(index=idx, age_s=age, values=merged))
+
+    def _newest_truth_before(self, t_s: float | None) -> int | None:
+        """The newest truth sample that arrived at or before ``t_s`` (None: none yet)."""
+        if t_s is None:
+            return None
+        i = bisect.bisect_right(self._truth_arrivals, t_s)
+        return self._truth_order[i - 1] if i else None
 
     def status_frames_since(self, t_s: float) -> int:
         """VehcanStatus frames that arrived at or after ``t_s`` (recorder clock, s)."""
@@ -103,7 +141,12 @@ class Recorder:
 
     def score_faults(self, faults) -> list[dict]:
         """Per-fault detection / recovery scores from what was recorded (see ``fault_scores``)."""
-        return fault_scores(faults, self.output_log, self.truth_time)
+        groups = None
+        if self.car_map is not None:
+            from .car_bus import groups_of
+
+            groups = groups_of(self.car_map)
+        return fault_scores(faults, self.output_log, self.truth_time, groups)
 
     def _truth_index(self, counter: int, seq: int) -> int | None:
         """The truth sample an estimate used. The first status aligns vehcan's sample sequence with
@@ -196,23 +239,24 @@ DETECT_GRACE_S = 0.1
 _INPUTS = tuple(TABLE)
 
 
-def _degradation(f) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(bits the fault must clear, bits that should keep working) for fault ``f``."""
+def _degradation(f, groups: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(bits the fault must clear, bits that should keep working) for fault ``f`` on a message
+    that feeds vehcan's input ``groups``."""
     if f.kind == "silence":
         return BUS_CONDITIONS["silence"][1], ()
     if f.kind == "junk":
         invalid = BUS_CONDITIONS["junk frames"][1]
         return invalid, tuple(o for o in OUTPUTS if o not in invalid)
-    d = TABLE[f.target]
-    return d.invalid, d.kept
+    invalid = tuple(o for o in OUTPUTS if any(o in TABLE[g].invalid for g in groups))
+    return invalid, tuple(o for o in OUTPUTS if o not in invalid)
 
 
-def _shows(f, status: dict) -> bool:
+def _shows(f, status: dict, groups: tuple[str, ...]) -> bool:
     if f.kind == "junk":
         return status.get("RxJunk") == 1
     if f.kind == "silence":
         return all(status.get(f"In_{m}_Ok") == 0 for m in _INPUTS)
-    return status.get(f"In_{f.target}_Ok") == 0
+    return all(status.get(f"In_{g}_Ok") == 0 for g in groups)
 
 
 def _healthy(status: dict, mods_before: dict) -> bool:
@@ -233,9 +277,12 @@ def _ms(dt_s: float) -> float:
     return round(dt_s * 1000.0, 1)
 
 
-def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: dict) -> list[dict]:
+def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: dict,
+                 groups_of: dict[str, tuple[str, ...]] | None = None) -> list[dict]:
     """One dict per fault (definitions above). ``output_log``: vehcan's frames in arrival order as
-    (arrival s, message name, decoded values); ``truth_time``: sample index -> arrival s."""
+    (arrival s, message name, decoded values); ``truth_time``: sample index -> arrival s;
+    ``groups_of``: on a car's bus, its message -> the vehcan input groups it feeds (a message
+    fault shows as all of them lost; its invalid bits are theirs together)."""
     if not truth_time:
         return []
     starts = [_wall_time(truth_time, f.first_sample) for f in faults]
@@ -244,7 +291,8 @@ def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: 
     for i, f in enumerate(faults):
         t0, t1 = starts[i], ends[i]
         t_next = starts[i + 1] if i + 1 < len(faults) else math.inf
-        invalid, kept = _degradation(f)
+        groups = (groups_of or {}).get(f.target, (f.target,))
+        invalid, kept = _degradation(f, groups)
         bits_before: dict[str, float] = {}
         mods_before: dict[str, float] = {}
         t_detect = None
@@ -265,7 +313,7 @@ def fault_scores(faults, output_log: list[tuple[float, str, dict]], truth_time: 
                 break
             if not is_status:
                 latest.update(values)
-            if ts <= t1 + DETECT_GRACE_S and t_detect is None and is_status and _shows(f, values):
+            if ts <= t1 + DETECT_GRACE_S and t_detect is None and is_status and _shows(f, values, groups):
                 t_detect = ts
             if not is_status and ts < t1:
                 if t_detect is not None and ts > t_detect:

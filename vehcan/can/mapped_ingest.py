@@ -19,7 +19,8 @@ own rates and phases: wheel speeds at 50 Hz, the ESC cluster at 100 Hz, the stee
   never seen, declared absent, or from a message whose health is not ``usable`` (counter or
   CRC trouble) is flagged invalid, and so is its group where the strategy takes the group as
   one (the accelerometer's three axes, the gyro's three rates). The sample time is the tick's:
-  the strategy's dt is the true tick spacing.
+  the strategy's dt is the true tick spacing. While every input is stale (a silent bus) no
+  sample is made.
 
 The estimators see each value as if sampled at the tick. Per-input sample times are not passed
 into the modules.
@@ -203,10 +204,15 @@ class MappedIngest:
         return [read("brake_pressure")] * 4
 
     def due(self, now_s: float) -> list[SensorSample]:
-        """The tick's sample at ``now_s`` (none before the first mapped frame)."""
+        """The tick's sample at ``now_s``; none before the first mapped frame, and none while
+        every input is stale: a silent bus makes no sample, as on vehcan's own bus, so the
+        service's silence handling applies (every output invalid after its timeout, and each
+        module restarts from fresh data when the frames return)."""
         if not self._ever:
             return []
         fresh, names, value = self._fresh, self._names, self._value
+        if not any(fresh(i, now_s) for i in range(len(value))):
+            return []
 
         def read(name: str) -> tuple[float, bool]:
             i = names.get(name)

@@ -214,6 +214,10 @@ class Service:
         if now - self._last_sample_clock > TIMEOUT_PERIODS * PERIOD_S:
             estimates = Estimates()                         # silence: publish nothing as valid
             self._log("silence", "no complete sensor sample for %d periods", TIMEOUT_PERIODS)
+        elif not any(inputs_ok.values()):
+            # every input lost (a car's bus gone quiet: its inputs go stale within a few of
+            # their cycles, before the sample timeout): nothing is measured, nothing is valid
+            estimates = Estimates()
         elif not all(inputs_ok.values()):
             # An input in trouble is known before the sample that lacks it is released: what
             # depends on it goes out flagged from this tick on (the degradation table).

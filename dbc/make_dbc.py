@@ -97,10 +97,14 @@ MESSAGES = {
                  _valid("Roll_Valid", "Roll"), _valid("Pitch_Valid", "Pitch")]),
     "VehcanStatus": (0x310, "VEHCAN", "vehcan health: inputs, modules, loop timing", 0x1310,
                      [("SampleCounter", 4, False, 1.0, "", 0, 15,
-                       "Alive counter of the newest sensor sample these estimates used"),
+                       "Alive counter of the newest sensor sample these estimates used. On a car's "
+                       "own bus (no sample numbers): bits 8-11 of the newest frame's receive time "
+                       "in ms"),
                       ("SampleSeq", 8, False, 1.0, "", 0, 255,
                        "Sequence number (mod 256) of that sample since vehcan started: tells samples "
-                       "apart when the estimates lag by more than 16 periods"),
+                       "apart when the estimates lag by more than 16 periods. On a car's own bus: "
+                       "bits 0-7 of the newest frame's receive time in ms (the two together: mod "
+                       "4.096 s)"),
                       *[(f"In_{m}_Ok", 1, False, 1.0, "", 0, 1, f"1 = input message {m} is healthy")
                         for m in ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel",
                                   "ImuRates", "Steering")],

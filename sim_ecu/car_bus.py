@@ -297,28 +297,38 @@ def groups_of(signal_map) -> dict[str, tuple[str, ...]]:
     return {k: tuple(v) for k, v in out.items()}
 
 
+#: s: a message silent this long and back is a restarted sender (a new sequence, not a jump)
+RESTART_S = 1.0
+
+
 def check_frames(frames, signal_map) -> dict:
-    """Recorded traffic, ``frames`` as (identifier, 29-bit, payload) in bus order, checked as the
-    car's receiver checks it: per mapped message the frames seen, those cantools cannot decode
-    against the car's DBC, those failing the brand's checksum, and the counter's jumps (a value
-    other than the last + 1, modulo the counter's size). Frames of other identifiers (vehcan's
-    own, truth, junk) are counted as ``other``."""
+    """Recorded traffic, ``frames`` as (time s, identifier, 29-bit, payload) in bus order,
+    checked as the car's receiver checks it: per mapped message the frames seen, those cantools
+    cannot decode against the car's DBC, those failing the brand's checksum, and the counter's
+    jumps (a value other than the last + 1, modulo the counter's size); after a silence of more
+    than `RESTART_S` the counter starts a new sequence (``restarts``: a log of several runs).
+    Frames of other identifiers (vehcan's own, truth, junk) are counted as ``other``."""
     from vehcan.can.codec import frame_key
 
     db = signal_map.database
     by_key = {m.key: m for m in signal_map.messages}
     per: dict[str, dict] = {m.name: {"frames": 0, "decode_errors": 0, "checksum_failures": 0,
-                                     "counter_jumps": 0, "protection": m.protection}
+                                     "counter_jumps": 0, "restarts": 0, "protection": m.protection}
                             for m in signal_map.messages}
     last: dict[str, int] = {}
+    last_t: dict[str, float] = {}
     other = 0
-    for frame_id, extended, data in frames:
+    for t_s, frame_id, extended, data in frames:
         m = by_key.get(frame_key(frame_id, extended))
         if m is None:
             other += 1
             continue
         row = per[m.name]
         row["frames"] += 1
+        if m.name in last_t and t_s - last_t[m.name] > RESTART_S:
+            row["restarts"] += 1
+            last.pop(m.name, None)
+        last_t[m.name] = t_s
         try:
             db.decode_message(frame_id, bytes(data))
         except Exception:          # noqa: BLE001 - cantools raises several types
@@ -341,7 +351,8 @@ def check_frames(frames, signal_map) -> dict:
                 row["counter_jumps"] += 1
             last[m.name] = counter
     total = {key: sum(r[key] for r in per.values())
-             for key in ("frames", "decode_errors", "checksum_failures", "counter_jumps")}
+             for key in ("frames", "decode_errors", "checksum_failures", "counter_jumps",
+                         "restarts")}
     return {"messages": per, **total, "other_frames": other,
             "ok": total["frames"] > 0 and not (total["decode_errors"] or total["checksum_failures"]
                                                or total["counter_jumps"])}

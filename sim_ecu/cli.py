@@ -5,6 +5,8 @@
   sim-ecu bench [--json F]                   real-time factor of the plant
   sim-ecu vehicle                            the vehicle's parameters and derived figures
   sim-ecu run / hil / record / validate      onto a bus, HIL, a candump log, offline validation
+                                             (--car NAME: a production car on its own bus)
+  sim-ecu check-log --car NAME FILE.log      a car's frames checked as its receiver would
   sim-ecu attack                             the vehcan daemon under attack on a live bus (a benchmark)
   sim-ecu campaign SPEC.toml --out DIR       a robustness campaign on Dask (see --help)
 
@@ -83,6 +85,16 @@ def _car(text: str):
     try:
         return load_car(text)
     except (SimEcuError, VehcanError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _profile(text: str) -> Path:
+    """A vehcan car profile, shipped (by name) or a file (a usage error otherwise)."""
+    from vehcan.cars import resolve
+
+    try:
+        return resolve(text)
+    except VehcanError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
@@ -281,8 +293,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "counter for continuity; print a table per message. Exit 1 if any frame "
                          "fails or none was found.")
     chk.add_argument("log", type=Path, metavar="FILE.log")
-    chk.add_argument("--car", type=_car, metavar="NAME", required=True,
-                     help="the car whose bus the log is of (sim_ecu/data/cars)")
+    chk.add_argument("--car", type=_profile, metavar="NAME|FILE", required=True,
+                     help="the car whose bus the log is of: a shipped vehcan car profile "
+                     "(vehcan cars) or a profile file of your own")
     chk.add_argument("--json", type=_out_path, metavar="FILE", help="also write the figures as JSON")
 
     val = sub.add_parser("validate", help="closed-loop offline validation of vehcan (NRMS vs the paper)",
@@ -535,19 +548,29 @@ def _cmd_campaign(args) -> int:
 def _cmd_check_log(args) -> int:
     import json
 
+    from vehcan.config import load_config
+
     from vehcan.can.codec import EFF_FLAG
     from vehcan.can.logs import LogError, read_log
 
     from .car_bus import check_frames
 
-    signal_map = args.car.signal_map()
+    from vehcan.cars import info
+
     try:
-        frames = [(key & ~EFF_FLAG, bool(key & EFF_FLAG), data)
-                  for _, key, data, is_error in read_log(args.log) if not is_error]
+        car = info(args.car)
+        signal_map = load_config(args.car).signal_map()
+    except VehcanError as exc:
+        raise SimEcuError(str(exc)) from None
+    if signal_map is None:
+        raise SimEcuError(f"{args.car} has no [inputs] signal map: not a car's bus")
+    try:
+        frames = [(t, key & ~EFF_FLAG, bool(key & EFF_FLAG), data)
+                  for t, key, data, is_error in read_log(args.log) if not is_error]
     except LogError as exc:
         raise SimEcuError(str(exc)) from None
     report = check_frames(frames, signal_map)
-    print(f"{args.log}: the {args.car.title}'s bus ({signal_map.dbc})")
+    print(f"{args.log}: the {car.title}'s bus ({signal_map.dbc})")
     print(f"{'message':<14} {'protection':<10} {'frames':>7} {'decode err':>10} {'checksum':>9} "
           f"{'counter jumps':>13}")
     for name, row in report["messages"].items():
@@ -555,7 +578,8 @@ def _cmd_check_log(args) -> int:
               f"{row['checksum_failures']:>9} {row['counter_jumps']:>13}")
     print(f"{'all':<25} {report['frames']:>7} {report['decode_errors']:>10} "
           f"{report['checksum_failures']:>9} {report['counter_jumps']:>13}   "
-          f"({report['other_frames']} frames of other IDs)")
+          f"({report['other_frames']} frames of other IDs"
+          + (f"; {report['restarts']} sender restarts" if report["restarts"] else "") + ")")
     if args.json:
         write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
     print("ok" if report["ok"] else "FAILED: " + ("no frame of the car's mapped messages"

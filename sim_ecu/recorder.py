@@ -2,10 +2,9 @@
 estimates vehcan published against the truth frames of the samples they used.
 
 On a car's own bus (``car_map``: the car's signal map) the sensor frames are the car's, kept for
-`sim_ecu.car_bus.check_frames`, and vehcan makes its samples on its own tick (its status names no
-plant sample): each tick's estimates are scored against the newest truth sample that had arrived
-before the tick's first estimate frame (the newest the daemon could have used), so the scores
-carry the bus's and the tick's latency as a car's user would see it."""
+`sim_ecu.car_bus.check_frames`, and vehcan makes its samples on its own tick; its status names
+the receive time of the newest frame it used (ms, mod 4.096 s), and each tick's estimates are
+scored against the truth of the plant sample that frame belonged to."""
 from __future__ import annotations
 
 import bisect
@@ -45,8 +44,9 @@ class Recorder:
     car_map: object | None = None          # the car's signal map: a car's own bus
 
     def __post_init__(self) -> None:
-        #: a car's bus: its frames as (identifier, 29-bit, payload), for `car_bus.check_frames`
-        self.car_frames: list[tuple[int, bool, bytes]] = []
+        #: a car's bus: its frames as (arrival s, identifier, 29-bit, payload), for
+        #: `car_bus.check_frames`
+        self.car_frames: list[tuple[float, int, bool, bytes]] = []
         self._vehcan_keys = None
         if self.car_map is not None:      # only vehcan's outputs and the truth are vehcan's here
             self._vehcan_keys = {spec.frame_id for name, spec in self.codec.by_name.items()
@@ -72,7 +72,8 @@ class Recorder:
         if self._vehcan_keys is not None and (msg.is_extended_id or msg.is_error_frame or
                                               msg.arbitration_id not in self._vehcan_keys):
             if not msg.is_error_frame:
-                self.car_frames.append((msg.arbitration_id, bool(msg.is_extended_id), bytes(msg.data)))
+                self.car_frames.append((msg.timestamp, msg.arbitration_id, bool(msg.is_extended_id),
+                                        bytes(msg.data)))
             return
         spec, reason = self.codec.check(frame_key(msg.arbitration_id, msg.is_extended_id),
                                         bytes(msg.data))
@@ -115,7 +116,8 @@ class Recorder:
             if not values["SampleKnown"]:
                 return                  # vehcan has not used a sample yet: nothing to score
             if self.car_map is not None:
-                idx = self._newest_truth_before(tick_start)
+                idx = self._car_sample(int(values["SampleCounter"]), int(values["SampleSeq"]),
+                                       msg.timestamp)
             else:
                 idx = self._truth_index(int(values["SampleCounter"]), int(values["SampleSeq"]))
             if idx is None or idx <= self._last_scored or not all(n in self._est for n in _EST):
@@ -124,15 +126,20 @@ class Recorder:
             merged = {}
             for n in _EST:
                 merged.update(self._est[n])
-            age = (tick_start if self.car_map is not None else msg.timestamp) \
-                - self.truth_time.get(idx, msg.timestamp)
+            sent = tick_start if self.car_map is not None and tick_start is not None else msg.timestamp
+            age = sent - self.truth_time.get(idx, msg.timestamp)
             self.rows.append(_Row(index=idx, age_s=age, values=merged))
 
-    def _newest_truth_before(self, t_s: float | None) -> int | None:
-        """The newest truth sample that arrived at or before ``t_s`` (None: none yet)."""
-        if t_s is None:
-            return None
-        i = bisect.bisect_right(self._truth_arrivals, t_s)
+    def _car_sample(self, counter: int, seq: int, status_s: float) -> int | None:
+        """On a car's bus: the truth sample of the newest frame the estimates used. The status
+        gives that frame's receive time in ms mod 4096 (`vehcan.daemon.loop`; the same host
+        clock as this recorder's arrival times); it is the latest such time before the status
+        frame. The plant sends each sample's truth right after its car frames: the newest truth
+        that arrived by then (plus the ms the time was cut to, and a ms of slack)."""
+        ms = (counter << 8) | seq
+        now_ms = math.floor(status_s * 1000.0)
+        frame_ms = now_ms - ((now_ms - ms) % 4096)
+        i = bisect.bisect_right(self._truth_arrivals, (frame_ms + 2) / 1000.0)
         return self._truth_order[i - 1] if i else None
 
     def status_frames_since(self, t_s: float) -> int:

@@ -21,7 +21,7 @@ def _play(signal_map, car, result, faults=(), n=None):
     bus = CarBus(signal_map, car.drivetrain, faults=faults)
     frames = []
     for k in range(n or result.n):
-        frames.append([(fid, ext, data) for fid, data, ext in bus.frames(result, k)])
+        frames.append([(k * 0.01, fid, ext, data) for fid, data, ext in bus.frames(result, k)])
     return bus, frames
 
 
@@ -38,6 +38,17 @@ def test_every_frame_decodes_passes_the_brand_checksum_and_continues_its_counter
     # each message at its own cycle: 100 Hz wheel speeds, the 50 Hz ESC cluster
     assert per["ESP_19"]["frames"] == 300 and per["ESP_02"]["frames"] == 150
     assert per["ESP_02"]["protection"] == "opendbc"
+
+
+def test_a_sender_back_after_a_silence_is_a_restart_not_a_jump(vw):
+    car, smap, result = vw
+    _, first = _play(smap, car, result, n=50)
+    _, again = _play(smap, car, result, n=50)          # a new sim-ECU: its counters from 0
+    later = [[(t + 3.0, *rest) for t, *rest in sample] for sample in again]
+    report = check_frames(_flat(first) + _flat(later), smap)
+    assert report["ok"] and report["restarts"] == len(smap.messages)
+    close = [[(t + 0.5, *rest) for t, *rest in sample] for sample in again]
+    assert check_frames(_flat(first) + _flat(close), smap)["counter_jumps"] == 3   # protected ones
 
 
 def test_the_standard_schedule_on_a_car_uses_its_messages_and_its_protection():
@@ -84,7 +95,7 @@ def _ingest_flags(smap, frames, group, start_s):
     ingest = MappedIngest(smap)
     for k, sample in enumerate(frames):
         t = k * 0.01
-        for fid, ext, data in sample:
+        for _, fid, ext, data in sample:
             key = fid | (0x80000000 if ext else 0)
             ingest.feed(key, data, t + 0.001, stamp_s=t)
         ingest.due(t + 0.005)
@@ -110,3 +121,34 @@ def test_a_car_message_maps_to_the_vehcan_groups_it_feeds(vw):
     assert set(groups["ESP_02"]) == {"ImuAccel", "ImuRates"}
     assert set(groups["ESP_19"]) == {"WheelSpeedsFront", "WheelSpeedsRear"}
     assert groups["LWI_01"] == ("Steering",)
+
+
+def test_frames_that_miss_a_tick_still_each_make_a_sample(vw):
+    """The plant's frames arriving just after the daemon's drain, every other sample (the tick's
+    phase on the plant's): the next tick has two samples' frames. Each becomes a sample, the
+    older at its own bus time, so the strategy steps every 10 ms of data once."""
+    car, smap, result = vw
+    _, frames = _play(smap, car, result, n=60)
+    ingest = MappedIngest(smap)
+    made = []
+    for tick in range(60):
+        now = tick * 0.01 + 0.004
+        # sample k's frames arrive at k * 10 ms + 0.5 ms, or, for odd k, 4.5 ms late: after the
+        # drain of tick k
+        for k in range(60):
+            late = 0.0045 if k % 2 else 0.0
+            t_arrive = k * 0.01 + 0.0005 + late
+            if now - 0.01 < t_arrive <= now:
+                for t, fid, ext, data in frames[k]:
+                    ingest.feed(fid | (0x80000000 if ext else 0), data, now, stamp_s=t_arrive)
+        made += [(tick, s) for s in ingest.due(now)]
+    ticks = [tick for tick, _ in made]
+    assert len(set(ticks)) < len(ticks)              # ticks with two samples
+    times = [s.t for _, s in made]
+    assert all(b > a for a, b in zip(times, times[1:]))
+    # each sample is one plant sample (named by its newest frame's bus time), each plant sample
+    # once, with that sample's wheel speed (km/h in ESP_19: 0.01 km/h steps)
+    ks = [int(s.newest_frame_s // 0.01) for _, s in made]
+    assert ks[-30:] == list(range(ks[-30], ks[-30] + 30))
+    for (_, s), k in zip(made[-30:], ks[-30:]):
+        assert s.omega[0] == pytest.approx(result.columns["omega_m_FL"][k], abs=0.01)

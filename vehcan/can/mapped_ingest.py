@@ -19,8 +19,8 @@ own rates and phases: wheel speeds at 50 Hz, the ESC cluster at 100 Hz, the stee
   never seen, declared absent, or from a message whose health is not ``usable`` (counter or
   CRC trouble) is flagged invalid, and so is its group where the strategy takes the group as
   one (the accelerometer's three axes, the gyro's three rates). The sample time is the tick's:
-  the strategy's dt is the true tick spacing. While every input is stale (a silent bus) no
-  sample is made.
+  the strategy's dt is the true spacing of the samples made. No sample is made while every
+  input is stale (a silent bus), nor at a tick that has received no frame since the last one.
 
 The estimators see each value as if sampled at the tick. Per-input sample times are not passed
 into the modules.
@@ -98,6 +98,8 @@ class MappedIngest:
             self._drivetrain = Drivetrain(signal_map.drivetrain)
         self._ever = False
         self._last_due = -math.inf        # the previous tick: a frame seen after it is fresh
+        self._last_stamp = -math.inf      # the bus time of the last sample's newest frame
+        self._last_t = -math.inf          # the last sample's time
 
     @property
     def input_ids(self) -> tuple[int, ...]:
@@ -204,29 +206,67 @@ class MappedIngest:
         return [read("brake_pressure")] * 4
 
     def due(self, now_s: float) -> list[SensorSample]:
-        """The tick's sample at ``now_s``; none before the first mapped frame, and none while
-        every input is stale: a silent bus makes no sample, as on vehcan's own bus, so the
-        service's silence handling applies (every output invalid after its timeout, and each
-        module restarts from fresh data when the frames return)."""
+        """The tick's sample at ``now_s``; none before the first mapped frame, none while every
+        input is stale (a silent bus makes no sample, as on vehcan's own bus, so the service's
+        silence handling applies: every output invalid after its timeout, and each module
+        restarts from fresh data when the frames return), and none when no frame has arrived
+        since the last sample (the frames came just after this tick's drain: the next tick's
+        sample has them, and the strategy's dt spans both ticks instead of seeing one sample
+        twice and then a double step)."""
         if not self._ever:
             return []
         fresh, names, value = self._fresh, self._names, self._value
         if not any(fresh(i, now_s) for i in range(len(value))):
             return []
+        seen, last = self._seen, self._last_due
+        n = len(value)
+        if not any(seen[i] > last for i in range(n)):
+            return []                 # no frame since the last sample: nothing to step on
+        self._last_due = now_s
+        newest = max(self._stamp)
+        out = []
+        # Two frames of a message since the last sample (they came either side of the previous
+        # tick's drain): the older one gets its own sample first, at its bus time, so that the
+        # strategy sees every frame of the fastest messages once (one sample per tick would
+        # overwrite it and step the wheel dynamics over twice the period).
+        doubled = [i for i in range(n) if self._prev_seen[i] > last]
+        cut = max((self._prev_stamp[i] for i in doubled), default=-math.inf)
+        if (doubled and math.isfinite(self._last_t) and cut > self._last_stamp + 0.002
+                and newest - cut < 2.5 * PERIOD_S):
+            t_mid = now_s - (newest - cut)
+            if t_mid > self._last_t:
+                def older(i: int) -> tuple[float, float]:
+                    # the input as it was at the cut: its older frame, or the value the last
+                    # sample had when its one new frame came after the cut
+                    if i in doubled or (seen[i] > last and self._stamp[i] > cut + 0.0005):
+                        return self._prev[i], self._prev_seen[i] if i in doubled else -math.inf
+                    return value[i], seen[i]
+                out.append(self._sample(now_s, t_mid, older, last, newest - cut, cut))
+        out.append(self._sample(now_s, now_s, lambda i: (value[i], seen[i]), last, 0.0, newest))
+        self._last_stamp, self._last_t = newest, now_s
+        return out
+
+    def _sample(self, now_s: float, t: float, pick, last: float, back_s: float,
+                stamp: float) -> SensorSample:
+        """One sample at time ``t`` (``back_s`` before the tick in bus time), each input's value
+        and receive time from ``pick(i)``; fresh (``imu_fresh``) where received after ``last``."""
+        fresh, names = self._fresh, self._names
 
         def read(name: str) -> tuple[float, bool]:
             i = names.get(name)
             if not fresh(i, now_s):
                 return math.nan, False
-            v = value[i]
-            if self._extrapolate[i]:
+            v, seen_i = pick(i)
+            if not math.isfinite(v):
+                return math.nan, False
+            if self._extrapolate[i] and seen_i == self._seen[i]:
                 cycle, v0 = self._cycle[i], self._prev[i]
                 # consecutive frames: by the bus timestamps (the receive times are quantised to
                 # our ticks), or by the receive times when the stamps say otherwise (a receiver
                 # that stamps late); a lost frame shows as 2 cycles on both
                 if math.isfinite(v0) and (self._stamp[i] - self._prev_stamp[i] <= 1.5 * cycle
                                           or self._seen[i] - self._prev_seen[i] < 1.5 * cycle):
-                    v += (v - v0) * min(max(now_s - self._seen[i], 0.0), cycle) / cycle
+                    v += (v - v0) * min(max(now_s - back_s - seen_i, 0.0), cycle) / cycle
             return v, True
 
         omega = [read(f"wheel_speed_{w}") for w in _WHEELS]
@@ -242,11 +282,10 @@ class MappedIngest:
             torque = list(zip(values, flags))
         accel = [read(n) for n in ("accel_x", "accel_y", "accel_z")]
         gyro = [read(n) for n in ("roll_rate", "pitch_rate", "yaw_rate")]
-        last, self._last_due = self._last_due, now_s
 
         def fresh_of(name: str) -> bool:
             i = names.get(name)
-            return i is not None and self._seen[i] > last
+            return i is not None and pick(i)[1] > last
         imu_fresh = [fresh_of(n) for n in ("accel_x", "accel_y", "accel_z", "roll_rate",
                                            "pitch_rate", "yaw_rate")]
         modelled = self._modelled
@@ -255,11 +294,11 @@ class MappedIngest:
         gyro_ok = all(ok for n, (_, ok) in zip(("roll_rate", "pitch_rate", "yaw_rate"), gyro)
                       if n not in modelled)
         steer, steer_ok = read("steering_wheel_angle")
-        return [SensorSample(
-            t=now_s, torque=np.array([v for v, _ in torque]), omega=np.array([v for v, _ in omega]),
+        return SensorSample(
+            t=t, torque=np.array([v for v, _ in torque]), omega=np.array([v for v, _ in omega]),
             steer_wheel_angle=steer, accel=np.array([v for v, _ in accel]),
             gyro=np.array([v for v, _ in gyro]),
             torque_valid=np.array([ok for _, ok in torque]),
             omega_valid=np.array([ok for _, ok in omega]), steer_valid=steer_ok,
             accel_valid=accel_ok, gyro_valid=gyro_ok, brake_torque=np.array(brake),
-            imu_fresh=np.array(imu_fresh))]
+            imu_fresh=np.array(imu_fresh), newest_frame_s=stamp)

@@ -312,8 +312,13 @@ class Service:
                 dt = PERIOD_S if self._last_t is None else sample.t - self._last_t
                 self._last_t = sample.t
                 self.latest = self.strategy.step(sample, dt)
-                self.latest_counter = round(sample.t / PERIOD_S) & 0x0F
-                self.latest_seq = round(sample.t / PERIOD_S)
+                if math.isfinite(sample.newest_frame_s):
+                    # a car's bus has no sample numbers: its newest frame's receive time, ms
+                    ms = int(sample.newest_frame_s * 1000.0)
+                    self.latest_counter, self.latest_seq = (ms >> 8) & 0x0F, ms & 0xFF
+                else:
+                    self.latest_counter = round(sample.t / PERIOD_S) & 0x0F
+                    self.latest_seq = round(sample.t / PERIOD_S)
                 self._last_sample_clock = now
                 stepped += 1
             except Exception:

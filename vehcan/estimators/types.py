@@ -4,6 +4,8 @@ Arrays of per-wheel values are (4,) float64, order FL FR RL RR. SI units through
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,6 +41,9 @@ class SensorSample:
     #: (6,) whether each IMU channel (a_x, a_y, a_z, p, q, r) is a new reading at this sample;
     #: False where a car's slower message was held or extrapolated (`vehcan.can.mapped_ingest`)
     imu_fresh: np.ndarray = field(default_factory=lambda: np.ones(6, bool))
+    #: s: the bus receive time of the newest frame in the sample, on a car's bus (where the tick
+    #: makes the sample: it names the sample for a test bench); NaN on vehcan's own bus
+    newest_frame_s: float = math.nan
 
 
 @dataclass(kw_only=True)

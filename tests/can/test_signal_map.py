@@ -56,7 +56,7 @@ def test_the_example_maps_every_input_of_the_car_bus():
     ({"wheel_speed_RR": {"signal": "ESP_WheelSpeeds.WHEEL_SPEED_RR", "unit": "bar"}},
      r"unit 'bar' does not fit a wheel speed \(units: rad/s, rpm, deg/s, km/h, m/s\)"),
     ({"accel_x": {"signal": "ESP_Motion.LONG_ACCEL", "unit": "deg"}},
-     r"\[inputs.accel_x\] unit 'deg' does not fit a acceleration"),
+     r"\[inputs.accel_x\] unit 'deg' does not fit an acceleration"),
     ({"accel_z": None}, r"\[inputs.accel_z\] is missing: map it .* or declare it absent = true"),
     ({"yaw_rat": {"absent": True}}, r"unknown input 'yaw_rat'"),
     ({"roll_rate": {"signal": "IMU_Aux.ROLL_RATE", "unit": "deg/s", "scale": 0}}, r"scale must not be 0"),

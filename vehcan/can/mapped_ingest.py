@@ -212,7 +212,8 @@ class MappedIngest:
         restarts from fresh data when the frames return), and none when no frame has arrived
         since the last sample (the frames came just after this tick's drain: the next tick's
         sample has them, and the strategy's dt spans both ticks instead of seeing one sample
-        twice and then a double step)."""
+        twice and then a double step). Two when a message brought two frames since the last
+        sample (the older frame's sample first, at its bus time)."""
         if not self._ever:
             return []
         fresh, names, value = self._fresh, self._names, self._value
@@ -229,7 +230,7 @@ class MappedIngest:
         # tick's drain): the older one gets its own sample first, at its bus time, so that the
         # strategy sees every frame of the fastest messages once (one sample per tick would
         # overwrite it and step the wheel dynamics over twice the period).
-        doubled = [i for i in range(n) if self._prev_seen[i] > last]
+        doubled = {i for i in range(n) if self._prev_seen[i] > last}
         cut = max((self._prev_stamp[i] for i in doubled), default=-math.inf)
         if (doubled and math.isfinite(self._last_t) and cut > self._last_stamp + 0.002
                 and newest - cut < 2.5 * PERIOD_S):

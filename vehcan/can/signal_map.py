@@ -208,7 +208,9 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         unit = entry.get("unit")
         units = UNITS[quantity]
         if unit not in units:
-            raise ConfigError(f"{key} unit {unit!r} does not fit a {quantity.replace('_', ' ')} "
+            what = quantity.replace("_", " ")
+            article = "an" if what[0] in "aeiou" else "a"
+            raise ConfigError(f"{key} unit {unit!r} does not fit {article} {what} "
                               f"(units: {', '.join(units)})")
         factor = units[unit]
         if ("reference" in entry) != (unit == "%"):

@@ -26,17 +26,20 @@ def _clip(codec: Codec, name: str, values: dict[str, float]) -> dict[str, float]
     return {k: float(np.clip(v, *ranges[k])) for k, v in values.items()}
 
 
-def sample_frames(result: SimResult, k: int, codec: Codec, *, truth: bool = True) -> list[tuple[int, bytes]]:
+def sample_frames(result: SimResult, k: int, codec: Codec, *, truth: bool = True,
+                  sensors: bool = True) -> list[tuple[int, bytes]]:
     c = result.columns
     counter = k & 0x0F
-    groups = {
-        "WheelSpeedsFront": {f"WheelSpeed_{w}": c[f"omega_m_{w}"][k] for w in ("FL", "FR")},
-        "WheelSpeedsRear": {f"WheelSpeed_{w}": c[f"omega_m_{w}"][k] for w in ("RL", "RR")},
-        "MotorTorques": {f"MotorTorque_{w}": c[f"T_m_{w}"][k] for w in WHEELS},
-        "ImuAccel": {"AccelX": c["ax_m"][k], "AccelY": c["ay_m"][k], "AccelZ": c["az_m"][k]},
-        "ImuRates": {"RateX": c["wx_m"][k], "RateY": c["wy_m"][k], "RateZ": c["wz_m"][k]},
-        "Steering": {"SteeringWheelAngle": c["delta_sw_m"][k]},
-    }
+    groups = {}
+    if sensors:
+        groups = {
+            "WheelSpeedsFront": {f"WheelSpeed_{w}": c[f"omega_m_{w}"][k] for w in ("FL", "FR")},
+            "WheelSpeedsRear": {f"WheelSpeed_{w}": c[f"omega_m_{w}"][k] for w in ("RL", "RR")},
+            "MotorTorques": {f"MotorTorque_{w}": c[f"T_m_{w}"][k] for w in WHEELS},
+            "ImuAccel": {"AccelX": c["ax_m"][k], "AccelY": c["ay_m"][k], "AccelZ": c["az_m"][k]},
+            "ImuRates": {"RateX": c["wx_m"][k], "RateY": c["wy_m"][k], "RateZ": c["wz_m"][k]},
+            "Steering": {"SteeringWheelAngle": c["delta_sw_m"][k]},
+        }
     if truth:
         groups["TruthFx"] = {f"Fx_{w}": c[f"Fx_{w}"][k] for w in WHEELS}
         groups["TruthFy"] = {f"Fy_{w}": c[f"Fy_{w}"][k] for w in WHEELS}
@@ -49,8 +52,7 @@ def sample_frames(result: SimResult, k: int, codec: Codec, *, truth: bool = True
 
 def truth_frames(result: SimResult, k: int, codec: Codec) -> list[tuple[int, bytes]]:
     """Sample k's truth frames alone (with a car's bus, whose own messages carry the sensors)."""
-    ids = {codec.by_name[n].frame_id for n in ("TruthFx", "TruthFy", "TruthFz", "TruthMotion")}
-    return [(fid, data) for fid, data in sample_frames(result, k, codec) if fid in ids]
+    return sample_frames(result, k, codec, sensors=False)
 
 
 def write_log(result: SimResult, path: Path, *, truth: bool = True) -> int:

@@ -85,10 +85,9 @@ class Strategy(LearnedState):
         self.steering = RoadWheels.for_vehicle(v)
         self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x; slips (inf where not valid)
         # an axle motor's wheel pair behind its open differential: (left, right, track)
-        drive = cfg.drivetrain_config
         self._diff_pairs = tuple((i, i + 1, track) for i, track, driven in
-                                 zip((0, 2), (v.track_front, v.track_rear), drive.axle_driven)
-                                 if driven) if drive is not None else ()
+                                 zip((0, 2), (v.track_front, v.track_rear),
+                                     cfg.drivetrain_config.axle_driven) if driven)
         self._radius = v.wheel_radius_dynamic
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
         self.steps = 0

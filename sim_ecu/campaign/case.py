@@ -117,7 +117,8 @@ def estimate(result: SimResult, config=None, *,
     """The strategy's outputs over the run (as `sim_ecu.validate.run_strategy`: same samples, same
     dt, so the same numbers when ``bus`` is False), their validity flags, and the quantities it
     publishes a 1-sigma of (`coverage.Published` by name: Fy, mass, slip, ...; apart from the
-    Trace, which `sim-ecu validate` shares)."""
+    Trace, which `sim-ecu validate` shares). The flags carry ``mass_converged`` beside the validity
+    of each output."""
     from vehcan.estimators.strategy import Strategy
 
     strategy = Strategy(config)
@@ -126,7 +127,7 @@ def estimate(result: SimResult, config=None, *,
     out = {k: np.full((n, 4), np.nan) for k in ("fx", "fy", "fz", "slip")}
     out.update({k: np.full(n, np.nan) for k in ("mass", "vx", "vx_baseline", "roll", "pitch")})
     valid = {k: np.zeros((n, 4), bool) for k in ("fx", "fy", "fz", "slip")}
-    valid.update({k: np.zeros(n, bool) for k in ("mass", "vx", "vx_baseline")})
+    valid.update({k: np.zeros(n, bool) for k in ("mass", "vx", "vx_baseline", "mass_converged")})
     t = result.columns["t"]
     stream = _bus_samples(result) if bus else enumerate(sensor_samples(result))
     last = None
@@ -145,6 +146,7 @@ def estimate(result: SimResult, config=None, *,
         valid["fx"][k], valid["fy"][k], valid["fz"][k] = e.fx_valid, e.fy_valid, e.fz_valid
         valid["slip"][k] = e.slip_valid
         valid["mass"][k], valid["vx"][k] = e.mass_valid, e.vx_valid
+        valid["mass_converged"][k] = e.mass_converged
         valid["vx_baseline"][k] = e.vx_baseline_valid
         published.add(k, e)
     return Trace(t=t, **out), valid, published.result()

@@ -19,7 +19,8 @@ from pathlib import Path
 #: files (relative to their package) that do not change any case's result
 PRESENTATION = frozenset({
     "sim_ecu/cli.py", "sim_ecu/plots.py",
-    "sim_ecu/campaign/summary.py", "sim_ecu/campaign/plots.py", "sim_ecu/campaign/store.py",
+    "sim_ecu/campaign/summary.py", "sim_ecu/campaign/acceptance.py", "sim_ecu/campaign/plots.py",
+    "sim_ecu/campaign/store.py",
     "sim_ecu/campaign/cluster.py", "sim_ecu/campaign/command.py", "sim_ecu/campaign/bench.py",
 })
 LIBRARIES = ("numpy", "scipy", "numba", "filterpy", "cantools")

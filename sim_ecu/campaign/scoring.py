@@ -16,6 +16,17 @@ Flags (each with the continuous value it is decided on, so a reader can set anot
 - **invalid outputs** (``invalid_pct_<q>``): percent of the samples (and wheels) in which the
   estimator flagged output q invalid, for q in fx fy fz slip mass vx vx_baseline.
 
+- **mass excitation** (``straight_ax_phase_s``): the longest run of samples, in seconds, of straight
+  acceleration or braking within the friction limit (truth: |a_x| >= 1 m/s^2, |a_y| < 0.5 m/s^2,
+  above 3 m/s, no wheel's slip limiter acting). Issue 13 holds the mass to 1.49 % in every case
+  with such a phase of at least `STRAIGHT_PHASE_S`: what the force balance needs to see the mass.
+- **the mass over a spin-out** (``spin_mass_shift_pct``, ``spin_mass_shift_after_pct``): the
+  published mass at the end of the unstable episode (from the first to the last moving sample past
+  either spin criterion) less the one at its start, in percent of the true mass; the second to 2 s
+  after it, while the car recovers. NaN without a spin-out.
+- **the final converged flag** (``mass_converged_final``): the estimator's ``mass_converged`` at
+  the last sample; with ``mass_error_final_signed_pct`` it shows a converged estimate that is off.
+
 Coverage of the published 1-sigmas (``cover2_<q>``, ``n_cover_<q>``, ``std_ratio_<q>``):
 `sim_ecu.campaign.coverage`.
 """
@@ -34,6 +45,11 @@ SPIN_SIDESLIP_DEG = 10.0
 SPIN_YAW_EXCESS = 1.5
 SPIN_YAW_HOLD_S = 0.5
 LIFT_OFF_N = 50.0
+STRAIGHT_AX_M_S2 = 1.0      # |a_x| of a phase that excites the mass (truth)
+STRAIGHT_AY_M_S2 = 0.5      # |a_y| below which the phase counts as straight
+STRAIGHT_SPEED_M_S = 3.0
+STRAIGHT_PHASE_S = 1.0      # issue 13: cases with such a phase this long hold the mass to 1.49 %
+SPIN_AFTERMATH_S = 2.0
 G = 9.81
 QUANTITIES = ("fx", "fy", "fz", "slip", "mass", "vx", "vx_baseline")
 
@@ -63,6 +79,23 @@ def _longest_run(mask: np.ndarray) -> int:
     return best
 
 
+def _unstable(c: dict[str, np.ndarray], mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample: moving with |beta| past `SPIN_SIDESLIP_DEG`, and moving with the yaw excess
+    past `SPIN_YAW_EXCESS` (the spin-out criteria, before the hold time)."""
+    moving = c["u"] > SPIN_SPEED_M_S
+    beta = np.degrees(np.abs(np.arctan2(c["v"], c["u"])))
+    excess = np.abs(c["r"]) * c["u"] / (mu * G)
+    return moving & (beta > SPIN_SIDESLIP_DEG), moving & (excess > SPIN_YAW_EXCESS)
+
+
+def _limited(c: dict[str, np.ndarray]) -> np.ndarray | None:
+    """Per sample, whether any wheel's slip limiter acts (None if the scenario does not say)."""
+    limited = [c[f"slip_limited_{w}"] for w in WHEELS if f"slip_limited_{w}" in c]
+    if len(limited) != len(WHEELS):
+        return None
+    return np.any(np.column_stack(limited) > 0.5, axis=1)
+
+
 def flags(columns: dict[str, np.ndarray], valid: dict[str, np.ndarray]) -> dict[str, float | bool]:
     c = columns
     t = c["t"]
@@ -79,11 +112,8 @@ def flags(columns: dict[str, np.ndarray], valid: dict[str, np.ndarray]) -> dict[
         max_beta = max_excess = 0.0
         held = False
     min_fz = float(min(np.min(c[f"Fz_{w}"]) for w in WHEELS))
-    limited = [c[f"slip_limited_{w}"] for w in WHEELS if f"slip_limited_{w}" in c]
-    if len(limited) == len(WHEELS):
-        abs_tc = float(100.0 * np.mean(np.any(np.column_stack(limited) > 0.5, axis=1)))
-    else:
-        abs_tc = math.nan
+    limited = _limited(c)
+    abs_tc = math.nan if limited is None else float(100.0 * np.mean(limited))
     row: dict[str, float | bool] = {
         "spin_out": bool(max_beta > SPIN_SIDESLIP_DEG or held),
         "max_sideslip_deg": max_beta,
@@ -108,6 +138,7 @@ def case_row(columns_result, trace: Trace, valid: dict[str, np.ndarray],
     """Scores (as `sim-ecu validate`), flags and, given the published 1-sigmas, their coverage
     (`sim_ecu.campaign.coverage`) of one run."""
     row = {**flatten_scores(score(columns_result, trace)), **flags(columns_result.columns, valid)}
+    row.update(mass_flags(columns_result.columns, trace, valid, spun=bool(row["spin_out"])))
     if published is not None:
         row.update(coverage_row(columns_result.columns, published))
         row.update(final_mass(columns_result.columns, published))
@@ -130,3 +161,33 @@ def final_mass(columns: dict[str, np.ndarray], published: dict[str, Published]) 
         out["mass_error_final_signed_pct"] = 100.0 * (value - truth) / truth
         out["mass_std_final_pct"] = 100.0 * std / truth
     return out
+
+
+def mass_flags(columns: dict[str, np.ndarray], trace: Trace, valid: dict[str, np.ndarray], *,
+               spun: bool) -> dict[str, float | bool]:
+    """``straight_ax_phase_s``, ``spin_mass_shift_pct``, ``spin_mass_shift_after_pct`` and
+    ``mass_converged_final`` of one run (module docstring)."""
+    c = columns
+    t = c["t"]
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.01
+    limited = _limited(c)
+    straight = ((np.abs(c["ax"]) >= STRAIGHT_AX_M_S2) & (np.abs(c["ay"]) < STRAIGHT_AY_M_S2)
+                & (c["u"] > STRAIGHT_SPEED_M_S))
+    if limited is not None:
+        straight &= ~limited
+    row: dict[str, float | bool] = {"straight_ax_phase_s": _longest_run(straight) * dt,
+                                    "spin_mass_shift_pct": math.nan,
+                                    "spin_mass_shift_after_pct": math.nan}
+    converged = valid.get("mass_converged")
+    row["mass_converged_final"] = bool(converged[-1]) if converged is not None and len(converged) else None
+    mu = float(np.max(c["mu"])) if "mu" in c else 1.0
+    slid, turned = _unstable(c, mu)
+    episode = np.flatnonzero(slid | turned)
+    truth = float(c["mass"][0])
+    if spun and len(episode) and truth > 0.0:
+        m = np.asarray(trace.mass, float)
+        i0, i1 = int(episode[0]), int(episode[-1])
+        i2 = min(i1 + int(round(SPIN_AFTERMATH_S / dt)), len(m) - 1)
+        row["spin_mass_shift_pct"] = float(100.0 * (m[i1] - m[i0]) / truth)
+        row["spin_mass_shift_after_pct"] = float(100.0 * (m[i2] - m[i0]) / truth)
+    return row

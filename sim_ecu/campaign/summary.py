@@ -14,6 +14,8 @@ cent for an error of 100 N, which says nothing about the force estimate. The flo
 (`EXCITED_PEAK`) are well below the paper's manoeuvres (its "Max." rows: Fx ~1.7-2 kN, Fy up to
 ~7 kN per wheel); each table says how many cells a floor left out.
 
+"Issue 13 acceptance": each campaign bar of that issue, measured (`sim_ecu.campaign.acceptance`).
+
 "Honest uncertainty" (issue 13, item 8): for each output with a published 1-sigma, how often the
 truth lies within 2 sigma (`sim_ecu.campaign.coverage`), pooled over every counted sample of the
 campaign, per case, and per family.
@@ -27,6 +29,7 @@ import numpy as np
 
 from ..params import WHEELS
 from ..validate import PAPER_TABLES
+from .acceptance import issue13_lines
 from .coverage import FY_EXCITED_PEAK, K_SIGMA, PUBLISHED
 
 #: a campaign family that is one of the paper's manoeuvres, as run by `sim-ecu validate`
@@ -340,6 +343,7 @@ def markdown(df, meta: dict) -> str:
                          f"{_param_text(row, params)} | {_flag_text(row)} |")
         lines.append("")
         lines += honest_uncertainty(good)
+        lines += issue13_lines(good, PAPER_WORST, EXCITED_PEAK)
     if len(failed):
         lines += ["## Failed cases", "", "| case | label | seed | error |", "|---|---|---|---|"]
         for _, row in failed.iterrows():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim_ecu.campaign.case import build_case, run_case
-from sim_ecu.campaign.scoring import flags
+from sim_ecu.campaign.scoring import flags, mass_flags
 from sim_ecu.params import WHEELS
 from sim_ecu.validate import validate
 
@@ -112,6 +112,62 @@ def test_the_flags():
     assert abs_tc["abs_tc_active"] and abs_tc["abs_tc_pct"] == 25.0
     half = dict(VALID, fy=np.column_stack([np.arange(200) < 100] + [np.ones(200, bool)] * 3))
     assert flags(_columns(), half)["invalid_pct_fy"] == 12.5
+
+
+def _trace_mass(values):
+    return type("T", (), {"mass": np.asarray(values, float)})()
+
+
+def test_the_mass_flags():
+    """Issue 13's mass bars: the straight phase that excites the mass, the mass over a spin-out
+    (and 2 s after it), the final converged flag."""
+    n = 400
+    ax = np.where((np.arange(n) >= 100) & (np.arange(n) < 250), 2.0, 0.0)    # 1.5 s at 2 m/s^2
+    cols = _columns(n) | {"ax": ax}
+    converged = dict(VALID, mass_converged=np.arange(n) > 300)
+    row = mass_flags(cols, _trace_mass(np.full(n, 1520.0)), converged, spun=False)
+    assert row["straight_ax_phase_s"] == pytest.approx(1.5) and row["mass_converged_final"] is True
+    assert math.isnan(row["spin_mass_shift_pct"])
+    # turning (a_y 1 m/s^2) or a slip limiter acting: no straight phase
+    turning = mass_flags(cols | {"ay": np.ones(n)}, _trace_mass(np.full(n, 1520.0)), VALID, spun=False)
+    assert turning["straight_ax_phase_s"] == 0.0 and turning["mass_converged_final"] is None
+    limited = _columns(n, limited=np.ones(n)) | {"ax": ax}
+    assert mass_flags(limited, _trace_mass(np.full(n, 1520.0)), VALID, spun=False)["straight_ax_phase_s"] == 0.0
+    # 12 deg of body slip over samples 100..149; the mass learns 15.2 kg (1 %) inside the
+    # episode and 15.2 kg more 1 s after it
+    v = np.where((np.arange(n) >= 100) & (np.arange(n) < 150), 20.0 * math.tan(math.radians(12)), 0.0)
+    mass = 1520.0 + 15.2 * (np.arange(n) >= 120) + 15.2 * (np.arange(n) >= 250)
+    spun = mass_flags(_columns(n, v=v) | {"ax": np.zeros(n)}, _trace_mass(mass), VALID, spun=True)
+    assert spun["spin_mass_shift_pct"] == pytest.approx(1.0)
+    assert spun["spin_mass_shift_after_pct"] == pytest.approx(2.0)
+
+
+def test_the_issue13_section_counts_what_misses_its_bar():
+    import pandas as pd
+
+    from sim_ecu.campaign.acceptance import issue13_lines
+    from sim_ecu.campaign.summary import EXCITED_PEAK, PAPER_WORST
+
+    rows = []
+    for i, (fx, mass, conv, spun, straight) in enumerate(
+            [(1.0, 0.5, True, False, 3.0), (6.0, 2.5, True, False, 3.0), (2.0, 1.6, False, False, 0.0),
+             (1.5, 3.0, False, True, 0.0)]):
+        row = {"spin_out": spun, "straight_ax_phase_s": straight, "mass_error_percent": mass,
+               "mass_converged_final": conv, "nrms_Vx": 1.0, "max_Vx": 20.0,
+               "spin_mass_shift_pct": 0.5 if spun else math.nan,
+               "spin_mass_shift_after_pct": 0.5 if spun else math.nan}
+        for kind in ("Fx", "Fy", "Fz"):
+            for w in WHEELS:
+                row[f"nrms_{kind}_{w}"], row[f"max_{kind}_{w}"] = (fx if kind == "Fx" else 1.0), 1000.0
+        rows.append(row)
+    text = "\n".join(issue13_lines(pd.DataFrame(rows), PAPER_WORST, EXCITED_PEAK))
+    assert "| every case: Fx worst wheel | 5.2 | cases over 1 of 3, worst 6.00 | no |" in text
+    assert "| every case: Fy worst wheel | 13.63 | cases over 0 of 3, worst 1.00 | yes |" in text
+    # the case without a straight phase does not count for the mass bar, the spun one not at all
+    assert "friction limit | 1.49 | cases over 1 of 2, worst 2.50 | no |" in text
+    assert "| 0 | 1 of 2 cases more than 2 % off; converged at the end in 2 of 4 | no |" in text
+    assert "| spun: |mass change| over the episode, points | 0.3 | cases over 1 of 1, worst 0.50 | no |" in text
+    assert "not estimated by vehcan" in text
 
 
 def test_the_benchmark_cases_build():

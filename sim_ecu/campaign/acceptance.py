@@ -115,6 +115,15 @@ def issue13_lines(good, paper_worst: dict[str, float], excited_peak: dict[str, f
         after = np.abs(spun_df["spin_mass_shift_after_pct"].to_numpy(float))
         lines.append(_row(f"spun: |mass change| to {SPIN_AFTERMATH_S:g} s after it (recovery; "
                           "information)", after, SPIN_MASS_SHIFT_BAR_PCT))
+    if "vx_outside_pct" in good:
+        n = good["n_vx_valid"].to_numpy(float)
+        pct = good["vx_outside_pct"].to_numpy(float)
+        keep = (n > 0) & np.isfinite(pct)
+        pooled = float(np.sum(pct[keep] * n[keep]) / np.sum(n[keep])) if keep.any() else math.nan
+        cases = int(np.sum(pct[keep] > 5.0))
+        lines.append(f"| V_x valid but more than 2 x max(0.3 m/s, 2 %) off (item 2's honest validity; "
+                     f"all cases, information) | | {pooled:.2f} % of {int(np.sum(n[keep]))} valid "
+                     f"samples; {cases} of {int(keep.sum())} cases above 5 % | — |")
     for name in ("mass", "Fy"):
         pooled, n = _pooled(good, name)
         text = "no sample counted" if not n else f"{100 * pooled:.1f} % of {n} samples"

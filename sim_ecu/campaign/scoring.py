@@ -24,6 +24,10 @@ Flags (each with the continuous value it is decided on, so a reader can set anot
   published mass at the end of the unstable episode (from the first to the last moving sample past
   either spin criterion) less the one at its start, in percent of the true mass; the second to 2 s
   after it, while the car recovers. NaN without a spin-out.
+- **V_x valid but wrong** (``vx_outside_pct``, ``n_vx_valid``): percent of the samples above 1 m/s
+  in which V_x went out valid more than 2 x max(0.3 m/s, 2 %) off the truth (the aided filter's
+  validity bound, `velocity_aided` ``std_abs`` / ``std_rel``, taken as its 1-sigma promise), and
+  how many such valid samples there were.
 - **the final converged flag** (``mass_converged_final``): the estimator's ``mass_converged`` at
   the last sample; with ``mass_error_final_signed_pct`` it shows a converged estimate that is off.
 
@@ -50,6 +54,8 @@ STRAIGHT_AY_M_S2 = 0.5      # |a_y| below which the phase counts as straight
 STRAIGHT_SPEED_M_S = 3.0
 STRAIGHT_PHASE_S = 1.0      # issue 13: cases with such a phase this long hold the mass to 1.49 %
 SPIN_AFTERMATH_S = 2.0
+VX_BOUND_ABS, VX_BOUND_REL = 0.3, 0.02   # m/s, 1: the aided V_x's validity bound (1-sigma)
+VX_MIN_SPEED = 1.0
 G = 9.81
 QUANTITIES = ("fx", "fy", "fz", "slip", "mass", "vx", "vx_baseline")
 
@@ -139,6 +145,7 @@ def case_row(columns_result, trace: Trace, valid: dict[str, np.ndarray],
     (`sim_ecu.campaign.coverage`) of one run."""
     row = {**flatten_scores(score(columns_result, trace)), **flags(columns_result.columns, valid)}
     row.update(mass_flags(columns_result.columns, trace, valid, spun=bool(row["spin_out"])))
+    row.update(vx_flags(columns_result.columns, trace, valid))
     if published is not None:
         row.update(coverage_row(columns_result.columns, published))
         row.update(final_mass(columns_result.columns, published))
@@ -191,3 +198,16 @@ def mass_flags(columns: dict[str, np.ndarray], trace: Trace, valid: dict[str, np
         row["spin_mass_shift_pct"] = float(100.0 * (m[i1] - m[i0]) / truth)
         row["spin_mass_shift_after_pct"] = float(100.0 * (m[i2] - m[i0]) / truth)
     return row
+
+
+def vx_flags(columns: dict[str, np.ndarray], trace: Trace, valid: dict[str, np.ndarray]) -> dict:
+    """``vx_outside_pct`` and ``n_vx_valid`` of one run (module docstring)."""
+    u = np.asarray(columns["u"], float)
+    est = np.asarray(trace.vx, float)
+    counted = np.asarray(valid["vx"], bool) & np.isfinite(est) & (np.abs(u) > VX_MIN_SPEED)
+    n = int(counted.sum())
+    if not n:
+        return {"vx_outside_pct": math.nan, "n_vx_valid": 0}
+    bound = 2.0 * np.maximum(VX_BOUND_ABS, VX_BOUND_REL * np.abs(u[counted]))
+    outside = np.abs(est[counted] - u[counted]) > bound
+    return {"vx_outside_pct": float(100.0 * np.mean(outside)), "n_vx_valid": n}

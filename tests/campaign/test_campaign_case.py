@@ -142,6 +142,22 @@ def test_the_mass_flags():
     assert spun["spin_mass_shift_after_pct"] == pytest.approx(2.0)
 
 
+def test_valid_but_wrong_vx_is_counted_against_its_bound():
+    from sim_ecu.campaign.scoring import vx_flags
+
+    n = 200
+    cols = _columns(n)                                          # u = 20 m/s: bound 2 x 0.4 m/s
+    est = np.full(n, 20.0)
+    est[:50] = 21.0                                             # 1 m/s off: outside
+    est[50:100] = 20.7                                          # inside
+    vx_valid = np.ones(n, bool)
+    vx_valid[150:] = False                                      # invalid: not counted
+    row = vx_flags(cols, type("T", (), {"vx": est})(), dict(VALID, vx=vx_valid))
+    assert row["n_vx_valid"] == 150 and row["vx_outside_pct"] == pytest.approx(100.0 / 3.0)
+    none = vx_flags(cols, type("T", (), {"vx": est})(), dict(VALID, vx=np.zeros(n, bool)))
+    assert none["n_vx_valid"] == 0 and math.isnan(none["vx_outside_pct"])
+
+
 def test_the_issue13_section_counts_what_misses_its_bar():
     import pandas as pd
 

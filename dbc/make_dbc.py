@@ -86,7 +86,8 @@ MESSAGES = {
                          _valid("Mass_Valid", "Mass"), _valid("Vx_Valid", "Vx"),
                          _valid("VxBaseline_Valid", "VxBaseline"),
                          ("Mass_Converged", 1, False, 1.0, "", 0, 1,
-                          "1 = the mass estimate has converged (1-sigma below 1 % of it)")]),
+                          "1 = the mass is known within 2 % (1-sigma, the rolling radius's "
+                          "tolerance included, below 1 % of it): never with a spec sheet's radius")]),
     "EstSlip": (0x304, "VEHCAN", "Estimated slip ratio per wheel (paper eq. 2)", 0x1304,
                 [(f"Slip_{w}", 11, True, 0.0005, "1", -0.5, 0.5, f"Slip ratio {w}, + driving")
                  for w in _WHEELS] + [_valid(f"Slip_{w}_Valid", f"Slip_{w}") for w in _WHEELS]),

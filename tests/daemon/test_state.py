@@ -29,7 +29,8 @@ NOMINAL = Strategy().vehicle.mass_nominal
 
 @pytest.fixture(scope="module")
 def learned(run_manoeuvre):
-    """A strategy's learned state after 8 s of the dry slalom (the mass has converged)."""
+    """A strategy's learned state after 8 s of the dry slalom (the drive has taught the mass all it
+    can; with the spec sheet's radius tolerance it is not published as converged)."""
     from sim_ecu.validate import sensor_samples
 
     strategy = Strategy()
@@ -38,7 +39,7 @@ def learned(run_manoeuvre):
         if k == 800:
             break
     state = strategy.learned_state()
-    assert state["converged"]
+    assert state["learnt"] and not state["converged"]
     return state
 
 
@@ -117,7 +118,7 @@ def test_a_restart_within_the_journey_re_estimates_from_the_saved_mass(tmp_path,
         assert now["mass"] == pytest.approx(learned["mass"], abs=1e-9)
         assert now["std"] == pytest.approx(max(learned["std"],
                                                service.strategy.mass.config.restore_std))
-        assert not now["converged"]
+        assert not now["converged"] and not now["learnt"]
     finally:
         bus.shutdown()
 
@@ -133,9 +134,9 @@ def test_after_a_long_gap_the_saved_mass_is_only_the_prior(tmp_path, learned):
         bus.shutdown()
 
 
-def test_the_service_saves_once_the_mass_converges(tmp_path, run_manoeuvre):
-    """A closed-loop dry slalom through the real tick: the file appears when the mass converges
-    and holds the estimate the strategy publishes."""
+def test_the_service_saves_once_the_mass_is_learnt(tmp_path, run_manoeuvre):
+    """A closed-loop dry slalom through the real tick: the file appears when the drive has taught
+    the mass all it can (`MassEstimator.learnt`) and holds the estimate the strategy publishes."""
     result = run_manoeuvre("slalom-dry", 0)
     codec = Codec()
     plant = can.Bus(interface="virtual", channel="state-save", receive_own_messages=False)
@@ -149,12 +150,12 @@ def test_the_service_saves_once_the_mass_converges(tmp_path, run_manoeuvre):
                 plant.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
             clock[0] += 0.01
             service.tick()
-            if converged_at is None and service.strategy.mass.converged:
+            if converged_at is None and service.strategy.mass.learnt()[1]:
                 converged_at = k
                 saved = StateStore(tmp_path).load()
-                assert saved is not None, "saved on convergence"
+                assert saved is not None, "saved once learnt"
                 assert saved.mass_kg == pytest.approx(service.strategy.mass.mass, abs=1e-9)
-        assert converged_at is not None, "the mass converges within 4 s of the slalom"
+        assert converged_at is not None, "the mass is learnt within 4 s of the slalom"
         assert service.save_state()
         assert StateStore(tmp_path).load().mass_kg == pytest.approx(service.strategy.mass.mass)
     finally:

@@ -11,9 +11,12 @@ from vehcan.filters.iir import FohSecondOrder
 R0, CZ, G = 0.3135, 209651.5, 9.81
 LF, LR, H = 1.1642, 1.3758, 0.665          # m: CG to front / rear axle, CG height
 ACCEL_SD = math.sqrt(0.0003475)
+CALIBRATED = 0.003      # 1, the radius tolerance after a measured roll-out (the default is a spec's)
 
 
 def _estimator(nominal=1720.0, **cfg):
+    """The estimator of a car whose rolling radius is known to `CALIBRATED` unless ``cfg`` says."""
+    cfg.setdefault("radius_tolerance", CALIBRATED)
     return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=20.0, force_damping=1.0,
                          accel_var=0.0003475, unloaded_radius=R0, tyre_vertical_stiffness=CZ,
                          config=MassConfig(**cfg))
@@ -223,16 +226,17 @@ def test_a_short_gap_is_bridged_and_a_long_one_restarts():
 
 
 def test_the_published_1_sigma_carries_the_tolerance_of_the_rolling_radius():
-    """Issue 13 item 8: a tyre 1 % larger than its spec reads as a 1 % heavier car however long the
-    drive; the published 1-sigma says so (the spec radius's tolerance is its floor), and
-    'converged' means the 2-sigma band is within 2 % of the estimate."""
-    est = _drive(_estimator(), 1920.0, radius_scale=1.01)
-    error = est.mass - 1920.0
+    """Issue 13 items 7 and 8: a tyre 1 % larger than its spec reads as a 1 % heavier car however
+    long the drive; the published 1-sigma says so (the spec radius's tolerance is part of it), and
+    'converged' means the 2-sigma band is within 2 % of the estimate: with a spec sheet's radius
+    (1.7 %) never, however much the drive has taught (`learnt`); with a measured one, yes."""
+    spec = _drive(_estimator(radius_tolerance=MassConfig().radius_tolerance), 1920.0, radius_scale=1.01)
+    error = spec.mass - 1920.0
     assert 0.007 < error / 1920.0 < 0.013                 # the radius error, not noise
-    assert abs(error) < 2.0 * est.std                     # ... inside the published band
-    assert est.std >= 0.007 * est.mass
-    assert est.converged and est.std < 0.01 * est.mass
+    assert abs(error) < 2.0 * spec.std and spec.std >= 0.017 * spec.mass
+    assert not spec.converged and spec.learnt()[1]        # learnt all it can, still not known
+    assert spec.learnt()[0] < 0.003 * spec.mass
+    calibrated = _drive(_estimator(), 1920.0, radius_scale=1.003)
+    assert calibrated.converged and abs(calibrated.mass - 1920.0) < 2.0 * calibrated.std
     bare = _drive(_estimator(radius_tolerance=1e-9), 1920.0, radius_scale=1.01)
     assert abs(bare.mass - 1920.0) > 4.0 * bare.std       # without it: a confident wrong number
-    loose = _drive(_estimator(radius_tolerance=0.02), 1920.0, radius_scale=1.01)
-    assert not loose.converged                            # a 2 % tolerance never pins it to 2 %

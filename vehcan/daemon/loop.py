@@ -160,17 +160,18 @@ class Service:
         if self.store is None:
             return
         mass = self.strategy.mass
-        m, std, converged = mass.mass, mass.std, mass.converged
+        # saved at once when the drive has taught the mass all it can (`MassEstimator.learnt`)
+        m, std, learnt = mass.mass, mass.std, mass.learnt()[1]
         last = self._saved
         if last is None:
-            changed = converged or std < mass.config.prior_std
+            changed = learnt or std < mass.config.prior_std
         else:
-            changed = (converged != last["converged"] or abs(m - last["mass"]) > 0.5
+            changed = (learnt != last["learnt"] or abs(m - last["mass"]) > 0.5
                        or abs(std - last["std"]) > 0.1 * last["std"])
         if not changed:
             return
-        converged_now = converged and not (last or {}).get("converged", False)
-        if converged_now or now - self._last_save >= SAVE_INTERVAL_S:
+        learnt_now = learnt and not (last or {}).get("learnt", False)
+        if learnt_now or now - self._last_save >= SAVE_INTERVAL_S:
             self.save_state()
 
     def on_time(self, now: float) -> bool:

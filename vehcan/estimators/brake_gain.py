@@ -142,8 +142,9 @@ class FrictionBrakes:
                    loaded_radius=v.wheel_radius_loaded)
 
     def learn(self, forces, cos_delta, brake, mass, body, speed: float, ok: bool) -> None:
-        """`BrakeGain.step` with the mass estimator ``mass`` and the `BodyAngles` ``body``."""
-        std, converged = mass.std_converged()
+        """`BrakeGain.step` with the mass estimator ``mass`` (what the data taught it,
+        `MassEstimator.learnt`) and the `BodyAngles` ``body``."""
+        std, converged = mass.learnt()
         self.gain.step(forces=forces, cos_delta=cos_delta, brake=brake, mass=mass.mass,
                        mass_std=std, mass_converged=converged, ax=body.ax_road, ay=body.ay_road,
                        speed=speed, ok=ok)

@@ -8,9 +8,10 @@ class LearnedState:
 
     def learned_state(self) -> dict:
         """What this strategy has learned that outlives a restart: the mass estimate, kg, its
-        1-sigma, kg, whether it counts as converged, and the estimator's own state to restore."""
+        1-sigma, kg, whether it counts as converged, whether the drive has taught it all it can
+        (`MassEstimator.learnt`: the radius's tolerance aside), and the estimator's own state."""
         return {"mass": self.mass.mass, "std": self.mass.std, "converged": self.mass.converged,
-                "estimator": self.mass.state()}
+                "learnt": self.mass.learnt()[1], "estimator": self.mass.state()}
 
     def restore_learned(self, estimator: dict, *, new_journey: bool, mass_kg: float | None = None,
                         std_kg: float = 0.0) -> None:

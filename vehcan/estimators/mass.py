@@ -50,14 +50,13 @@ out 9-17 % below the spread over 20 noise seeds), combined with a model-error fl
 zero-noise error at the end of ten plant runs (payload 0-600 kg, mu 0.4-1) was 0.08 %.
 
 What the data cannot reduce: the tyre moment becomes a force through the spec rolling radius, so
-a radius e off its spec makes the estimate (1 + e) m, however long the drive (measured: 0.3609 ->
-0.3687 m gave ~2 %). The radius is not learnt (a 3-state [u, b, e] filter on the run-up reached
-0.5-0.9 % rms over 24 plant cases: grade drift and slip cannot be told from e without a second
-speed reference), so its tolerance against the spec, ``radius_tolerance`` (0.7 %, 1-sigma: the
-tread's wear from new to the legal limit moves the radius by ~2 %, i.e. +-1 % about a half-worn
-spec, uniform 0.6 %; inflation +-10 % and speed growth ~0.3 %), is a floor of the published
-1-sigma. ``converged`` means that the published 2-sigma band lies within +-``2 converged_rel``
-(2 %) of the estimate: with the floor, the noise part must be below ~0.7 %.
+a radius e off its spec makes the estimate (1 + e) m however long the drive (0.3609 -> 0.3687 m
+gave ~2 %). The radius is not learnt (a_x against wheel speeds: 0.5-0.9 % rms on 24 plant cases,
++2 % on the paper's launch: grade, slip and its curvature look like e), so its tolerance
+``radius_tolerance`` is part of the published 1-sigma: 1.7 %, the fitted tyre anywhere within +-3 %
+of the spec (tread new to worn ~2.5 %, one size across makes ~+-1 %, inflation and speed ~0.5 %;
+uniform: 3 / sqrt 3). ``converged`` (2-sigma band within +-2 ``converged_rel``, 2 %) is then never
+set until the radius is measured (a roll-out: its radius and ~0.3 %); `learnt` is the data's part.
 """
 from __future__ import annotations
 
@@ -226,9 +225,9 @@ class MassEstimator:
         return self._mass_value
 
     @property
-    def std(self) -> float:
-        """kg, 1-sigma: coloured accelerometer noise through the actual regression (exact to first
-        order) with the prior's share, and the per-event model-error floor."""
+    def data_std(self) -> float:
+        """kg, 1-sigma of what the data leave open: coloured accelerometer noise through the actual
+        regression (exact to first order) with the prior's share, and the model-error floor."""
         c = self.config
         if self.updates < c.release_updates_s * self._fs:
             return self._prior_std
@@ -241,11 +240,16 @@ class MassEstimator:
             var_k = (k * k * self._accel_var * quadratic + prior_w**2 * self._rls.p0) / denom**2
             slope = self._r0 - 2.0 * self._c * self.mass       # dk/dm, m
             noise_std = math.sqrt(max(var_k, 0.0)) / slope
-            m = self.mass
-            self._std_value = math.sqrt(noise_std * noise_std
-                                        + (c.model_error * m) ** 2 + (c.radius_tolerance * m) ** 2)
+            self._std_value = math.hypot(noise_std, c.model_error * self.mass)
             self._std_key = key
         return self._std_value
+
+    @property
+    def std(self) -> float:
+        """kg, the published 1-sigma: `data_std` and the rolling radius's tolerance."""
+        if self.updates < self.config.release_updates_s * self._fs:
+            return self._prior_std
+        return math.hypot(self.data_std, self.config.radius_tolerance * self.mass)
 
     @property
     def converged(self) -> bool:
@@ -254,6 +258,12 @@ class MassEstimator:
     def std_converged(self) -> tuple[float, bool]:
         """(`std`, `converged`) with one evaluation of ``std``."""
         std = self.std
+        return std, std < self.config.converged_rel * self.mass
+
+    def learnt(self) -> tuple[float, bool]:
+        """(`data_std`, whether it is below ``converged_rel`` of the mass): what the drive taught.
+        Forces that all pass through the spec radius (`brake_gain`) need only this part."""
+        std = self.data_std
         return std, std < self.config.converged_rel * self.mass
 
     def _share_correction(self, moments: Sequence[float], loads: Sequence[float]) -> float:

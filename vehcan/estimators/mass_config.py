@@ -59,7 +59,7 @@ class MassConfig:
                                      # would feed back through the vertical loads and radii
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
     model_error: float = 0.001      # 1, relative 1-sigma of the errors that are not noise (docstring)
-    radius_tolerance: float = 0.007  # 1, 1-sigma of the rolling radius / its spec - 1 (docstring)
+    radius_tolerance: float = 0.017  # 1, 1-sigma of the rolling radius / its spec - 1 (mass docstring)
 
     def __post_init__(self) -> None:
         if not (0.01 <= self.highpass_hz < self.lowpass_hz <= 10.0):

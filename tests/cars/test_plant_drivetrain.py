@@ -67,23 +67,21 @@ def test_the_mass_supervisor_gates_a_driven_pair_on_its_spin_against_each_other(
     from vehcan.estimators.strategy import Strategy
 
     strategy = Strategy(load_config(resolve("vw_egolf")))
-    v = strategy.vehicle
-    strategy._vx = 10.0
-    strategy._slip = (math.inf, math.inf, 0.01, 0.01)
+    v, spin = strategy.vehicle, strategy.pair_spin
+    slips = (math.inf, math.inf, 0.01, 0.01)
     r = v.wheel_radius_dynamic
     together = (12.0 / r, 12.0 / r, 10.0 / r, 10.0 / r)
-    assert strategy._supervised_slip(together, (True,) * 4, 0.0) == pytest.approx(0.01)
+    assert spin.max_abs_slip(slips, together, (True,) * 4, 0.0, 10.0) == pytest.approx(0.01)
     one = (14.0 / r, 12.0 / r, 10.0 / r, 10.0 / r)
-    assert strategy._supervised_slip(one, (True,) * 4, 0.0) == pytest.approx(0.2)
+    assert spin.max_abs_slip(slips, one, (True,) * 4, 0.0, 10.0) == pytest.approx(0.2)
     # turning left, the right wheel runs faster by yaw rate x track: no spin
     yaw = 0.1
     turning = ((10.0 - yaw * v.track_front / 2) / r, (10.0 + yaw * v.track_front / 2) / r,
                10.0 / r, 10.0 / r)
-    assert strategy._supervised_slip(turning, (True,) * 4, yaw) == pytest.approx(0.01)
+    assert spin.max_abs_slip(slips, turning, (True,) * 4, yaw, 10.0) == pytest.approx(0.01)
     # a wheel speed missing, or no yaw rate: unknown
-    assert strategy._supervised_slip(together, (False, True, True, True), 0.0) == math.inf
-    assert strategy._supervised_slip(together, (True,) * 4, math.inf) == math.inf
+    assert spin.max_abs_slip(slips, together, (False, True, True, True), 0.0, 10.0) == math.inf
+    assert spin.max_abs_slip(slips, together, (True,) * 4, math.inf, 10.0) == math.inf
     # in-wheel motors (each wheel's torque measured): each wheel's own slip, as before
-    native = Strategy(load_config())
-    native._slip = (math.inf, 0.0, 0.0, 0.0)
-    assert native._supervised_slip(together, (True,) * 4, 0.0) == math.inf
+    native = Strategy(load_config()).pair_spin
+    assert native.max_abs_slip((math.inf, 0.0, 0.0, 0.0), together, (True,) * 4, 0.0, 10.0) == math.inf

@@ -7,21 +7,18 @@ inputs silent for more than TIMEOUT_PERIODS (9) periods the estimates go out wit
 cleared.
 
 The tick's work is bounded, so the status frame keeps its 10 ms rhythm whatever arrives: at most
-``MAX_FRAMES_PER_TICK`` frames and ``RX_BUDGET_S`` of receiving per tick (the rest waits in the
-receive buffer), and at most ``MAX_SAMPLES_PER_TICK`` samples stepped: when a burst releases more,
-the newest are stepped and the older ones skipped and counted (real time needs the newest data,
-not the backlog; the strategy steps over the gap as over a silent bus). When the bus refuses
-frames (ENOBUFS, bus-off) the tick's remaining frames are dropped and sending pauses for 1, 2,
-4 ... up to 64 ticks before the next try. A receive error of any kind (an undecodable datagram, a
-frame python-can cannot build, an interface that went down) is counted and logged (rate-limited)
-and never ends the loop; when receiving has failed for ``REOPEN_AFTER_S`` without a frame, the bus
-is reopened (if the service was given a way to), with backoff. The learned mass is saved to the
-state directory (see `state`) when it converges, every ``SAVE_INTERVAL_S`` while it changes, and at
-shutdown; it is restored at start.
+``MAX_FRAMES_PER_TICK`` frames and ``RX_BUDGET_S`` of receiving per tick (the rest waits), at most
+``MAX_SAMPLES_PER_TICK`` samples stepped (of a burst the newest, the older skipped and counted: the
+strategy steps over the gap as over a silent bus). A bus that refuses frames (ENOBUFS, bus-off)
+drops the tick's remaining frames and pauses sending for 1, 2, 4 ... 64 ticks. A receive error of
+any kind is counted, logged (rate-limited) and never ends the loop; after ``REOPEN_AFTER_S``
+without a frame the bus is reopened (if the service was given a way to), with backoff. The learned
+mass is saved (see `state`) once the drive has taught it (`MassEstimator.learnt`), every
+``SAVE_INTERVAL_S`` while it changes, and at shutdown; it is restored at start.
 
 The systemd watchdog means "the loop runs and is on time": WATCHDOG=1 goes out while the loop has
 run at least half its ticks since the last ping, whatever its inputs do (a lost sensor is the status
-frame's business, not a reason to be restarted); input health goes into the STATUS= text.
+frame's business and goes into the STATUS= text, not a reason to be restarted).
 """
 from __future__ import annotations
 
@@ -41,8 +38,7 @@ from ..estimators.strategy import Strategy
 from ..estimators.types import Estimates
 from .notify import Notifier
 from .state import MassState, StateStore
-# the period, the per-tick budgets and the rate keeping (re-exported: `from vehcan.daemon.loop
-# import RateKeeper` and `loop.MAX_FRAMES_PER_TICK` go on working)
+# the period, the per-tick budgets and the rate keeping (re-exported, as before the split)
 from .timing import (MAX_BACKOFF_TICKS, MAX_FRAMES_PER_TICK, MAX_REOPEN_BACKOFF_S,
                      MAX_RX_ERRORS_PER_TICK, MAX_SAMPLES_PER_TICK, PERIOD_S, REOPEN_AFTER_S,
                      RX_BUDGET_S, SAVE_INTERVAL_S, RateKeeper, RateLimitedLog)
@@ -160,7 +156,6 @@ class Service:
         if self.store is None:
             return
         mass = self.strategy.mass
-        # saved at once when the drive has taught the mass all it can (`MassEstimator.learnt`)
         m, std, learnt = mass.mass, mass.std, mass.learnt()[1]
         last = self._saved
         if last is None:

@@ -95,3 +95,41 @@ class Drivetrain:
             ok.append(True)
             brakes.append(brake)
         return tuple(torque), tuple(ok), tuple(brakes)
+
+
+class PairSpin:
+    """The largest slip the mass supervisor gates on (inf: unknown), an axle motor's open
+    differential in mind. A wheel's moment is known at any slip where its torque is measured, and
+    the gate keeps out the wheels whose braking the bus may not show. On an axle motor's wheels
+    that is the spin of one wheel against the other: an open differential gives both the same
+    torque, the ESC answers a pair that spins together by cutting the motor torque (which the
+    motor signal shows) and brakes one wheel only to stop it spinning faster than its partner
+    (which a master-cylinder pressure does not show). So the driven pair counts with the slip of
+    its left wheel against its right, after the yaw rate's share of their speed difference,
+    relative to the speed (at least 3 m/s), instead of each wheel's own slip, which is unknown
+    (the slip filter's trust gate) whenever a wheel works near its friction peak, as a driven
+    wheel of a two-wheel-drive car does pulling away on a wet road."""
+
+    def __init__(self, pairs: tuple[tuple[int, int, float], ...], radius: float) -> None:
+        self._pairs, self._radius = pairs, radius
+
+    @classmethod
+    def for_vehicle(cls, vehicle, drivetrain: DrivetrainConfig) -> PairSpin:
+        """The driven pairs (left, right, track) of a `VehicleConfig` with this drivetrain."""
+        pairs = tuple((i, i + 1, track) for i, track, driven in
+                      zip((0, 2), (vehicle.track_front, vehicle.track_rear), drivetrain.axle_driven)
+                      if driven)
+        return cls(pairs, vehicle.wheel_radius_dynamic)
+
+    def max_abs_slip(self, slips, omega, omega_ok, yaw_rate: float, speed: float) -> float:
+        """``slips`` (4,) the wheels' slips (inf where not valid), ``omega`` (4,) rad/s with its
+        flags, ``yaw_rate`` rad/s (inf: unknown), ``speed`` m/s: the supervisor's slip."""
+        slips = list(slips)
+        ref = max(abs(speed), 3.0)
+        for left, right, track in self._pairs:
+            if omega_ok[left] and omega_ok[right] and math.isfinite(yaw_rate):
+                spin = abs((omega[left] - omega[right]) * self._radius + yaw_rate * track) / ref
+                for i in (left, right):
+                    if not math.isfinite(slips[i]):
+                        slips[i] = spin
+        return max(abs(s) for s in slips)

@@ -42,12 +42,11 @@ estimation from the last value with a fresh prior. The estimate is saturated at 
 as in the paper (and nominal - 300 kg below).
 
 Confidence. The band-passed accelerometer noise is coloured (correlated over ~1 / bandwidth), so
-the RLS covariance, which assumes white residuals, understates the error several times. The
-published 1-sigma is the noise-induced variance of the least-squares estimate for the actual
-regressor sequence, the band-pass's noise autocorrelation and each restart's noisy starting point
-(computed recursively from the filter's state-space form; on the paper's three manoeuvres it came
-out 9-17 % below the spread over 20 noise seeds), combined with a model-error floor: the rms of the
-zero-noise error at the end of ten plant runs (payload 0-600 kg, mu 0.4-1) was 0.08 %.
+the RLS covariance (white residuals) understates the error several times. The 1-sigma is the
+noise-induced variance of the fit for the actual regressors, the band-pass's noise autocorrelation
+and each restart's noisy start (recursive, from the filter's state-space form; 9-17 % below the
+spread over 20 noise seeds on the paper's runs), with a model-error floor (the rms zero-noise
+error at the end of ten plant runs, payload 0-600 kg, mu 0.4-1: 0.08 %).
 
 What the data cannot reduce: the tyre moment becomes a force through the spec rolling radius, so
 a radius e off its spec makes the estimate (1 + e) m however long the drive (0.3609 -> 0.3687 m

@@ -18,6 +18,7 @@ from ..config import EstimatorConfig, load_config
 from .geometry import RoadWheels
 from .learned import LearnedState
 from .brake_gain import FrictionBrakes
+from .drivetrain import PairSpin
 from .imu_bias import ImuBias
 from .lateral_force import LateralForceEstimator
 from .longitudinal_force import LongitudinalForceObserver, TyreForceAtLoad
@@ -84,11 +85,8 @@ class Strategy(LearnedState):
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
         self.steering = RoadWheels.for_vehicle(v)
         self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x; slips (inf where not valid)
-        # an axle motor's wheel pair behind its open differential: (left, right, track)
-        self._diff_pairs = tuple((i, i + 1, track) for i, track, driven in
-                                 zip((0, 2), (v.track_front, v.track_rear),
-                                     cfg.drivetrain_config.axle_driven) if driven)
-        self._radius = v.wheel_radius_dynamic
+        # the slip the mass supervisor gates on (an axle motor's pair against each other)
+        self.pair_spin = PairSpin.for_vehicle(v, cfg.drivetrain_config)
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
         self.steps = 0
         self._warm_fy = Warmup()
@@ -130,28 +128,6 @@ class Strategy(LearnedState):
         fy, fy_std, fy_valid = self.lateral.step_values(*partial.lateral)
         fy_ok = self._warm_fy(fy_valid)
         return complete(partial, fy if fy_ok else NAN4, fy_ok, fy_std)
-
-    def _supervised_slip(self, omega, omega_ok, yaw_rate: float) -> float:
-        """The largest slip the mass supervisor gates on (inf: unknown). A wheel's moment is
-        known at any slip where its torque is measured, and the gate keeps out the wheels whose
-        braking the bus may not show. On an axle motor's wheels that is the spin of one wheel
-        against the other: an open differential gives both the same torque, the ESC answers a
-        pair that spins together by cutting the motor torque (which the motor signal shows) and
-        brakes one wheel only to stop it spinning faster than its partner (which a master-cylinder
-        pressure does not show). So the driven pair counts with the slip of its left wheel
-        against its right, after the yaw rate's share of their speed difference, relative to the
-        speed (at least 3 m/s), instead of each wheel's own slip, which is unknown (the slip
-        filter's trust gate) whenever a wheel works near its friction peak, as a driven wheel of
-        a two-wheel-drive car does pulling away on a wet road."""
-        slips = list(self._slip)
-        speed = max(abs(self._vx), 3.0)
-        for left, right, track in self._diff_pairs:
-            if omega_ok[left] and omega_ok[right] and math.isfinite(yaw_rate):
-                spin = abs((omega[left] - omega[right]) * self._radius + yaw_rate * track) / speed
-                for i in (left, right):
-                    if not math.isfinite(slips[i]):
-                        slips[i] = spin
-        return max(abs(s) for s in slips)
 
     def _chain(self, t: float, torque, omega, steer_wheel_angle: float, accel, gyro, torque_valid,
                omega_valid, steer_valid: bool, accel_valid: bool, gyro_valid: bool, brake,
@@ -200,8 +176,9 @@ class Strategy(LearnedState):
                                             zip(moment, (c_fl, c_fr, 1.0, 1.0), fx_valid)),
                               loads=fz_prev, speed=self._vx, ay=body.ay_road,
                               yaw_rate=yaw_rate if gyro_ok else math.inf, steer=delta,
-                              max_abs_slip=self._supervised_slip(
-                                  omega, omega_ok, yaw_rate if gyro_ok else math.inf),
+                              max_abs_slip=self.pair_spin.max_abs_slip(
+                                  self._slip, omega, omega_ok, yaw_rate if gyro_ok else math.inf,
+                                  self._vx),
                               valid=imu_ok and angles_ok and steer_ok and all_fx_valid and speeds_ok
                               and not (self.brakes and self.brakes.braking(brake)))
         if self.brakes:

@@ -166,29 +166,3 @@ def test_config_rejects_nonsense():
     with pytest.raises(VehcanError, match="accel_var"):
         AidedVelocityEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK,
                                accel_var=0.0, wheel_speed_var=1e-4, gyro_var=0.01)
-
-
-def test_a_standstill_measures_the_bias_in_one_sample():
-    """Every wheel at rest, none spinning up: u = 0 and a_x,road is b itself (here 0.3 m/s^2: a
-    grade, a payload's sag, the sensor's offset), measured with the accelerometer's noise."""
-    d = Drive(0.0, accel_bias=0.3)
-    vx, ok, _ = d.step(0.0, util=(0.0,) * 4)
-    assert vx == 0.0 and ok and d.aided.std > 0.0
-    assert d.aided.bias == pytest.approx(0.3, abs=3.0 * math.sqrt(S.accel_var))
-    assert d.aided.bias_std < 1.1 * math.sqrt(S.accel_var)
-    for _ in range(200):                               # then 2 s at 1 m/s^2, rolling
-        vx, ok, _ = d.step(1.0)
-    assert ok and vx == pytest.approx(d.u, abs=0.05)
-
-
-def test_a_car_rolling_slowly_or_a_wheel_spinning_up_is_not_a_standstill():
-    d = Drive(0.05)                                    # 5 cm/s: above standstill_speed
-    for _ in range(5):
-        vx, ok, _ = d.step(0.0)
-    assert vx != 0.0 and vx == pytest.approx(0.05, abs=0.02)
-    spin = _aided()
-    still, ones = (0.0,) * 4, (True,) * 4
-    args = (ones, ones, (0.0,) * 4, (0.003,) * 4, ones, (0.0,) * 4, ones, FZ, 0.0, 0.0,
-            (1.0, 1.0), 0.3, True, 0.002, 0.0, True, DT)
-    spin.step(still, (20.0, 0.0, 0.0, 0.0), *args)     # one wheel accelerating at 6 m/s^2
-    assert spin.bias_std == pytest.approx(AidedVelocityConfig().bias_prior_std)

@@ -89,11 +89,6 @@ the wheels read (1 + e) u, which b absorbs as -e a_x while the car accelerates: 
 as the radius. Published: ``bias``, ``bias_std`` (the prior until a wheel has taught it);
 without the accelerometer b is held and its P_bb grows back towards the prior.
 
-At a standstill (every wheel slower than ``standstill_speed``, 0.02 m/s, none spinning up or
-locking) u = 0 and a_x,road is b itself (no u_dot, no v r_z): one sample measures b with the
-accelerometer's noise (0.019 m/s^2 for the paper's sensor, against the 0.5 prior), so a launch
-from a stop dead-reckons on a known b; the car stopped at a light re-learns it.
-
 Without the accelerometer (lost, implausible) or before the first wheel estimate the output is
 the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one) and ``std`` is NaN; the
 filter restarts from the wheels when a_x returns. A non-finite state restarts it from the data.
@@ -130,7 +125,6 @@ class AidedVelocityConfig:
     free_rolling_utilisation: float = 0.1  # 1, |F_x| / F_z of a wheel that rolls on any road
     slide_ratio: float = 0.08            # 1, |v_y| / |u| (4.6 deg) beyond which the car slides
     slip_min_speed: float = 3.0          # m/s, below this a loaded wheel's slip is unbounded
-    standstill_speed: float = 0.02       # m/s, every wheel slower than this: the car stands
     std_abs: float = 0.3                 # m/s, published valid while sqrt(P_uu) <= max(this,
     std_rel: float = 0.02                # 1,   this * |u|)
 
@@ -223,8 +217,6 @@ class AidedVelocityEstimator:
             self.std, self.used = math.nan, (False,) * 4
             return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
         r, y = self._r, self._y
-        if self._stands(omega, omega_dot, omega_dot_ok, wheel_ok):
-            return self._at_rest(ax_road)
         rz = yaw_rate if isfinite(yaw_rate) else 0.0
         cf = (cos_front[0], cos_front[1], 1.0, 1.0)
         running = self._running
@@ -343,31 +335,6 @@ class AidedVelocityEstimator:
         std = math.sqrt(puu)
         self.std = std
         return u, std <= max(c.std_abs, c.std_rel * abs(u))
-
-    def _stands(self, omega, omega_dot, omega_dot_ok, wheel_ok) -> bool:
-        """Every wheel known, slower than ``standstill_speed`` and not spinning up or locking."""
-        c, r = self.config, self._r
-        for i in range(4):
-            w = omega[i]
-            if not (wheel_ok[i] and math.isfinite(w) and abs(w) * r < c.standstill_speed):
-                return False
-            if omega_dot_ok[i] and not abs(omega_dot[i] * r) <= c.max_accel_mismatch:
-                return False
-        return True
-
-    def _at_rest(self, ax_road: float) -> tuple[float, bool]:
-        """The car stands: u = 0, and a_x,road (finite: the caller checked) is b itself (no u_dot,
-        no v r_z): b measured with the accelerometer's noise."""
-        c = self.config
-        pbb = self._pbb
-        k = pbb / (pbb + self._accel_var)
-        b_max = 2.0 * c.bias_prior_std
-        self._b = min(max(self._b + k * (ax_road - self._b), -b_max), b_max)
-        self._pbb = pbb * (1.0 - k)
-        self._u, self._puu, self._pub, self._v = 0.0, self._w_var, 0.0, 0.0
-        self._running = True
-        self.std, self.used = math.sqrt(self._w_var), (True,) * 4
-        return 0.0, True
 
     def reset(self) -> None:
         """Forget the state (and the bias): the next sample with a wheel restarts the filter."""

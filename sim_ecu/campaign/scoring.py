@@ -21,9 +21,10 @@ Flags (each with the continuous value it is decided on, so a reader can set anot
   above 3 m/s, no wheel's slip limiter acting). Issue 13 holds the mass to 1.49 % in every case
   with such a phase of at least `STRAIGHT_PHASE_S`: what the force balance needs to see the mass.
 - **the mass over a spin-out** (``spin_mass_shift_pct``, ``spin_mass_shift_after_pct``): the
-  published mass at the end of the unstable episode (from the first to the last moving sample past
-  either spin criterion) less the one at its start, in percent of the true mass; the second to 2 s
-  after it, while the car recovers. NaN without a spin-out.
+  published mass at the end of an unstable episode (a run of moving samples past the body-slip
+  bar, or past the yaw-excess bar for the hold time) less the one at its start, in percent of the
+  true mass, the largest over the run's episodes; the second to 2 s after it, while the car
+  recovers. NaN without a spin-out.
 - **V_x valid but wrong** (``vx_outside_pct``, ``n_vx_valid``): percent of the samples above 1 m/s
   in which V_x went out valid more than 2 x max(0.3 m/s, 2 %) off the truth (the aided filter's
   validity bound, `velocity_aided` ``std_abs`` / ``std_rel``, taken as its 1-sigma promise), and
@@ -92,6 +93,27 @@ def _unstable(c: dict[str, np.ndarray], mu: float) -> tuple[np.ndarray, np.ndarr
     beta = np.degrees(np.abs(np.arctan2(c["v"], c["u"])))
     excess = np.abs(c["r"]) * c["u"] / (mu * G)
     return moving & (beta > SPIN_SIDESLIP_DEG), moving & (excess > SPIN_YAW_EXCESS)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) index of each run of True."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
+
+
+def _episodes(c: dict[str, np.ndarray], mu: float, dt: float) -> list[tuple[int, int]]:
+    """The unstable episodes that make a spin-out: each run past the body-slip bar, and each run
+    past the yaw-excess bar that lasts the hold time; overlapping ones merged, in time order."""
+    slid, turned = _unstable(c, mu)
+    hold = int(round(SPIN_YAW_HOLD_S / dt))
+    runs = _runs(slid) + [(a, b) for a, b in _runs(turned) if b - a + 1 >= hold]
+    merged: list[tuple[int, int]] = []
+    for a, b in sorted(runs):
+        if merged and a <= merged[-1][1] + 1:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], b))
+        else:
+            merged.append((a, b))
+    return merged
 
 
 def _limited(c: dict[str, np.ndarray]) -> np.ndarray | None:
@@ -188,15 +210,16 @@ def mass_flags(columns: dict[str, np.ndarray], trace: Trace, valid: dict[str, np
     converged = valid.get("mass_converged")
     row["mass_converged_final"] = bool(converged[-1]) if converged is not None and len(converged) else None
     mu = float(np.max(c["mu"])) if "mu" in c else 1.0
-    slid, turned = _unstable(c, mu)
-    episode = np.flatnonzero(slid | turned)
     truth = float(c["mass"][0])
-    if spun and len(episode) and truth > 0.0:
+    if spun and truth > 0.0:
         m = np.asarray(trace.mass, float)
-        i0, i1 = int(episode[0]), int(episode[-1])
-        i2 = min(i1 + int(round(SPIN_AFTERMATH_S / dt)), len(m) - 1)
-        row["spin_mass_shift_pct"] = float(100.0 * (m[i1] - m[i0]) / truth)
-        row["spin_mass_shift_after_pct"] = float(100.0 * (m[i2] - m[i0]) / truth)
+        after = int(round(SPIN_AFTERMATH_S / dt))
+        shifts = [(100.0 * (m[i1] - m[i0]) / truth,
+                   100.0 * (m[min(i1 + after, len(m) - 1)] - m[i0]) / truth)
+                  for i0, i1 in _episodes(c, mu, dt)]
+        if shifts:
+            row["spin_mass_shift_pct"] = float(max((s[0] for s in shifts), key=abs))
+            row["spin_mass_shift_after_pct"] = float(max((s[1] for s in shifts), key=abs))
     return row
 
 

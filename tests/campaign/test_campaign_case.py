@@ -142,6 +142,26 @@ def test_the_mass_flags():
     assert spun["spin_mass_shift_after_pct"] == pytest.approx(2.0)
 
 
+def test_the_spin_episodes_leave_out_what_is_learnt_between_them():
+    """Two slides (samples 50-59 and 300-309) with 1 % learnt between them, 0.3 % inside the
+    second; a brief yaw excess (0.2 s, below the hold time) is no episode."""
+    n = 500
+    k = np.arange(n)
+    v = np.where(((k >= 50) & (k < 60)) | ((k >= 300) & (k < 310)), 20.0 * math.tan(math.radians(12)), 0.0)
+    mass = 1520.0 + 15.2 * (k >= 150) + 4.56 * (k >= 305)
+    r = np.where((k >= 400) & (k < 420), 2.0 * 9.81 / 20.0, 0.0)
+    row = mass_flags(_columns(n, v=v, r=r) | {"ax": np.zeros(n)}, _trace_mass(mass), VALID, spun=True)
+    assert row["spin_mass_shift_pct"] == pytest.approx(0.3)
+
+
+def test_the_vx_bound_is_the_aided_filters_default():
+    from sim_ecu.campaign.scoring import VX_BOUND_ABS, VX_BOUND_REL
+    from vehcan.estimators.velocity_aided import AidedVelocityConfig
+
+    c = AidedVelocityConfig()
+    assert (VX_BOUND_ABS, VX_BOUND_REL) == (c.std_abs, c.std_rel)
+
+
 def test_valid_but_wrong_vx_is_counted_against_its_bound():
     from sim_ecu.campaign.scoring import vx_flags
 

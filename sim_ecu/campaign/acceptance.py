@@ -26,15 +26,12 @@ NOT_ESTIMATED = ("CG x error <= 5 cm, rolling radius error <= 0.3 % at the end o
                  "road friction: |mu_hat - mu| <= 0.1 in >= 95 % of valid samples")
 
 
-def _worst_wheel(df, kind: str, floor: float | None) -> np.ndarray:
-    """Per case, the largest NRMS of ``kind`` over its excited wheels (NaN: none excited)."""
-    cells = []
-    for w in WHEELS:
-        values = df[f"nrms_{kind}_{w}"].to_numpy(float)
-        if floor is not None and f"max_{kind}_{w}" in df:
-            values = np.where(df[f"max_{kind}_{w}"].to_numpy(float) >= floor, values, np.nan)
-        cells.append(values)
-    stacked = np.column_stack(cells)
+def _worst_wheel(df, kind: str) -> np.ndarray:
+    """Per case, the largest NRMS of ``kind`` over its excited wheels (`summary.excited_values`;
+    NaN: none excited)."""
+    from .summary import QUANTITIES, excited_values
+
+    stacked = np.column_stack([excited_values(df, q) for q in QUANTITIES if q.kind == kind])
     out = np.full(len(df), np.nan)
     some = np.any(np.isfinite(stacked), axis=1)
     out[some] = np.nanmax(stacked[some], axis=1)
@@ -60,18 +57,17 @@ def _median_row(criterion: str, values: np.ndarray, bar: float) -> str:
 
 
 def _pooled(df, name: str) -> tuple[float, int]:
+    """(pooled coverage, counted samples) of quantity ``name`` over every wheel it has."""
+    from .summary import CoverageCells
+
     cols = [c for c in (f"{name}", *(f"{name}_{w}" for w in WHEELS)) if f"cover2_{c}" in df]
     if not cols:
         return math.nan, 0
-    cover = np.concatenate([df[f"cover2_{c}"].to_numpy(float) for c in cols])
-    n = np.concatenate([df[f"n_cover_{c}"].to_numpy(float) for c in cols])
-    keep = (n > 0) & np.isfinite(cover)
-    if not keep.any():
-        return math.nan, 0
-    return float(np.sum(np.round(cover[keep] * n[keep])) / np.sum(n[keep])), int(np.sum(n[keep]))
+    cells = CoverageCells.of(df, cols)
+    return cells.pooled, int(np.sum(cells.n))
 
 
-def issue13_lines(good, paper_worst: dict[str, float], excited_peak: dict[str, float]) -> list[str]:
+def issue13_lines(good, paper_worst: dict[str, float]) -> list[str]:
     """The section's lines over the scored cases ``good`` (empty if the rows lack its columns)."""
     need = ("spin_out", "straight_ax_phase_s", "mass_error_percent")
     if not len(good) or any(c not in good for c in need):
@@ -84,12 +80,10 @@ def issue13_lines(good, paper_worst: dict[str, float], excited_peak: dict[str, f
              "spin-out unless the row says spun.", "",
              "| criterion | bar | measured | met |", "|---|---|---|---|"]
     for kind in ("Fx", "Fy", "Fz"):
-        values = _worst_wheel(calm, kind, excited_peak.get(kind))
+        values = _worst_wheel(calm, kind)
         lines.append(_row(f"every case: {kind} worst wheel", values, paper_worst[kind]))
         lines.append(_median_row(f"median {kind} worst wheel", values, paper_worst[kind] / 2))
-    vx = calm["nrms_Vx"].to_numpy(float)
-    if "max_Vx" in calm:
-        vx = np.where(calm["max_Vx"].to_numpy(float) >= excited_peak["Vx"], vx, np.nan)
+    vx = _worst_wheel(calm, "Vx")
     lines.append(_row("every case: V_x", vx, paper_worst["Vx"]))
     lines.append(_median_row("median V_x", vx, paper_worst["Vx"] / 2))
     mass = calm["mass_error_percent"].to_numpy(float)

@@ -229,11 +229,18 @@ class CoverageCells:
         keep = (n > 0) & np.isfinite(cover)
         return cls(cover[keep], n[keep], ratio[keep])
 
+    @property
+    def pooled(self) -> float:
+        """Covered / counted samples over every cell (NaN without any)."""
+        if not len(self.n):
+            return math.nan
+        return float(np.sum(np.round(self.cover * self.n)) / np.sum(self.n))
+
     def cells(self) -> list[str]:
         """pooled, median per cell, fraction of cells at the bar, median ratio, cells, samples."""
         if not len(self.n):
             return ["—", "—", "—", "—", "0", "0"]
-        pooled = float(np.sum(np.round(self.cover * self.n)) / np.sum(self.n))
+        pooled = self.pooled
         ratio = self.ratio[np.isfinite(self.ratio)]
         return [f"{100 * pooled:.1f} %", f"{100 * float(np.median(self.cover)):.1f} %",
                 f"{100 * float(np.mean(self.cover >= COVERAGE_BAR)):.0f} %",
@@ -343,7 +350,7 @@ def markdown(df, meta: dict) -> str:
                          f"{_param_text(row, params)} | {_flag_text(row)} |")
         lines.append("")
         lines += honest_uncertainty(good)
-        lines += issue13_lines(good, PAPER_WORST, EXCITED_PEAK)
+        lines += issue13_lines(good, PAPER_WORST)
     if len(failed):
         lines += ["## Failed cases", "", "| case | label | seed | error |", "|---|---|---|---|"]
         for _, row in failed.iterrows():

@@ -182,7 +182,7 @@ def test_the_issue13_section_counts_what_misses_its_bar():
     import pandas as pd
 
     from sim_ecu.campaign.acceptance import issue13_lines
-    from sim_ecu.campaign.summary import EXCITED_PEAK, PAPER_WORST
+    from sim_ecu.campaign.summary import PAPER_WORST
 
     rows = []
     for i, (fx, mass, conv, spun, straight) in enumerate(
@@ -196,7 +196,7 @@ def test_the_issue13_section_counts_what_misses_its_bar():
             for w in WHEELS:
                 row[f"nrms_{kind}_{w}"], row[f"max_{kind}_{w}"] = (fx if kind == "Fx" else 1.0), 1000.0
         rows.append(row)
-    text = "\n".join(issue13_lines(pd.DataFrame(rows), PAPER_WORST, EXCITED_PEAK))
+    text = "\n".join(issue13_lines(pd.DataFrame(rows), PAPER_WORST))
     assert "| every case: Fx worst wheel | 5.2 | cases over 1 of 3, worst 6.00 | no |" in text
     assert "| every case: Fy worst wheel | 13.63 | cases over 0 of 3, worst 1.00 | yes |" in text
     # the case without a straight phase does not count for the mass bar, the spun one not at all

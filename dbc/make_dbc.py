@@ -96,6 +96,17 @@ MESSAGES = {
                  ("Pitch", 14, True, 0.0001, "rad", -0.8, 0.8, "Pitch angle, + nose down"),
                  ("MassStd", 10, False, 1.0, "kg", 0, 1000, "1-sigma of the mass estimate"),
                  _valid("Roll_Valid", "Roll"), _valid("Pitch_Valid", "Pitch")]),
+    "EstFriction": (0x306, "VEHCAN", "Estimated road friction (peak |F| / F_z of the tyres on this "
+                    "road): the vehicle's and per axle, with 1-sigma; valid only where the tyres "
+                    "worked past their linear range recently", 0x1306,
+                    [("Mu", 8, False, 0.01, "1", 0, 2.5, "Road friction of the vehicle"),
+                     ("MuFront", 8, False, 0.01, "1", 0, 2.5, "Road friction under the front axle"),
+                     ("MuRear", 8, False, 0.01, "1", 0, 2.5, "Road friction under the rear axle"),
+                     ("MuStd", 7, False, 0.005, "1", 0, 0.635, "1-sigma of Mu (saturates)"),
+                     ("MuFrontStd", 7, False, 0.005, "1", 0, 0.635, "1-sigma of MuFront"),
+                     ("MuRearStd", 7, False, 0.005, "1", 0, 0.635, "1-sigma of MuRear"),
+                     _valid("Mu_Valid", "Mu"), _valid("MuFront_Valid", "MuFront"),
+                     _valid("MuRear_Valid", "MuRear")]),
     "VehcanStatus": (0x310, "VEHCAN", "vehcan health: inputs, modules, loop timing", 0x1310,
                      [("SampleCounter", 4, False, 1.0, "", 0, 15,
                        "Alive counter of the newest sensor sample these estimates used. On a car's "

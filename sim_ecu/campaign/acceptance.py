@@ -22,8 +22,9 @@ from .scoring import SPIN_AFTERMATH_S, STRAIGHT_PHASE_S
 MASS_CONVERGED_BAR_PCT = 2.0
 SPUN_VX_BAR_PCT = 5.0
 SPIN_MASS_SHIFT_BAR_PCT = 0.3
-NOT_ESTIMATED = ("CG x error <= 5 cm, rolling radius error <= 0.3 % at the end of mixed drives",
-                 "road friction: |mu_hat - mu| <= 0.1 in >= 95 % of valid samples")
+NOT_ESTIMATED = ("CG x error <= 5 cm, rolling radius error <= 0.3 % at the end of mixed drives",)
+MU_WITHIN_BAR = 0.95
+MU_AVAILABLE_BAR = 0.5
 
 
 def _worst_wheel(df, kind: str) -> np.ndarray:
@@ -118,7 +119,8 @@ def issue13_lines(good, paper_worst: dict[str, float]) -> list[str]:
         lines.append(f"| V_x valid but more than 2 x max(0.3 m/s, 2 %) off (item 2's honest validity; "
                      f"all cases, information) | | {pooled:.2f} % of {int(np.sum(n[keep]))} valid "
                      f"samples; {cases} of {int(keep.sum())} cases above 5 % | — |")
-    for name in ("mass", "Fy"):
+    lines += _friction_lines(good)
+    for name in ("mass", "Fy", "mu"):
         pooled, n = _pooled(good, name)
         text = "no sample counted" if not n else f"{100 * pooled:.1f} % of {n} samples"
         met = "—" if not n else ("yes" if pooled >= 0.9 else "no")
@@ -126,3 +128,28 @@ def issue13_lines(good, paper_worst: dict[str, float]) -> list[str]:
     lines += [f"| {text} | | not estimated by vehcan | no |" for text in NOT_ESTIMATED]
     lines.append("")
     return lines
+
+
+def _fraction_row(criterion: str, hits: float, n: float, bar: float, what: str) -> str:
+    if not n:
+        return f"| {criterion} | {100 * bar:g} % | no sample counted | — |"
+    frac = hits / n
+    return (f"| {criterion} | {100 * bar:g} % | {100 * frac:.1f} % of {int(n)} {what} | "
+            f"{'yes' if frac >= bar else 'no'} |")
+
+
+def _friction_lines(good) -> list[str]:
+    """mu-hat's two bars (`friction_score`), pooled over every case (spun included)."""
+    from .friction_score import EXCITED_UTILISATION, MU_TOLERANCE
+
+    if "n_mu_valid" not in good:
+        return ["| road friction mu-hat | | not estimated by vehcan | no |"]
+    total = {c: float(np.nansum(good[c].to_numpy(float)))
+             for c in ("n_mu_valid", "n_mu_within", "n_mu_excited", "n_mu_excited_valid")}
+    cases = int(np.sum(good["n_mu_valid"].to_numpy(float) > 0))
+    return [_fraction_row(f"mu-hat within {MU_TOLERANCE:g} of the road's mu, pooled (all cases)",
+                          total["n_mu_within"], total["n_mu_valid"], MU_WITHIN_BAR,
+                          f"valid samples ({cases} cases with any)"),
+            _fraction_row(f"mu-hat valid after a wheel first used {100 * EXCITED_UTILISATION:g} % "
+                          "of mu, pooled (all cases)", total["n_mu_excited_valid"],
+                          total["n_mu_excited"], MU_AVAILABLE_BAR, "samples")]

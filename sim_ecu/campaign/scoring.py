@@ -33,7 +33,8 @@ Flags (each with the continuous value it is decided on, so a reader can set anot
   the last sample; with ``mass_error_final_signed_pct`` it shows a converged estimate that is off.
 
 Coverage of the published 1-sigmas (``cover2_<q>``, ``n_cover_<q>``, ``std_ratio_<q>``):
-`sim_ecu.campaign.coverage`.
+`sim_ecu.campaign.coverage`; the road friction's accuracy and availability (``n_mu_*``):
+`sim_ecu.campaign.friction_score`.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ import numpy as np
 from ..params import WHEELS
 from ..validate import Trace, score
 from .coverage import Published, coverage_row
+from .friction_score import friction_row
 
 SPIN_SPEED_M_S = 5.0
 SPIN_SIDESLIP_DEG = 10.0
@@ -171,6 +173,7 @@ def case_row(columns_result, trace: Trace, valid: dict[str, np.ndarray],
     if published is not None:
         row.update(coverage_row(columns_result.columns, published))
         row.update(final_mass(columns_result.columns, published))
+        row.update(friction_row(columns_result.columns, published))
     return row
 
 

@@ -135,6 +135,18 @@ def test_published_frames_carry_values_and_validity():
     assert CODEC.counter(again[0x300]) == (CODEC.counter(frames[0x300]) + 1) % 16
 
 
+def test_the_road_friction_goes_out_with_its_sigma_and_an_honest_flag():
+    e = Estimates(mu=0.42, mu_valid=True, mu_std=0.031, mu_front=0.8, mu_front_valid=False,
+                  mu_front_std=0.4, mu_rear=2.6, mu_rear_valid=True, mu_rear_std=math.nan)
+    msg = CODEC.by_name["EstFriction"]
+    mu = CODEC.decode(msg, dict(Publisher(CODEC).frames(e, {}))[msg.frame_id])
+    assert abs(mu["Mu"] - 0.42) <= 0.005 and mu["Mu_Valid"] == 1 and abs(mu["MuStd"] - 0.031) <= 0.003
+    assert mu["MuFront_Valid"] == 0 and mu["MuFront"] == 0.0     # not valid: never a number
+    assert abs(mu["MuFrontStd"] - 0.4) <= 0.003                  # the 1-sigma says how unknown
+    assert mu["MuRear_Valid"] == 0 and mu["MuRear"] == 2.5       # at the DBC limit: not an estimate
+    assert mu["MuRearStd"] == pytest.approx(0.635)               # no 1-sigma: the signal's end
+
+
 def test_replay_of_a_recorded_log_matches_the_offline_run(dlc, tmp_path):
     log, out = tmp_path / "dlc.log", tmp_path / "est.csv"
     assert write_log(dlc, log) == dlc.n * 10

@@ -125,7 +125,7 @@ def test_a_burst_is_bounded_per_tick_and_the_status_frame_keeps_going(dlc):
         ticks.append(result)
         assert result.frames_in <= loop.MAX_FRAMES_PER_TICK
         assert result.samples <= loop.MAX_SAMPLES_PER_TICK
-    assert all(r.frames_out == 7 for r in ticks), "every tick published all its frames"
+    assert all(r.frames_out == 8 for r in ticks), "every tick published all its frames"
     assert service.samples_skipped > 0
     assert service.samples_skipped + sum(r.samples for r in ticks) <= len(burst) // 6 + 1
     assert sum(m.arbitration_id == STATUS_ID for m in bus.sent) == len(ticks)

@@ -91,7 +91,7 @@ def test_step_values_are_the_estimates_in_value_fields_order():
         for i, name in enumerate(VALUE_FIELDS):
             if name in ("vx_baseline", "vx_baseline_valid", "mass_valid", "mass_std", "roll_valid",
                         "pitch_valid", "roll_std", "pitch_std", "mass_converged", "vx_valid",
-                        "t", "mass", "vx", "roll", "pitch"):
+                        "t", "mass", "vx", "roll", "pitch") or name.startswith("mu"):
                 got = getattr(e, name)
             else:
                 base, w, *rest = name.split("_")

@@ -1,5 +1,6 @@
 """The named hand-over between the strategy's chain and its leaf, against `VALUE_FIELDS`."""
-from vehcan.estimators.values import VALUE_FIELDS, WHEELS, ChainStep, LateralInputs, complete, estimates
+from vehcan.estimators.values import (FRICTION_FIELDS, VALUE_FIELDS, WHEELS, ChainStep, LateralInputs,
+                                     complete, estimates)
 
 
 def _sentinel_step():
@@ -12,6 +13,8 @@ def _sentinel_step():
         if per_wheel:
             quantity, _, suffix = name.partition("_")
             fields[name] = tuple(f"{quantity}_{w}" + (f"_{suffix}" if suffix else "") for w in WHEELS)
+        elif name == "friction":
+            fields[name] = FRICTION_FIELDS
         else:
             fields[name] = name
     lateral = LateralInputs(*(f"lat_{f}" for f in LateralInputs._fields))

@@ -54,7 +54,7 @@ def test_service_ticks_publish_estimates_and_go_invalid_on_silence(run_manoeuvre
                                        is_extended_id=False))
             clock.t += 0.01
             tick = service.tick()
-            assert tick.samples == 1 and tick.frames_out == 7
+            assert tick.samples == 1 and tick.frames_out == 8
         assert service.ingest.stats.rejected == 0
         published = []
         while (msg := probe.recv(timeout=0.0)) is not None:

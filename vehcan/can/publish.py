@@ -11,7 +11,11 @@ from ..estimators.types import Estimates
 from .codec import Codec
 
 WHEELS = ("FL", "FR", "RL", "RR")
-OUTPUTS = ("EstFx", "EstFy", "EstFz", "EstMassVelocity", "EstSlip", "EstBody", "VehcanStatus")
+OUTPUTS = ("EstFx", "EstFy", "EstFz", "EstMassVelocity", "EstSlip", "EstBody", "EstFriction",
+           "VehcanStatus")
+#: the road friction's signals: (value, 1-sigma, validity) names and `Estimates` fields
+FRICTION = tuple((f"Mu{a}", f"Mu{a}Std", f"Mu{a}_Valid", f"mu{f}")
+                 for a, f in (("", ""), ("Front", "_front"), ("Rear", "_rear")))
 
 
 class Publisher:
@@ -25,7 +29,8 @@ class Publisher:
         # (lo, hi) of every estimate signal with a validity bit: valid only strictly inside
         inf = float("inf")
         self._range = {}
-        for name in ("EstFx", "EstFy", "EstFz", "EstMassVelocity", "EstSlip", "EstBody"):
+        for name in ("EstFx", "EstFy", "EstFz", "EstMassVelocity", "EstSlip", "EstBody",
+                     "EstFriction"):
             for sig, (lo, hi) in self.codec.by_name[name].ranges.items():
                 self._range[sig] = (-inf if lo is None else float(lo), inf if hi is None else float(hi))
 
@@ -69,6 +74,12 @@ class Publisher:
         sig["Pitch"], sig["Pitch_Valid"] = self._val("Pitch", e.pitch, e.pitch_valid)
         sig["MassStd"] = e.mass_std if math.isfinite(e.mass_std) else 1000.0
         out.append(self._put("EstBody", sig))
+        sig = {}
+        for key, std_key, valid_key, field in FRICTION:
+            sig[key], sig[valid_key] = self._val(key, getattr(e, field), getattr(e, f"{field}_valid"))
+            std = getattr(e, f"{field}_std")        # saturates at the signal's end, as MassStd
+            sig[std_key] = std if math.isfinite(std) else self._range[std_key][1]
+        out.append(self._put("EstFriction", sig))
         out.append(self._put("VehcanStatus", {k: float(status.get(k, 0.0))
                                               for k in self._status_signals}))
         return out

@@ -19,6 +19,7 @@ from .geometry import RoadWheels
 from .learned import LearnedState
 from .brake_gain import FrictionBrakes
 from .drivetrain import PairSpin
+from .friction import FrictionEstimator
 from .imu_bias import ImuBias
 from .lateral_force import LateralForceEstimator
 from .longitudinal_force import LongitudinalForceObserver, TyreForceAtLoad
@@ -74,6 +75,7 @@ class Strategy(LearnedState):
         # 7b. the published V_x: a_x integrated, corrected by the wheels that roll
         self.velocity_aided = AidedVelocityEstimator.for_vehicle(v, s, tuning("velocity_aided"))
         self.lateral = LateralForceEstimator.for_vehicle(v, s, tuning("lateral_force"))
+        self.friction = FrictionEstimator.for_vehicle(v, tuning("friction"))   # the road's mu
         # the IMU's noise variances, learnt (`sensor_noise`); what the filters were last given
         self.noise = SensorNoise(accel_var=s.accel_var, gyro_var=s.gyro_var, period=PERIOD_S,
                                  config=tuning("sensor_noise"))
@@ -83,12 +85,11 @@ class Strategy(LearnedState):
                                         absent=self.absent)
         # the lateral UKF's R (a_y, yaw rate): the chain decides, each partial step carries it
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
-        self.steering = RoadWheels.for_vehicle(v)
+        self.steering, self.steps = RoadWheels.for_vehicle(v), 0
         self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x; slips (inf where not valid)
         # the slip the mass supervisor gates on (an axle motor's pair against each other)
         self.pair_spin = PairSpin.for_vehicle(v, cfg.drivetrain_config)
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
-        self.steps = 0
         self._warm_fy = Warmup()
         self._warm_fx, self._warm_slip = [Warmup() for _ in range(4)], [Warmup() for _ in range(4)]
 
@@ -189,8 +190,7 @@ class Strategy(LearnedState):
         fz = self.fz.step_values(mass=mass, ax_road=body.ax_road, ay_road=body.ay_road,
                                  az=body.az_road, roll=body.roll, roll_rate=body.roll_rate,
                                  pitch_accel=body.pitch_accel)
-        fz_ok = imu_ok and angles_ok and all(math.isfinite(f) for f in fz)
-        if fz_ok:
+        if fz_ok := imu_ok and angles_ok and all(math.isfinite(f) for f in fz):
             self._fz = fz
 
         # 6. slip ratio per wheel, 7. longitudinal velocity; without the steering angle the speed
@@ -208,12 +208,12 @@ class Strategy(LearnedState):
             w_t, omega_dot, wheel_ok, speed_wheels, slip, slip_std, slip_valid, fx, fx_valid,
             self._fz, r_z, body.ay_road, (c_fl, c_fr), body.ax_road, imu_ok, body.pitch_std, vx,
             vx_ok, dt)
-        if vx_ok:
-            self._vx = vx
+        self._vx = vx if vx_ok else self._vx
+        self.friction.step(w_t, fx, fx_valid, self._fz, vx, self.velocity_aided.std, vx_ok, r_z
+                           if gyro_ok else math.nan, (d_fl, d_fr), body.ay_road, (mass, self.mass.std), dt)
         self._slip = tuple(s if ok else math.inf for s, ok in zip(slip, slip_valid))
 
-        self.steps += 1
-        mass_std, mass_converged = self.mass.std_converged()
+        self.steps, (mass_std, mass_converged) = self.steps + 1, self.mass.std_converged()
         fx_out = tuple(warm(ok) for warm, ok in zip(self._warm_fx, fx_valid))
         nan = math.nan
         return ChainStep(
@@ -234,7 +234,7 @@ class Strategy(LearnedState):
             vx_baseline_valid=bool(vxb_ok), roll_valid=body.roll_valid,
             pitch_valid=body.pitch_valid, slip_std=slip_std, mass_std=mass_std,
             roll_std=body.roll_sigma, pitch_std=body.pitch_sigma, mass_converged=mass_converged,
-            noise=self._lateral_noise)
+            friction=self.friction.published(), noise=self._lateral_noise)
 
     def _apply_noise(self) -> None:
         """Pass the learnt IMU noise variances on once one has moved (`SensorNoise.moved`): the

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from .brake_gain import BrakeGainConfig
+from .friction import FrictionConfig
 from .imu_bias import ImuBiasConfig
 from .lateral_force import LateralForceConfig
 from .longitudinal_force import ForceObserverConfig
@@ -18,4 +19,4 @@ TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": Angl
                    "velocity_aided": AidedVelocityConfig,
                    "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig,
                    "sensor_noise": SensorNoiseConfig, "imu_bias": ImuBiasConfig,
-                   "brake_gain": BrakeGainConfig}
+                   "brake_gain": BrakeGainConfig, "friction": FrictionConfig}

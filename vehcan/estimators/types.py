@@ -75,3 +75,13 @@ class Estimates:
     roll_std: float = np.nan                                 # rad
     pitch_std: float = np.nan                                # rad
     mass_converged: bool = False                             # 1-sigma < 1 % of the mass (MassConfig)
+    # road friction (peak |F| / F_z of the tyres on this road), the vehicle's and per axle
+    mu: float = np.nan                                       # 1
+    mu_front: float = np.nan
+    mu_rear: float = np.nan
+    mu_valid: bool = False
+    mu_front_valid: bool = False
+    mu_rear_valid: bool = False
+    mu_std: float = np.nan
+    mu_front_std: float = np.nan
+    mu_rear_std: float = np.nan

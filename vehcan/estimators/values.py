@@ -18,15 +18,19 @@ from .types import Estimates, SensorSample
 WHEELS = ("FL", "FR", "RL", "RR")
 NAN4 = (math.nan,) * 4
 
+#: The road friction's outputs (`vehcan.estimators.friction`): the vehicle's, then per axle
+FRICTION_FIELDS = tuple(f"mu{a}{s}" for s in ("", "_valid", "_std") for a in ("", "_front", "_rear"))
+
 #: The outputs of `Strategy.step_values`, in order: the sample time, the per-wheel values (four
 #: each, FL FR RL RR) and the scalars of `Estimates`, then their validity flags, then the 1-sigma
-#: values and the mass's converged flag. The first 43 are replay's CSV columns.
+#: values and the mass's converged flag, then the road friction's. The first 43 are replay's CSV columns.
 VALUE_FIELDS = (("t",) + tuple(f"{q}_{w}" for q in ("fx", "fy", "fz", "slip") for w in WHEELS)
                 + ("mass", "vx", "vx_baseline", "roll", "pitch")
                 + tuple(f"{q}_{w}_valid" for q in ("fx", "fy", "fz", "slip") for w in WHEELS)
                 + ("mass_valid", "vx_valid", "vx_baseline_valid", "roll_valid", "pitch_valid")
                 + tuple(f"{q}_{w}_std" for q in ("fy", "slip") for w in WHEELS)
-                + ("mass_std", "roll_std", "pitch_std", "mass_converged"))
+                + ("mass_std", "roll_std", "pitch_std", "mass_converged")
+                + FRICTION_FIELDS)
 
 
 class LateralInputs(NamedTuple):
@@ -72,6 +76,7 @@ class ChainStep(NamedTuple):
     roll_std: float
     pitch_std: float
     mass_converged: bool
+    friction: tuple           # the values of FRICTION_FIELDS, in order
     noise: tuple              # (a_y variance, yaw-rate variance): the leaf UKF's R
 
 
@@ -82,7 +87,8 @@ def complete(c: ChainStep, fy: tuple, fy_ok: bool, fy_std: tuple) -> tuple:
     return (c.t, *c.fx, *fy, *c.fz, *c.slip, c.mass, c.vx, c.vx_baseline, c.roll, c.pitch,
             *c.fx_valid, *fy_valid, *c.fz_valid, *c.slip_valid, c.mass_valid, c.vx_valid,
             c.vx_baseline_valid, c.roll_valid, c.pitch_valid,
-            *fy_std, *c.slip_std, c.mass_std, c.roll_std, c.pitch_std, c.mass_converged)
+            *fy_std, *c.slip_std, c.mass_std, c.roll_std, c.pitch_std, c.mass_converged,
+            *c.friction)
 
 
 def sample_row(s: SensorSample) -> tuple:

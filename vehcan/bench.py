@@ -70,7 +70,8 @@ PERIOD_S = 0.01
 MODULES = (("longitudinal_force", "fx", "step_values"), ("roll", "roll", "step"),
            ("pitch", "pitch", "step"), ("mass", "mass", "step"),
            ("vertical_force", "fz", "step_values"), ("slip", "slip", "step_values"),
-           ("velocity", "velocity", "step_values"), ("lateral_force", "lateral", "step_values"))
+           ("velocity", "velocity", "step_values"), ("lateral_force", "lateral", "step_values"),
+           ("friction", "friction", "step"))
 
 
 class ReferenceCodec(Codec):

@@ -32,8 +32,11 @@ def _run(est: FrictionEstimator, seconds: float, kappas, mu, *, vx=20.0, vx_ok=T
 
 
 def _est(**cfg) -> FrictionEstimator:
-    return FrictionEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK, cg_to_front_axle=A,
-                             wheelbase=L, mass_nominal=M0, config=FrictionConfig(**cfg) if cfg else None)
+    """An estimator after 2.5 s of straight coasting (no slide: samples may be taken)."""
+    est = FrictionEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK, cg_to_front_axle=A,
+                            wheelbase=L, mass_nominal=M0, config=FrictionConfig(**cfg) if cfg else None)
+    _run(est, 2.5, (0.0,) * 4, 1.0)
+    return est
 
 
 @pytest.mark.parametrize("mu", [0.2, 0.35, 0.6])
@@ -67,7 +70,19 @@ def test_a_hard_turn_or_a_slide_takes_no_sample():
     for ay, yaw in ((4.0, 0.2), (1.0, 0.5)):      # a_y past 0.3 g; a_y far from V_x r (a slide)
         est = _est()
         _run(est, 1.0, (-0.18,) * 4, 0.3, ay=ay, yaw=yaw)
+        # the slide is seen through a 0.5 s low-pass: a few samples at its onset at most
+        assert est.samples <= (0 if ay > 3.0 else 4 * 10)
+
+
+def test_after_a_slide_or_a_lost_speed_the_wheels_wait_before_they_inform():
+    c = FrictionConfig()
+    for upset in ({"ay": 1.0, "yaw": 0.5}, {"vx_ok": False}):
+        est = _est()
+        _run(est, 0.5, (0.0,) * 4, 0.3, **upset)
+        _run(est, c.settle_s - 0.3, (-0.18,) * 4, 0.3)     # braking hard, straight, too soon
         assert est.samples == 0
+        _run(est, 2.0, (-0.18,) * 4, 0.3)          # the slide's low-pass decays, then settles
+        assert est.samples > 0
 
 
 def test_validity_lapses_without_new_information():

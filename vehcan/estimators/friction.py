@@ -82,7 +82,9 @@ class FrictionConfig:
     payload_y_std: float = 0.35      # m, and across it (uniform over ~1.2 m)
     total_load_rel_std: float = 0.03  # 1, the four loads' sum: m g (the mass's 1-sigma, the grade)
     max_lateral: float = 0.3         # 1, |a_y| / g above which a wheel's lateral share is unknown
-    max_sideslip_accel: float = 1.0  # m/s^2, |a_y - V_x r| above this: the body slides sideways
+    max_sideslip_accel: float = 1.0  # m/s^2, |a_y - V_x r| (low-passed) above this: a slide
+    slide_filter_s: float = 0.5      # s, time constant of that low-pass (the yaw-rate noise x V_x)
+    settle_s: float = 2.0            # s, no sample until this long after a slide or a lost V_x
     nonlinear_ratio: float = 1.5     # 1, a sample counts at |kappa| >= this * |rho| / k
     min_speed: float = 5.0           # m/s, below this kappa's denominator is too small
     min_load: float = 500.0          # N, below this (lift-off) rho says nothing
@@ -99,7 +101,8 @@ class FrictionConfig:
                              ("shape", 1.05, 1.95), ("shape_low", 1.05, 1.95),
                              ("shape_high", 1.05, 1.95), ("radius_rel_std", 0.0, 0.2),
                              ("speed_std", 0.0, 10.0), ("max_lateral", 0.0, 2.0),
-                             ("max_sideslip_accel", 0.0, 50.0), ("speed_rel_std", 0.0, 0.5),
+                             ("max_sideslip_accel", 0.0, 50.0), ("slide_filter_s", 0.0, 10.0),
+                             ("settle_s", 0.0, 60.0), ("speed_rel_std", 0.0, 0.5),
                              ("force_std", 0.0, 1e4),
                              ("load_rel_std", 0.0, 1.0), ("payload_x_std", 0.0, 5.0),
                              ("payload_y_std", 0.0, 5.0), ("total_load_rel_std", 0.0, 1.0), ("nonlinear_ratio", 1.0, 10.0),
@@ -182,6 +185,7 @@ class FrictionEstimator:
         self._max_var = c.max_valid_std ** 2
         self.wheels = tuple(_Wheel(c.prior, self._prior_var) for _ in range(4))
         self.whole = _Wheel(c.prior, self._prior_var)     # all four wheels past the linear range
+        self._slide, self._calm = 0.0, 0.0   # low-passed a_y - V_x r (m/s^2); s since a slide
         #: samples that informed an axle, and lower-bound restarts, since construction
         self.samples = 0
         self.raised = 0
@@ -190,6 +194,7 @@ class FrictionEstimator:
         c = self.config
         self.wheels = tuple(_Wheel(c.prior, self._prior_var) for _ in range(4))
         self.whole = _Wheel(c.prior, self._prior_var)
+        self._slide, self._calm = 0.0, 0.0
 
     # -- one sample ------------------------------------------------------------------------------
     def step(self, omega, fx, fx_valid, fz, vx: float, vx_std: float, vx_ok: bool,
@@ -201,13 +206,20 @@ class FrictionEstimator:
         dt = min(max(float(dt), 0.0), c.max_dt)
         for wheel in (*self.wheels, self.whole):
             wheel.var = min(wheel.var + self._q * dt, self._prior_var)
-        if not (vx_ok and vx >= c.min_speed and math.isfinite(ay) and math.isfinite(yaw_rate)):
+        if not (vx_ok and math.isfinite(vx) and math.isfinite(ay) and math.isfinite(yaw_rate)):
+            self._calm = 0.0              # a lost speed or yaw rate: a slide cannot be ruled out
+            return
+        # a slide: the body's sideslip changes (a_y - V_x r = V_x dbeta/dt); once sliding, the
+        # wheels' speeds and V_x no longer measure the speed along each wheel for a while
+        self._slide += (ay - vx * yaw_rate - self._slide) * min(dt / max(c.slide_filter_s, 1e-3), 1.0)
+        self._calm = 0.0 if abs(self._slide) > c.max_sideslip_accel else self._calm + dt
+        if vx < c.min_speed:
             return
         r_z = yaw_rate
         rho_y = abs(ay) / G
         # in a hard turn or a slide a wheel's own lateral force and slip angle are unknown: the
         # vehicle's a_y says too little of either to take the lateral share off the ellipse
-        samples_ok = rho_y <= c.max_lateral and abs(ay - vx * r_z) <= c.max_sideslip_accel
+        samples_ok = rho_y <= c.max_lateral and self._calm >= c.settle_s
         v_std = max(vx_std if math.isfinite(vx_std) else 0.0, c.speed_std, c.speed_rel_std * abs(vx))
         # the load's error: the estimator's own, and the payload's position (not estimated, item 3)
         payload = abs(mass[0] - self._m0) + 2.0 * mass[1] if all(map(math.isfinite, mass)) else self._m0

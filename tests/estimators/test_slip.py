@@ -216,3 +216,43 @@ def test_a_state_driven_to_its_clip_restarts_from_the_data():
     assert valid.all() and slip == pytest.approx(np.full(4, 0.01), abs=0.005)
     for _, lam, slip, _, valid in out:
         assert not (valid & (np.abs(slip - lam) > 0.03)).any(), "valid but wrong after the restart"
+
+
+def _published_after(est: SlipEstimator, lam: np.ndarray, peak: float, lowest=None):
+    drive = Drive(v0=15.0, ax=G * float(np.mean(tyre(lam, peak))), seed=5, peak=peak)
+    out = run(est, drive, lambda t: (lam, None), 1.5)
+    _, truth, slip, std, valid = out[-1]
+    pub_std, pub_ok = est.published(tuple(slip.tolist()), tuple(std.tolist()),
+                                    tuple(valid.tolist()), lowest)
+    return truth, slip, std, valid, np.array(pub_std), np.array(pub_ok)
+
+
+def test_the_published_sigma_keeps_what_averaging_cannot_remove():
+    est = make()
+    c = est.config
+    truth, slip, std, valid, pub_std, pub_ok = _published_after(est, np.array([0.0, 0.004, -0.004, 0.008]), 1.0)
+    assert valid.all() and pub_ok.all()
+    assert np.all(pub_std >= c.offset_std) and np.all(pub_std > std)     # the zero-force slip
+    assert np.all(np.abs(slip - truth) <= 2.0 * pub_std)
+
+
+def test_a_force_the_lowest_road_cannot_carry_leaves_the_slip_unknown():
+    # normalised force ~0.38: on a dry road slip ~0.02, on a road of 0.3 no slip carries it
+    lam = np.array([0.02, 0.02, 0.02, 0.02])
+    truth, slip, std, valid, pub_std, pub_ok = _published_after(make(), lam, 1.0, lowest=0.3)
+    assert valid.all() and not pub_ok.any() and np.all(np.isinf(pub_std))
+    # on the filter's own lowest road (wet, 0.6) it is a slip of ~0.025: valid, and wider
+    _, _, _, _, wet_std, wet_ok = _published_after(make(), lam, 1.0)
+    _, _, _, _, dry_std, dry_ok = _published_after(make(), lam, 1.0, lowest=0.9)
+    assert wet_ok.all() and dry_ok.all() and np.all(wet_std > dry_std)
+    assert np.all(np.abs(slip - truth) <= 2.0 * dry_std)
+
+
+def test_a_gated_wheel_is_not_published_valid():
+    drive = Drive(v0=15.0, ax=3.0, seed=3)
+    est = make()
+    out = run(est, drive, lambda t: (np.full(4, 0.04), None), 1.0)
+    _, _, slip, std, valid = out[-1]
+    assert est.gated.all()
+    _, ok = est.published(tuple(slip.tolist()), tuple(std.tolist()), tuple(valid.tolist()), 1.0)
+    assert not any(ok)

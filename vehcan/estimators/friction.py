@@ -344,6 +344,12 @@ class FrictionEstimator:
         var = min(a[1] for a in learnt) + sum(wi * (a[0] - mu) ** 2 for wi, a in zip(w, learnt)) / sum(w)
         return mu, var, True
 
+    def lowest(self) -> float | None:
+        """The lowest road friction the vehicle estimate allows (mu - 2 sigma) while valid, else
+        None (the road is not known)."""
+        mu, var, learnt = self.vehicle()
+        return max(mu - 2.0 * math.sqrt(var), 0.0) if learnt and var <= self._max_var else None
+
     def published(self) -> tuple:
         """The values of `vehcan.estimators.values.FRICTION_FIELDS`: (mu, mu_front, mu_rear,
         their flags, their 1-sigmas), the vehicle's first; values held where not valid."""

@@ -80,6 +80,8 @@ class SlipConfig:
     accel_model_std: float = 0.3        # m/s^2, mismatch between a_x and a wheel centre's v_dot
     initial_slip_std: float = 0.02      # 1, standard deviation on (re)start (slip is ~1e-3..0.1)
     max_valid_std: float = 0.015        # 1, above this the estimate is published as invalid
+    offset_std: float = 0.002           # 1, slip of a tyre at zero force (horizontal shift, rolling
+                                        #    resistance; |S_Hx| of passenger tyres ~0.001-0.003)
     min_speed: float = 3.0              # m/s, below |w| r = this lambda is held at 0 (eq. 2 is 0/0)
     slip_limit: float = 0.5             # 1, the state is clipped to +-this
     min_fz: float = 200.0               # N, below this (lift-off) the torque says nothing of slip
@@ -99,6 +101,7 @@ class SlipConfig:
         _check("accel_model_std", self.accel_model_std, 0.0, 50.0)
         _check("initial_slip_std", self.initial_slip_std, 1e-4, 1.0)
         _check("max_valid_std", self.max_valid_std, 1e-4, 1.0)
+        _check("offset_std", self.offset_std, 0.0, 0.1)
         _check("min_speed", self.min_speed, 0.1, 30.0)
         _check("slip_limit", self.slip_limit, 0.05, 0.9)
         _check("min_fz", self.min_fz, 0.0, 1e5)
@@ -155,6 +158,7 @@ class SlipEstimator:
         self._valid = (False,) * 4
         self._gated = (False,) * 4                # True where the last update was skipped (near peak)
         self._nis = (0.0,) * 4                    # normalised innovation squared of the last update
+        self._force = (0.0,) * 4                  # |T - I w_dot| / (F_z r_l) of the last step
         self.resets = 0                           # count of non-finite / degenerate filter states
         self._prm = self._params()
         self._kernel = kernel(_slip_step)
@@ -186,6 +190,31 @@ class SlipEstimator:
         for i in idx:
             slip[i], var[i], valid[i] = 0.0, self._p0, False
         self._slip, self._var, self._valid = tuple(slip), tuple(var), tuple(valid)
+
+    def published(self, slip: tuple, std: tuple, valid: tuple,
+                  lowest: float | None = None) -> tuple[tuple, tuple]:
+        """(1-sigma, flags) as published, from the last step's (slip, 1-sigma, flags). The filter's
+        own variance is that of the noise it was told of; the curve's errors are common to every
+        sample and never average away: this tyre's slip stiffness and the load (``slope_rel_std``,
+        ``fz_rel_std`` of the slip), the slip a tyre shows at zero force (``offset_std``), and the
+        road: the same force is a larger slip on a road of lower friction, so the 1-sigma holds
+        the distance to the slip of this force on the lowest road that may be under the wheel
+        (``lowest``, from a valid friction estimate, else ``peak_friction_low``: the wet road the
+        filter is designed for); a force at that road's peak gives no slip at all. A wheel whose update was skipped near the friction peak
+        or whose 1-sigma so widened exceeds ``max_valid_std`` is not published valid. The filter,
+        and what V_x and the mass supervisor take from it, are unchanged."""
+        c = self.config
+        rel = c.fz_rel_std * c.fz_rel_std + c.slope_rel_std * c.slope_rel_std
+        floor = c.offset_std * c.offset_std
+        low = c.peak_friction_low if lowest is None else min(max(lowest, 0.02), c.peak_friction_nominal)
+        k, mu = c.slip_stiffness, c.peak_friction_nominal
+        out, ok = [], []
+        for lam, sd, v, gated, f in zip(slip, std, valid, self._gated, self._force):
+            road = (low / k * math.atanh(f / low) - mu / k * math.atanh(f / mu)) if f < 0.99 * low else math.inf
+            s = math.sqrt(sd * sd + rel * lam * lam + floor + road * road)
+            out.append(s)
+            ok.append(v and not gated and s <= c.max_valid_std)
+        return tuple(out), tuple(ok)
 
     # -- the model ---------------------------------------------------------------------------------
     def _fx(self, lam: float, omega: float, omega_dot: float, ax: float, dt: float) -> float:
@@ -294,5 +323,8 @@ class SlipEstimator:
             self._slip, self._var, self._valid, self._gated, self._nis, self._prm, torque, omega,
             omega_dot, fz, valid, ax, dt, common)
         self.resets += resets
+        inertia, lever = self.inertia, self.lever
+        self._force = tuple(abs(t - inertia * a) / (f * lever) if f > 1.0 and math.isfinite(t - a)
+                            else math.inf for t, a, f in zip(torque, omega_dot, fz))
         sqrt, var = math.sqrt, self._var
         return self._slip, (sqrt(var[0]), sqrt(var[1]), sqrt(var[2]), sqrt(var[3])), self._valid

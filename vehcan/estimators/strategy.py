@@ -214,8 +214,8 @@ class Strategy(LearnedState):
         self._slip = tuple(s if ok else math.inf for s, ok in zip(slip, slip_valid))
 
         self.steps, (mass_std, mass_converged) = self.steps + 1, self.mass.std_converged()
-        fx_out = tuple(warm(ok) for warm, ok in zip(self._warm_fx, fx_valid))
-        nan = math.nan
+        nan, fx_out = math.nan, tuple(warm(ok) for warm, ok in zip(self._warm_fx, fx_valid))
+        slip_std, slip_valid = self.slip.published(slip, slip_std, slip_valid, self.friction.lowest())
         return ChainStep(
             # 4. lateral forces: the leaf (``leaf_values``), on these inputs
             lateral=LateralInputs(float(body.ay_road), float(yaw_rate), float(vx),

@@ -296,3 +296,28 @@ def test_hand_written_ukf_matches_filterpy():
     ukf.update(z, cf=1.0, cr=1.0, fy0=0.0, mass=1720.0)
     np.testing.assert_allclose(est.x, ukf.x, rtol=1e-7, atol=1e-6)
     np.testing.assert_allclose(est.P, ukf.P, rtol=1e-6, atol=1e-6)
+
+
+def test_a_known_low_road_moves_the_split_towards_the_load_share(slalom_run):
+    """On a dry road's friction the slalom's axles are far from their limit (split by
+    cornering stiffness); told the road is 0.3 (a valid mu-hat), they work near it and each wheel
+    carries nearer its load share."""
+    data, _ = slalom_run
+
+    def fy_of(road):
+        est = LateralForceEstimator(geometry=GEOMETRY, accel_var=ACCEL_VAR, gyro_var=GYRO_VAR)
+        out = []
+        for k in range(len(data["ay"])):
+            fy, _, _ = est.step_values(float(data["ay_m"][k]), float(data["r_m"][k]), VX,
+                                       (float(data["d"][k]),) * 2 + (0.0, 0.0),
+                                       tuple(data["fx"][k].tolist()), tuple(data["fz"][k].tolist()),
+                                       M, True, DT, road)
+            out.append(fy)
+        return np.array(out)
+    dry, unknown, low = fy_of(1.0), fy_of(math.nan), fy_of(0.3)
+    assert np.array_equal(dry, unknown)                # not known: the configured dry road
+    busy = np.abs(data["ff"]) > 0.5 * np.max(np.abs(data["ff"]))
+    fz = data["fz"][busy]
+    load_share = fz[:, 1] / (fz[:, 0] + fz[:, 1])
+    share = lambda fy: (fy[busy, 1] / (fy[busy, 0] + fy[busy, 1]))  # noqa: E731
+    assert np.mean(np.abs(share(low) - load_share)) < 0.5 * np.mean(np.abs(share(dry) - load_share))

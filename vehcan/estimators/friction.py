@@ -350,6 +350,11 @@ class FrictionEstimator:
         mu, var, learnt = self.vehicle()
         return max(mu - 2.0 * math.sqrt(var), 0.0) if learnt and var <= self._max_var else None
 
+    def known(self) -> float:
+        """The vehicle's mu while valid, else NaN (the road is not known)."""
+        mu, var, learnt = self.vehicle()
+        return mu if learnt and var <= self._max_var else math.nan
+
     def published(self) -> tuple:
         """The values of `vehcan.estimators.values.FRICTION_FIELDS`: (mu, mu_front, mu_rear,
         their flags, their 1-sigmas), the vehicle's first; values held where not valid."""

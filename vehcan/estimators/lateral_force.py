@@ -193,6 +193,7 @@ class LateralForceEstimator:
                      float(g.mass_nominal), float(c.yaw_moment_noise), self._p0,
                      float(c.split_peak_load_ratio * g.mass_nominal * 9.81 / 4.0),
                      float(c.split_friction))
+        self._split_friction = float(c.split_friction)
         self._kernel = kernel(_lateral_step)
         self._q_cache: dict[float, np.ndarray] = {}
         self._q_float: dict[float, tuple[float, ...]] = {}
@@ -313,9 +314,16 @@ class LateralForceEstimator:
 
     def step_values(self, ay: float, yaw_rate: float, vx: float, delta: tuple[float, ...],
                     fx: tuple[float, ...], fz: tuple[float, ...], mass: float, valid: bool,
-                    dt: float) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
+                    dt: float, road: float = math.nan
+                    ) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
         """`step` on Python floats and tuples of four floats, already checked by the caller (the
-        strategy's path: no arrays). Returns (fy (4,) N, fy_std (4,) N, valid) as tuples / a bool."""
+        strategy's path: no arrays). ``road``: the road friction while a friction estimate is
+        valid, else NaN; the left/right split's friction limit (`lateral_split`) takes it, the
+        configured dry road ``split_friction`` otherwise. Returns (fy (4,) N, fy_std (4,) N,
+        valid) as tuples / a bool."""
+        mu_ref = road if road > 0.0 else self._split_friction        # NaN compares False
+        if mu_ref != self._prm[-1]:
+            self._prm = self._prm[:-1] + (float(mu_ref),)
         # clamped, and to the nanosecond: sample-time differences carry ~1e-11 s of float round-off
         dt_c = round(min(max(dt, _DT_MIN), _DT_MAX), 9) if math.isfinite(dt) else 0.01
         if not valid:

@@ -221,7 +221,7 @@ class Strategy(LearnedState):
             lateral=LateralInputs(float(body.ay_road), float(yaw_rate), float(vx),
                                   (d_fl, d_fr, 0.0, 0.0), fx_used, fz, float(mass),
                                   imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok
-                                  and all_fx_valid, dt),
+                                  and all_fx_valid, dt, self.friction.known()),
             t=t, fx=tuple(f if ok else nan for f, ok in zip(fx, fx_out)),
             fz=fz if fz_ok else NAN4, slip=tuple(s if ok else nan for s, ok in zip(slip, slip_valid)),
             mass=mass, vx=vx if vx_ok else nan, vx_baseline=vxb if vxb_ok else nan,

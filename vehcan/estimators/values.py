@@ -46,6 +46,7 @@ class LateralInputs(NamedTuple):
     mass: float               # kg
     ok: bool                  # every input of the module valid
     dt: float                 # s
+    road: float = math.nan    # the road friction mu-hat while valid, else NaN (`friction`)
 
 
 class ChainStep(NamedTuple):

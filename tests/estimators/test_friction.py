@@ -142,3 +142,15 @@ def test_bad_configuration_is_refused():
     with pytest.raises(VehcanError, match="wheel_radius"):
         FrictionEstimator(wheel_radius=0.0, track_front=TRACK, track_rear=TRACK, cg_to_front_axle=A,
                           wheelbase=L, mass_nominal=M0)
+
+
+def test_both_wheels_of_an_axle_together_shed_the_payloads_sideways_doubt():
+    # front wheels past their peak, rear wheels rolling: no whole-car sample; a 150 kg payload
+    est = _est()
+    _run(est, 1.0, (-0.18, -0.18, 0.0, 0.0), 0.3, mass=(M0 + 150.0, 30.0))
+    pair, left, right = est.pairs[0], est.wheels[0], est.wheels[1]
+    assert pair.learnt and left.learnt and right.learnt and not est.whole.learnt
+    assert pair.var < min(left.var, right.var)
+    mu_front, var_front, _ = est.axle(0)
+    assert (mu_front, var_front) == (pair.mu, pair.var) and abs(mu_front - 0.3) <= 2.0 * var_front ** 0.5
+    assert not est.axle(1)[2]                      # the rear axle learnt nothing

@@ -33,9 +33,11 @@ the posterior variance is never taken below the sample's own. The load's 1-sigma
 force module's own (``load_rel_std``) and what an unknown payload's position does to it: the
 payload (estimated mass - nominal + 2 sigma) anywhere within ``payload_x_std`` / ``payload_y_std``
 (the CG is not estimated, item 3); so a heavy payload keeps a single wheel's value invalid. When
-all four wheels inform in the same sample (ABS or traction control on every wheel) the loads sum
-to m g wherever the payload sits: the whole car's utilisation sum |F_x| / sum F_z feeds a vehicle
-filter with only the mass's error (``total_load_rel_std``). Any wheel carrying more than its
+both wheels of an axle inform in the same sample, their summed force over their summed load feeds
+an axle filter: the payload's left/right shift cancels, its shift along the car remains. When all
+four inform (ABS or traction control on every wheel) the loads sum to m g wherever the payload
+sits: the whole car's utilisation sum |F_x| / sum F_z feeds a vehicle filter with only the mass's
+error (``total_load_rel_std``). Any wheel carrying more than its
 estimate plus 3 sigma (sqrt(rho_x^2 + (a_y / g)^2)) proves the estimate low: it is raised to that
 lower bound with the prior's 1-sigma (the road may be anything above).
 
@@ -178,6 +180,7 @@ class FrictionEstimator:
         # a wheel's load moves by this per kg of payload and per metre of its position's doubt
         self._load_shift = G * math.hypot(c.payload_x_std / wheelbase,
                                           c.payload_y_std / (0.5 * (track_front + track_rear))) / 2.0
+        self._axle_shift = G * c.payload_x_std / wheelbase        # an axle's: along the car only
         self._y = (track_front / 2.0, -track_front / 2.0, track_rear / 2.0, -track_rear / 2.0)
         self._curves = {s: _Curve(s) for s in (c.shape, c.shape_low, c.shape_high)}
         self._prior_var = c.prior_std ** 2
@@ -185,6 +188,7 @@ class FrictionEstimator:
         self._max_var = c.max_valid_std ** 2
         self.wheels = tuple(_Wheel(c.prior, self._prior_var) for _ in range(4))
         self.whole = _Wheel(c.prior, self._prior_var)     # all four wheels past the linear range
+        self.pairs = (_Wheel(c.prior, self._prior_var), _Wheel(c.prior, self._prior_var))   # axles
         self._slide, self._calm = 0.0, 0.0   # low-passed a_y - V_x r (m/s^2); s since a slide
         #: samples that informed an axle, and lower-bound restarts, since construction
         self.samples = 0
@@ -194,6 +198,7 @@ class FrictionEstimator:
         c = self.config
         self.wheels = tuple(_Wheel(c.prior, self._prior_var) for _ in range(4))
         self.whole = _Wheel(c.prior, self._prior_var)
+        self.pairs = (_Wheel(c.prior, self._prior_var), _Wheel(c.prior, self._prior_var))
         self._slide, self._calm = 0.0, 0.0
 
     # -- one sample ------------------------------------------------------------------------------
@@ -204,7 +209,7 @@ class FrictionEstimator:
         ``delta`` (d_FL, d_FR) rad, ``ay`` m/s^2 road frame, ``mass`` (estimate, 1-sigma) kg, ``dt`` s."""
         c = self.config
         dt = min(max(float(dt), 0.0), c.max_dt)
-        for wheel in (*self.wheels, self.whole):
+        for wheel in (*self.wheels, *self.pairs, self.whole):
             wheel.var = min(wheel.var + self._q * dt, self._prior_var)
         if not (vx_ok and math.isfinite(vx) and math.isfinite(ay) and math.isfinite(yaw_rate)):
             self._calm = 0.0              # a lost speed or yaw rate: a slide cannot be ruled out
@@ -237,8 +242,9 @@ class FrictionEstimator:
             if combined - 3.0 * rho_std > wheel.mu + 3.0 * math.sqrt(wheel.var):
                 # this wheel carries more than the road was thought to give: at least this much
                 wheel.mu, wheel.var, wheel.learnt = combined, self._prior_var, False
-                if self.whole.mu < combined:
-                    self.whole.mu, self.whole.var, self.whole.learnt = combined, self._prior_var, False
+                for group in (self.pairs[i // 2], self.whole):
+                    if group.mu < combined:
+                        group.mu, group.var, group.learnt = combined, self._prior_var, False
                 self.raised += 1
                 continue
             if not samples_ok:
@@ -257,17 +263,30 @@ class FrictionEstimator:
             sample = self._invert(abs(kappa), abs(rho), rho_y, k_std, rho_std)
             if sample is not None:
                 self._update(wheel, *sample)
-                past.append((abs(kappa), k_std, abs(fx[i]), load, kappa > 0.0))
+                past.append((abs(kappa), k_std, abs(fx[i]), load, kappa > 0.0, i))
+        for a, target in enumerate(self.pairs):
+            pair = [p for p in past if p[5] // 2 == a]
+            if len(pair) == 2 and pair[0][4] == pair[1][4]:
+                # both wheels of the axle the same way: their loads' left/right shift cancels,
+                # what the payload's position along the car does to the axle's load remains
+                self._pooled(pair, target, rho_y, lambda load: math.hypot(
+                    c.load_rel_std, self._axle_shift * payload / load))
         if len(past) == 4 and len({p[4] for p in past}) == 1:
             # every wheel past its linear range the same way: their loads sum to m g whatever
             # the payload's position, so the whole car's utilisation knows no CG error
-            kappa, k_std = sum(p[0] for p in past) / 4.0, sum(p[1] for p in past) / 4.0
-            load = sum(p[3] for p in past)
-            rho = sum(p[2] for p in past) / load
-            rho_std = math.hypot(2.0 * c.force_std / load, c.total_load_rel_std * rho)
-            sample = self._invert(kappa, rho, rho_y, k_std, rho_std)
-            if sample is not None:
-                self._update(self.whole, *sample)
+            self._pooled(past, self.whole, rho_y, lambda load: c.total_load_rel_std)
+
+    def _pooled(self, past: list, target: _Wheel, rho_y: float, load_rel) -> None:
+        """One sample of the wheels in ``past`` together: their forces over their loads summed,
+        the load's relative 1-sigma ``load_rel(summed load)``."""
+        n = len(past)
+        kappa, k_std = sum(p[0] for p in past) / n, sum(p[1] for p in past) / n
+        load = sum(p[3] for p in past)
+        rho = sum(p[2] for p in past) / load
+        rho_std = math.hypot(math.sqrt(n) * self.config.force_std / load, rho * load_rel(load))
+        sample = self._invert(kappa, rho, rho_y, k_std, rho_std)
+        if sample is not None:
+            self._update(target, *sample)
 
     def _mu(self, kappa: float, rho: float, rho_y: float, stiffness: float, shape: float) -> float:
         """mu of one (kappa, rho_x) pair on the modal curve (NaN: no solution: linear range)."""
@@ -319,10 +338,14 @@ class FrictionEstimator:
 
     # -- outputs ---------------------------------------------------------------------------------
     def axle(self, i: int) -> tuple[float, float, float]:
-        """(mu, variance, learnt) of axle ``i`` (0 front, 1 rear): the mean of its two wheels'
+        """(mu, variance, learnt) of axle ``i`` (0 front, 1 rear): from the samples with both its
+        wheels past the linear range while they are the better, else the mean of its two wheels'
         roads, with the larger variance and half their difference; with one wheel learnt, the
         other's road is unknown (a split road): that wheel's value with the prior's variance."""
-        left, right = self.wheels[2 * i], self.wheels[2 * i + 1]
+        left, right, pair = self.wheels[2 * i], self.wheels[2 * i + 1], self.pairs[i]
+        if pair.learnt and (not (left.learnt and right.learnt)
+                            or pair.var <= max(left.var, right.var)):
+            return pair.mu, pair.var, True
         if left.learnt and right.learnt:
             half = 0.5 * (left.mu - right.mu)
             return 0.5 * (left.mu + right.mu), max(left.var, right.var) + half * half, True

@@ -37,14 +37,20 @@ both wheels of an axle inform in the same sample, their summed force over their 
 an axle filter: the payload's left/right shift cancels, its shift along the car remains. When all
 four inform (ABS or traction control on every wheel) the loads sum to m g wherever the payload
 sits: the whole car's utilisation sum |F_x| / sum F_z feeds a vehicle filter with only the mass's
-error (``total_load_rel_std``). Any wheel carrying more than its
-estimate plus 3 sigma (sqrt(rho_x^2 + (a_y / g)^2)) proves the estimate low: it is raised to that
-lower bound with the prior's 1-sigma (the road may be anything above).
+error (``total_load_rel_std``). Any wheel carrying more than its estimate plus 3 sigma
+(sqrt(rho_x^2 + (a_y / g)^2)) proves the estimate low: it is raised to that lower bound with the
+prior's 1-sigma (the road may be anything above), and so are its axle's and the whole car's.
+
+Where no sample is taken: in a hard turn (|a_y| > ``max_lateral`` g: a wheel's own lateral force
+and slip angle are unknown, the ellipse's share is guesswork), and until ``settle_s`` after a
+slide (a_y - V_x r, low-passed over ``slide_filter_s``, past ``max_sideslip_accel``: the body's
+sideslip changing, when neither the wheels nor V_x measure the speed along each wheel) or after
+V_x or the yaw rate was lost. On these the campaign's spun runs had published wrong values.
 
 Published (`published`): the vehicle's mu (the whole-car filter while it is the better, else the
-axles' precision-weighted mean with the smaller variance and their spread) and each axle's (the
-mean of its two wheels with the larger variance and half their difference; one wheel learnt alone
-— a split road — leaves the axle unknown), each with its 1-sigma and a flag: valid only while the
+axles' precision-weighted mean with the smaller variance and their spread) and each axle's (its
+pair filter while it is the better, else the mean of its two wheels with the larger variance and
+half their difference; one wheel learnt alone — a split road — leaves the axle unknown), each with its 1-sigma and a flag: valid only while the
 1-sigma is at most ``max_valid_std`` (so that 2 sigma is the issue's 0.1) and something was
 learnt since the last restart; otherwise the value is held (or the prior) with a wide 1-sigma.
 A lost input takes no sample: the value is held and goes invalid as its 1-sigma grows.

@@ -161,7 +161,7 @@ class _Wheel:
 
 
 class FrictionEstimator:
-    """Road friction per axle (front, rear) and for the vehicle; see the module docstring."""
+    """Road friction per wheel, axle (front, rear) and for the vehicle; see the module docstring."""
 
     @classmethod
     def for_vehicle(cls, vehicle, config: FrictionConfig | None = None) -> FrictionEstimator:
@@ -196,7 +196,7 @@ class FrictionEstimator:
         self.whole = _Wheel(c.prior, self._prior_var)     # all four wheels past the linear range
         self.pairs = (_Wheel(c.prior, self._prior_var), _Wheel(c.prior, self._prior_var))   # axles
         self._slide, self._calm = 0.0, 0.0   # low-passed a_y - V_x r (m/s^2); s since a slide
-        #: samples that informed an axle, and lower-bound restarts, since construction
+        #: samples that informed a wheel or a group of them, and lower-bound raises, since construction
         self.samples = 0
         self.raised = 0
 
@@ -211,8 +211,9 @@ class FrictionEstimator:
     def step(self, omega, fx, fx_valid, fz, vx: float, vx_std: float, vx_ok: bool,
              yaw_rate: float, delta: tuple, ay: float, mass: tuple, dt: float) -> None:
         """``omega`` (4,) rad/s, ``fx`` (4,) N with ``fx_valid``, ``fz`` (4,) N, ``vx`` m/s and its
-        1-sigma (NaN: `FrictionConfig.speed_std`), ``yaw_rate`` rad/s (not finite: unknown),
-        ``delta`` (d_FL, d_FR) rad, ``ay`` m/s^2 road frame, ``mass`` (estimate, 1-sigma) kg, ``dt`` s."""
+        1-sigma (NaN: none; taken as at least max(``speed_std``, ``speed_rel_std`` V_x)),
+        ``vx_ok``, ``yaw_rate`` rad/s (not finite: unknown, no sample), ``delta`` (d_FL, d_FR)
+        rad, ``ay`` m/s^2 road frame, ``mass`` (estimate, 1-sigma) kg, ``dt`` s."""
         c = self.config
         dt = min(max(float(dt), 0.0), c.max_dt)
         for wheel in (*self.wheels, *self.pairs, self.whole):
@@ -235,7 +236,7 @@ class FrictionEstimator:
         # the load's error: the estimator's own, and the payload's position (not estimated, item 3)
         payload = abs(mass[0] - self._m0) + 2.0 * mass[1] if all(map(math.isfinite, mass)) else self._m0
         shift = self._load_shift * payload
-        past = []                 # (|kappa|, its 1-sigma, |F_x|, F_z, driving) of informing wheels
+        past = []          # (|kappa|, its 1-sigma, |F_x|, F_z, driving, wheel) of informing wheels
         for i in range(4):
             load = fz[i]
             if not (fx_valid[i] and math.isfinite(load) and load >= c.min_load

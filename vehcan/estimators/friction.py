@@ -50,9 +50,10 @@ V_x or the yaw rate was lost. On these the campaign's spun runs had published wr
 Published (`published`): the vehicle's mu (the whole-car filter while it is the better, else the
 axles' precision-weighted mean with the smaller variance and their spread) and each axle's (its
 pair filter while it is the better, else the mean of its two wheels with the larger variance and
-half their difference; one wheel learnt alone — a split road — leaves the axle unknown), each with its 1-sigma and a flag: valid only while the
-1-sigma is at most ``max_valid_std`` (so that 2 sigma is the issue's 0.1) and something was
-learnt since the last restart; otherwise the value is held (or the prior) with a wide 1-sigma.
+half their difference; one wheel learnt alone — a split road — leaves the axle unknown), each
+with its 1-sigma and a flag: valid only while the 1-sigma is at most ``max_valid_std`` (so that 2
+sigma is the issue's 0.1) and something was learnt since the last restart; otherwise the value is
+held (or the prior) with a wide 1-sigma.
 A lost input takes no sample: the value is held and goes invalid as its 1-sigma grows.
 """
 from __future__ import annotations
@@ -111,9 +112,9 @@ class FrictionConfig:
                              ("speed_std", 0.0, 10.0), ("max_lateral", 0.0, 2.0),
                              ("max_sideslip_accel", 0.0, 50.0), ("slide_filter_s", 0.0, 10.0),
                              ("settle_s", 0.0, 60.0), ("speed_rel_std", 0.0, 0.5),
-                             ("force_std", 0.0, 1e4),
-                             ("load_rel_std", 0.0, 1.0), ("payload_x_std", 0.0, 5.0),
-                             ("payload_y_std", 0.0, 5.0), ("total_load_rel_std", 0.0, 1.0), ("nonlinear_ratio", 1.0, 10.0),
+                             ("force_std", 0.0, 1e4), ("load_rel_std", 0.0, 1.0),
+                             ("payload_x_std", 0.0, 5.0), ("payload_y_std", 0.0, 5.0),
+                             ("total_load_rel_std", 0.0, 1.0), ("nonlinear_ratio", 1.0, 10.0),
                              ("min_speed", 0.5, 50.0), ("min_load", 0.0, 1e5),
                              ("min_force_ratio", 0.0, 1.0), ("prior", 0.05, 2.0),
                              ("prior_std", 0.01, 2.0), ("road_rate_std", 0.0, 1.0),
@@ -174,7 +175,8 @@ class FrictionEstimator:
                  cg_to_front_axle: float, wheelbase: float, mass_nominal: float,
                  config: FrictionConfig | None = None) -> None:
         if not (isinstance(mass_nominal, (int, float)) and 100.0 <= mass_nominal <= 1e5):
-            raise VehcanError(f"FrictionEstimator: mass_nominal = {mass_nominal!r} kg is outside 100..1e5")
+            raise VehcanError(f"FrictionEstimator: mass_nominal = {mass_nominal!r} kg is outside "
+                              "100..1e5")
         for name, value in (("wheel_radius", wheel_radius), ("track_front", track_front),
                             ("track_rear", track_rear), ("cg_to_front_axle", cg_to_front_axle),
                             ("wheelbase", wheelbase)):
@@ -314,13 +316,15 @@ class FrictionEstimator:
         mu = self._mu(kappa, rho, rho_y, k, shape)
         if not math.isfinite(mu):
             return None
+        # (kappa, rho, k, C) at each input's 1-sigma points, in pairs; then the shape's two ends
+        points = ((kappa + k_std, rho, k, shape), (max(kappa - k_std, 1e-6), rho, k, shape),
+                  (kappa, rho + rho_std, k, shape), (kappa, max(rho - rho_std, 1e-6), k, shape),
+                  (kappa, rho, k * (1.0 + c.stiffness_rel_std), shape),
+                  (kappa, rho, k * (1.0 - c.stiffness_rel_std), shape),
+                  (kappa, rho, k, c.shape_low), (kappa, rho, k, c.shape_high))
         half = []
-        for args in ((kappa + k_std, rho, rho_y, k, shape), (max(kappa - k_std, 1e-6), rho, rho_y, k, shape),
-                     (kappa, rho + rho_std, rho_y, k, shape), (kappa, max(rho - rho_std, 1e-6), rho_y, k, shape),
-                     (kappa, rho, rho_y, k * (1.0 + c.stiffness_rel_std), shape),
-                     (kappa, rho, rho_y, k * (1.0 - c.stiffness_rel_std), shape),
-                     (kappa, rho, rho_y, k, c.shape_low), (kappa, rho, rho_y, k, c.shape_high)):
-            m = self._mu(*args)
+        for kappa_i, rho_i, k_i, shape_i in points:
+            m = self._mu(kappa_i, rho_i, rho_y, k_i, shape_i)
             if not math.isfinite(m):
                 return None          # a 1-sigma point in the linear range: no information
             half.append(m - mu)

@@ -200,9 +200,10 @@ class SlipEstimator:
         road: the same force is a larger slip on a road of lower friction, so the 1-sigma holds
         the distance to the slip of this force on the lowest road that may be under the wheel
         (``lowest``, from a valid friction estimate, else ``peak_friction_low``: the wet road the
-        filter is designed for); a force at that road's peak gives no slip at all. A wheel whose update was skipped near the friction peak
-        or whose 1-sigma so widened exceeds ``max_valid_std`` is not published valid. The filter,
-        and what V_x and the mass supervisor take from it, are unchanged."""
+        filter is designed for); a force at that road's peak gives no slip at all. A wheel whose
+        update was skipped near the friction peak, or whose 1-sigma so widened exceeds
+        ``max_valid_std``, is not published valid. The filter, and what V_x and the mass
+        supervisor take from it, are unchanged."""
         c = self.config
         rel = c.fz_rel_std * c.fz_rel_std + c.slope_rel_std * c.slope_rel_std
         floor = c.offset_std * c.offset_std
@@ -210,7 +211,9 @@ class SlipEstimator:
         k, mu = c.slip_stiffness, c.peak_friction_nominal
         out, ok = [], []
         for lam, sd, v, gated, f in zip(slip, std, valid, self._gated, self._force):
-            road = (low / k * math.atanh(f / low) - mu / k * math.atanh(f / mu)) if f < 0.99 * low else math.inf
+            # the same force's slip on the lowest road, less on the curve's: inf past that road's peak
+            road = ((low * math.atanh(f / low) - mu * math.atanh(f / mu)) / k if f < 0.99 * low
+                    else math.inf)
             s = math.sqrt(sd * sd + rel * lam * lam + floor + road * road)
             out.append(s)
             ok.append(v and not gated and s <= c.max_valid_std)

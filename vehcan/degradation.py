@@ -76,6 +76,14 @@ TABLE: dict[str, Degradation] = {
                  "Fx, Fz, slip, roll, pitch unchanged; " + _MASS_HELD),
 }
 
+#: The road friction's validity bits: a learnt value, so an input's loss clears none of them at once
+FRICTION = ("Mu_Valid", "MuFront_Valid", "MuRear_Valid")
+FRICTION_HELD = (
+    "no new road-friction sample from the wheels the lost input concerns (a wheel's speed or "
+    "torque; every wheel without a_y or the yaw rate; the front wheels without the steering "
+    "angle); Mu, MuFront, MuRear are held and go out invalid once their 1-sigma passes 0.05, as "
+    "it grows at the road's random walk of 0.02/sqrt(s) (4 s from 0.03)")
+
 #: Bus-wide conditions that are not a single input's loss.
 BUS_CONDITIONS = {
     "silence": ("no complete sensor sample for 90 ms", OUTPUTS,
@@ -91,6 +99,8 @@ def markdown() -> str:
     lines = ["| input lost | outputs invalid | what keeps working |", "|---|---|---|"]
     for name, d in TABLE.items():
         lines.append(f"| {name} | {', '.join(_short(d.invalid))} | {d.fallback} |")
+    lines.append(f"| any of these (road friction) | none at once ({', '.join(_short(FRICTION))}: "
+                 f"held) | {FRICTION_HELD} |")
     for name, (cause, invalid, text) in BUS_CONDITIONS.items():
         lines.append(f"| {name} ({cause}) | {', '.join(_short(invalid)) or 'none'} | {text} |")
     return "\n".join(lines)

@@ -18,7 +18,7 @@ def _tyre(kappa: float, mu: float, stiffness: float = 22.0, shape: float = 1.6, 
 
 
 def _run(est: FrictionEstimator, seconds: float, kappas, mu, *, vx=20.0, vx_ok=True, ay=0.0,
-         yaw=0.0, mass=(M0, 20.0), dt=0.01):
+         yaw=0.0, mass=(M0, 20.0), dt=0.01, delta=(0.0, 0.0)):
     """Drive straight at ``vx`` with each wheel at its slip (``kappas`` (4,)) on a road of ``mu``
     (a number or (4,) per wheel); returns the published tuple at every step."""
     mus = mu if isinstance(mu, tuple) else (mu,) * 4
@@ -26,7 +26,7 @@ def _run(est: FrictionEstimator, seconds: float, kappas, mu, *, vx=20.0, vx_ok=T
     for _ in range(int(round(seconds / dt))):
         omega = tuple(vx * (1.0 + k) / R for k in kappas)
         fx = tuple(f * _tyre(k, m) for f, k, m in zip(FZ, kappas, mus))
-        est.step(omega, fx, (True,) * 4, FZ, vx, 0.05, vx_ok, yaw, (0.0, 0.0), ay, mass, dt)
+        est.step(omega, fx, (True,) * 4, FZ, vx, 0.05, vx_ok, yaw, delta, ay, mass, dt)
         out.append(est.published())
     return out
 
@@ -72,6 +72,17 @@ def test_a_hard_turn_or_a_slide_takes_no_sample():
         _run(est, 1.0, (-0.18,) * 4, 0.3, ay=ay, yaw=yaw)
         # the slide is seen through a 0.5 s low-pass: a few samples at its onset at most
         assert est.samples <= (0 if ay > 3.0 else 4 * 10)
+
+
+def test_without_the_steering_angle_the_front_wheels_take_no_sample():
+    """The steering angle lost (NaN): a front wheel's heading, hence its speed over the ground,
+    is unknown; the rear wheels still inform."""
+    est = _est()
+    rows = _run(est, 1.0, (-0.18,) * 4, 0.3, delta=(math.nan, math.nan))
+    m, mf, mr, ok, okf, okr, s, sf, sr = rows[-1]
+    assert not okf and not any(w.learnt for w in est.wheels[:2])
+    assert all(w.learnt for w in est.wheels[2:]) and okr and abs(mr - 0.3) <= 2.0 * sr
+    assert all(math.isfinite(v) for v in rows[-1])
 
 
 def test_after_a_slide_or_a_lost_speed_the_wheels_wait_before_they_inform():

@@ -66,6 +66,20 @@ def test_validity_drops_with_nan_or_missing_inputs_and_recovers():
     assert math.isfinite(e.mass) and e.mass_valid
 
 
+def test_the_road_friction_is_not_told_a_heading_it_does_not_have():
+    """Without a valid steering angle the strategy reads the front wheels as straight ahead
+    (for V_x it uses the rear ones); the friction module gets no front-wheel heading at all."""
+    s, seen = Strategy(), []
+    step = s.friction.step
+    s.friction.step = lambda *a: (seen.append(a[8]), step(*a))
+    for k in range(50):
+        s.step(_sample(k * 0.01, steer_wheel_angle=0.5), 0.01)
+    assert seen[-1] != (0.0, 0.0) and all(map(math.isfinite, seen[-1]))
+    for k in range(5):
+        s.step(_sample(0.5 + k * 0.01, steer_wheel_angle=0.5, steer_valid=False), 0.01)
+    assert not any(map(math.isfinite, seen[-1]))
+
+
 def test_step_values_are_the_estimates_in_value_fields_order():
     """`Strategy.step_values` (replay's path) and `Strategy.step` give the same outputs, field by
     field, through lost inputs, a silent gap and recovery; and replay's CSV columns are the first

@@ -125,6 +125,26 @@ def test_comes_back_to_the_wheels_when_one_rolls_freely():
     assert d.aided.used == (False, False, True, False)
 
 
+def test_a_launch_whose_wheels_need_an_implausible_bias_goes_invalid():
+    """An all-wheel-drive launch on a low-mu road with b not yet learnt: traction control holds
+    every wheel 48 % fast from the start (the campaign's accel-brake at mu 0.33). The wheels
+    would need b below -1 m/s^2; the filter refuses them and goes out invalid, instead of
+    following them (25 % high and valid, before the bound)."""
+    d = Drive(0.5)
+    d.aided.reset()
+    errors, valid = [], []
+    for _ in range(800):                         # 8 s at 2.7 m/s^2
+        vx, ok, _ = d.step(2.7, excess=(0.48,) * 4, util=(0.3,) * 4)
+        errors.append(vx - d.u)
+        valid.append(ok)
+    c = d.aided.config
+    assert d.aided.implausible > 0
+    assert abs(d.aided.bias) <= 2.0 * c.bias_prior_std
+    last_valid = max(k for k, ok in enumerate(valid) if ok)
+    assert last_valid < 300                      # invalid within 3 s of the launch, and stays so
+    assert abs(errors[last_valid]) < 3.0         # m/s; the wheels are 8 m/s fast by then
+
+
 def test_a_non_finite_or_absurd_input_never_latches():
     d = Drive(15.0)
     for _ in range(200):

@@ -215,7 +215,7 @@ class FrictionEstimator:
         """``omega`` (4,) rad/s, ``fx`` (4,) N with ``fx_valid``, ``fz`` (4,) N, ``vx`` m/s and its
         1-sigma (NaN: none; taken as at least max(``speed_std``, ``speed_rel_std`` V_x)),
         ``vx_ok``, ``yaw_rate`` rad/s (not finite: unknown, no sample), ``delta`` (d_FL, d_FR)
-        rad, ``ay`` m/s^2 road frame, ``mass`` (estimate, 1-sigma) kg, ``dt`` s."""
+        rad (not finite: unknown, no front-wheel sample), ``ay`` m/s^2 road frame, ``mass`` (estimate, 1-sigma) kg, ``dt`` s."""
         c = self.config
         dt = min(max(float(dt), 0.0), c.max_dt)
         for wheel in (*self.wheels, *self.pairs, self.whole):
@@ -260,6 +260,8 @@ class FrictionEstimator:
                 continue
             v_w = vx - r_z * self._y[i]
             if i < 2:
+                if not math.isfinite(delta[i]):
+                    continue              # the steering angle lost: a front wheel's heading
                 v_w = v_w * math.cos(delta[i]) + r_z * self._a * math.sin(delta[i])
             if abs(v_w) < c.min_speed:
                 continue

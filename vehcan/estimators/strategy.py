@@ -150,8 +150,8 @@ class Strategy(LearnedState):
         yaw_rate = gyro[2]
         wheel_ok = tuple(a and b for a, b in zip(torque_ok, omega_ok))
         delta, d_fl, d_fr = self.steering.angles(steer_wheel_angle, steer_ok)
-        c_fl, c_fr = math.cos(d_fl), math.cos(d_fr)
-        r_z = yaw_rate if gyro_ok else 0.0
+        c_fl, c_fr, r_z = math.cos(d_fl), math.cos(d_fr), yaw_rate if gyro_ok else 0.0
+        heading = (d_fl, d_fr) if steer_ok else (math.nan, math.nan)   # for mu: unknown if lost
 
         # 1. longitudinal forces (wheel dynamics only): the tyre moment, at the last step's load
         moment = self.tyre.moments(self.fx.step_values(torque, omega, dt, wheel_ok))
@@ -210,7 +210,7 @@ class Strategy(LearnedState):
             vx_ok, dt)
         self._vx = vx if vx_ok else self._vx
         self.friction.step(w_t, fx, fx_valid, self._fz, vx, self.velocity_aided.std, vx_ok, r_z
-                           if gyro_ok else math.nan, (d_fl, d_fr), body.ay_road, (mass, self.mass.std), dt)
+                           if gyro_ok else math.nan, heading, body.ay_road, (mass, self.mass.std), dt)
         self._slip = tuple(s if ok else math.inf for s, ok in zip(slip, slip_valid))
 
         self.steps, (mass_std, mass_converged) = self.steps + 1, self.mass.std_converged()

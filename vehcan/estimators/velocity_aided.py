@@ -31,8 +31,14 @@ Process (body axes: a_x = u_dot - v r_z, so u_dot = a_x + v r_z)::
 - q_b = ``bias_rate_std``^2 / ``bias_rate_window_s``: b may change by ``bias_rate_std``
   (0.1 m/s^2: 1 % of grade, or the campaign's worst sensor drift of 0.003 m/s^3 for 30 s) in
   10 s of driving. Faster grade changes (a sharp crest) break this bound: it is an assumption,
-  and the dead-reckoned speed's 1-sigma is only as honest as it. b is clipped to 2 prior sigma
-  (a grade steeper than 10 % is not a bias).
+  and the dead-reckoned speed's 1-sigma is only as honest as it. b is bounded by 2 prior sigma
+  (1 m/s^2: a grade steeper than 10 % is not a bias), and an update that would take it beyond
+  is refused (``implausible`` counts them): wheels that need such a b slip together, as the four
+  of an all-wheel-drive car do when traction control holds them at 30-50 % slip on a low-mu
+  launch from rest (b not yet learnt: each wheel accelerates 1.3-1.8 m/s^2 faster than the car,
+  close to the 1.5 m/s^2 of test 1 below). The filter then integrates on and goes out invalid
+  when its 1-sigma passes its bound. A smaller common slip (10 % at 2.7 m/s^2 asks for b
+  = -0.27 m/s^2) is indistinguishable from a bias with this sensor set, and is learnt as one.
 
 Measurement: each wheel's speed moved to the CG, z_i = w_i r c_i / (1 + lambda_i) + r_z y_i (c_i the
 cosine of the road-wheel angle, y_i the wheel's lateral position; lambda_i the slip filter's value
@@ -183,6 +189,7 @@ class AidedVelocityEstimator:
         self.std = math.nan
         self.used = (False,) * 4
         self.resets = 0
+        self.implausible = 0      # updates refused: the wheels would need b beyond its bound
 
     @property
     def bias(self) -> float:
@@ -320,8 +327,15 @@ class AidedVelocityEstimator:
                 s = puu + rm
                 k_u, k_b = puu / s, (pub / s if pick[4] else 0.0)
                 nu = z - u
-                u, b = u + k_u * nu, min(max(b + k_b * nu, -b_max), b_max)
-                puu, pub, pbb = puu - k_u * puu, pub - k_u * pub, pbb - k_b * pub
+                b_new = b + k_b * nu
+                if abs(b_new) > b_max:
+                    # the wheels would need a b no grade, pitch or sensor gives: they all slip
+                    # together (traction control, ABS at low mu); no update, u integrates on
+                    self.implausible += 1
+                    self.used = _MASKS[0]
+                else:
+                    u, b = u + k_u * nu, b_new
+                    puu, pub, pbb = puu - k_u * puu, pub - k_u * pub, pbb - k_b * pub
         if not running:
             self.std = math.nan
             return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)

@@ -85,6 +85,31 @@ def test_without_the_steering_angle_the_front_wheels_take_no_sample():
     assert all(math.isfinite(v) for v in rows[-1])
 
 
+def test_a_noisy_yaw_rate_is_not_read_as_slip():
+    """A gentle circle (r_z 0.2 rad/s at 10 m/s), every wheel driven in its linear range (30 %
+    of the load, slip 0.02), a gyro noise of 0.4 rad/s: the yaw term of each wheel's ground speed
+    swings by +-0.3 m/s. Told the gyro's variance (the strategy passes the learnt one on), the
+    estimator takes no sample; blind to it, it reads past-the-linear-range slips that are not there
+    and publishes a road it has not seen as valid."""
+    import numpy as np
+
+    def run(gyro_var):
+        est = FrictionEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK,
+                                cg_to_front_axle=A, wheelbase=L, mass_nominal=M0, gyro_var=gyro_var)
+        rng, vx, r_z, valid = np.random.default_rng(3), 10.0, 0.2, 0
+        y = (TRACK / 2, -TRACK / 2, TRACK / 2, -TRACK / 2)
+        fx = tuple(0.3 * f for f in FZ)
+        for _ in range(3000):
+            omega = tuple((vx - r_z * yi) * 1.02 / R for yi in y)
+            est.step(omega, fx, (True,) * 4, FZ, vx, 0.05, True, r_z + rng.normal(0.0, 0.4),
+                     (0.0, 0.0), vx * r_z, (M0, 20.0), 0.01)
+            valid += est.published()[3]
+        return est.samples, valid
+    assert run(0.4 ** 2) == (0, 0)
+    samples, valid = run(0.0)
+    assert samples > 0 and valid > 0
+
+
 def test_after_a_slide_or_a_lost_speed_the_wheels_wait_before_they_inform():
     c = FrictionConfig()
     for upset in ({"ay": 1.0, "yaw": 0.5}, {"vx_ok": False}):

@@ -101,4 +101,5 @@ def test_the_strategy_hands_the_learnt_noise_to_its_filters():
     assert one.lateral._prm[5] == pytest.approx(10 * gyro_var, rel=0.15)
     assert leaf.lateral._prm[4:6] == one.lateral._prm[4:6]
     assert one.roll.gyro_var == pytest.approx(10 * gyro_var, rel=0.15)
+    assert one.friction.gyro_var == pytest.approx(10 * gyro_var, rel=0.15)   # yaw rate's
     assert one.mass._accel_var == pytest.approx(10 * acc_var, rel=0.15)

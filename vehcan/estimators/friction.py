@@ -16,7 +16,8 @@ off by the friction ellipse). It inverts a *modal* curve with no tyre-specific c
 
 (C = 1.65, the typical shape factor of longitudinal passenger-tyre curves, k the slip filter's
 20). A sample counts when its slip is at least ``nonlinear_ratio`` times k^-1 rho (the tyre is past
-the linear range) and larger than 3 of its own 1-sigma (the radius tolerance and V_x's 1-sigma).
+the linear range) and larger than 3 of its own 1-sigma (the radius tolerance, V_x's 1-sigma and
+the yaw rate's noise through the wheel's lateral position: ``gyro_var``, the learnt variance).
 Its 1-sigma comes from the sensitivity of the inversion to every input: kappa (radius tolerance,
 V_x), rho (the force observer and F_z), k (+-15 %) and the shape (C 1.5 .. 1.8). Deep in the
 linear range that sensitivity is infinite: the sample carries no information and is skipped;
@@ -165,15 +166,16 @@ class FrictionEstimator:
     """Road friction per wheel, axle (front, rear) and for the vehicle; see the module docstring."""
 
     @classmethod
-    def for_vehicle(cls, vehicle, config: FrictionConfig | None = None) -> FrictionEstimator:
+    def for_vehicle(cls, vehicle, config: FrictionConfig | None = None, *,
+                    gyro_var: float = 0.0) -> FrictionEstimator:
         return cls(wheel_radius=vehicle.wheel_radius_dynamic, track_front=vehicle.track_front,
                    track_rear=vehicle.track_rear, cg_to_front_axle=vehicle.cg_to_front_axle,
                    wheelbase=vehicle.cg_to_front_axle + vehicle.cg_to_rear_axle,
-                   mass_nominal=vehicle.mass_nominal, config=config)
+                   mass_nominal=vehicle.mass_nominal, config=config, gyro_var=gyro_var)
 
     def __init__(self, *, wheel_radius: float, track_front: float, track_rear: float,
                  cg_to_front_axle: float, wheelbase: float, mass_nominal: float,
-                 config: FrictionConfig | None = None) -> None:
+                 config: FrictionConfig | None = None, gyro_var: float = 0.0) -> None:
         if not (isinstance(mass_nominal, (int, float)) and 100.0 <= mass_nominal <= 1e5):
             raise VehcanError(f"FrictionEstimator: mass_nominal = {mass_nominal!r} kg is outside "
                               "100..1e5")
@@ -191,23 +193,20 @@ class FrictionEstimator:
         self._axle_shift = G * c.payload_x_std / wheelbase        # an axle's: along the car only
         self._y = (track_front / 2.0, -track_front / 2.0, track_rear / 2.0, -track_rear / 2.0)
         self._curves = {s: _Curve(s) for s in (c.shape, c.shape_low, c.shape_high)}
-        self._prior_var = c.prior_std ** 2
-        self._q = c.road_rate_std ** 2
+        self._prior_var, self._q = c.prior_std ** 2, c.road_rate_std ** 2
         self._max_var = c.max_valid_std ** 2
-        self.wheels = tuple(_Wheel(c.prior, self._prior_var) for _ in range(4))
-        self.whole = _Wheel(c.prior, self._prior_var)     # all four wheels past the linear range
-        self.pairs = (_Wheel(c.prior, self._prior_var), _Wheel(c.prior, self._prior_var))   # axles
-        self._slide, self._calm = 0.0, 0.0   # low-passed a_y - V_x r (m/s^2); s since a slide
+        #: (rad/s)^2, the yaw rate's noise (the strategy passes the learnt one on)
+        self.gyro_var = float(gyro_var) if math.isfinite(gyro_var) and gyro_var >= 0.0 else 0.0
+        self.reset()
         #: samples that informed a wheel or a group of them, and lower-bound raises, since construction
-        self.samples = 0
-        self.raised = 0
+        self.samples = self.raised = 0
 
     def reset(self) -> None:
         c = self.config
         self.wheels = tuple(_Wheel(c.prior, self._prior_var) for _ in range(4))
-        self.whole = _Wheel(c.prior, self._prior_var)
-        self.pairs = (_Wheel(c.prior, self._prior_var), _Wheel(c.prior, self._prior_var))
-        self._slide, self._calm = 0.0, 0.0
+        self.whole = _Wheel(c.prior, self._prior_var)     # all four wheels past the linear range
+        self.pairs = (_Wheel(c.prior, self._prior_var), _Wheel(c.prior, self._prior_var))   # axles
+        self._slide, self._calm = 0.0, 0.0   # low-passed a_y - V_x r (m/s^2); s since a slide
 
     # -- one sample ------------------------------------------------------------------------------
     def step(self, omega, fx, fx_valid, fz, vx: float, vx_std: float, vx_ok: bool,
@@ -215,7 +214,8 @@ class FrictionEstimator:
         """``omega`` (4,) rad/s, ``fx`` (4,) N with ``fx_valid``, ``fz`` (4,) N, ``vx`` m/s and its
         1-sigma (NaN: none; taken as at least max(``speed_std``, ``speed_rel_std`` V_x)),
         ``vx_ok``, ``yaw_rate`` rad/s (not finite: unknown, no sample), ``delta`` (d_FL, d_FR)
-        rad (not finite: unknown, no front-wheel sample), ``ay`` m/s^2 road frame, ``mass`` (estimate, 1-sigma) kg, ``dt`` s."""
+        rad (not finite: unknown, no front-wheel sample), ``ay`` m/s^2 road frame, ``mass``
+        (estimate, 1-sigma) kg, ``dt`` s."""
         c = self.config
         dt = min(max(float(dt), 0.0), c.max_dt)
         for wheel in (*self.wheels, *self.pairs, self.whole):
@@ -235,6 +235,7 @@ class FrictionEstimator:
         # vehicle's a_y says too little of either to take the lateral share off the ellipse
         samples_ok = rho_y <= c.max_lateral and self._calm >= c.settle_s
         v_std = max(vx_std if math.isfinite(vx_std) else 0.0, c.speed_std, c.speed_rel_std * abs(vx))
+        y_std = tuple(math.sqrt(self.gyro_var) * y for y in self._y)   # yaw-rate noise at each wheel
         # the load's error: the estimator's own, and the payload's position (not estimated, item 3)
         payload = abs(mass[0] - self._m0) + 2.0 * mass[1] if all(map(math.isfinite, mass)) else self._m0
         shift = self._load_shift * payload
@@ -266,7 +267,7 @@ class FrictionEstimator:
             if abs(v_w) < c.min_speed:
                 continue
             kappa = (omega[i] * self._r - v_w) / abs(v_w)
-            k_std = math.hypot(c.radius_rel_std * (1.0 + kappa), v_std / abs(v_w))
+            k_std = math.hypot(c.radius_rel_std * (1.0 + kappa), math.hypot(v_std, y_std[i]) / abs(v_w))
             if (abs(rho) < c.min_force_ratio or kappa * rho <= 0.0
                     or abs(kappa) < c.nonlinear_ratio * abs(rho) / c.slip_stiffness
                     or abs(kappa) < 3.0 * k_std):

@@ -69,13 +69,12 @@ class Strategy(LearnedState):
         self.roll, self.pitch = self.body.roll, self.body.pitch
         self.mass = MassEstimator.for_vehicle(v, s, fs=sample_rate_hz, force_observer=fx_cfg,
                                               air_density=AIR_DENSITY, gravity=G, config=mass_cfg)
-        self.fz = VerticalForceEstimator(v)
-        self.slip = SlipEstimator.for_vehicle(v, s, tuning("slip"))
+        self.fz, self.slip = VerticalForceEstimator(v), SlipEstimator.for_vehicle(v, s, tuning("slip"))
         self.velocity = VelocityEstimator.for_vehicle(v, s, tuning("velocity"))
         # 7b. the published V_x: a_x integrated, corrected by the wheels that roll
         self.velocity_aided = AidedVelocityEstimator.for_vehicle(v, s, tuning("velocity_aided"))
         self.lateral = LateralForceEstimator.for_vehicle(v, s, tuning("lateral_force"))
-        self.friction = FrictionEstimator.for_vehicle(v, tuning("friction"))   # the road's mu
+        self.friction = FrictionEstimator.for_vehicle(v, tuning("friction"), gyro_var=s.gyro_var)  # mu
         # the IMU's noise variances, learnt (`sensor_noise`); what the filters were last given
         self.noise = SensorNoise(accel_var=s.accel_var, gyro_var=s.gyro_var, period=PERIOD_S,
                                  config=tuning("sensor_noise"))
@@ -247,4 +246,5 @@ class Strategy(LearnedState):
         self._lateral_noise = (ay, r)
         self.body.roll.set_noise(accel_var=ay, gyro_var=p)
         self.body.pitch.set_noise(gyro_var=q)
+        self.friction.gyro_var = r
         self.mass.set_accel_noise(ax)

@@ -182,7 +182,7 @@ class ImuBias:
         """One sample: ``gyro`` the raw rates (rad/s), ``roll`` and ``pitch`` the body's angles
         (rad), ``az_road`` the road-frame a_z of the corrected reading (m/s^2), ``omega`` the wheel
         speeds (rad/s) with their flags, ``fx`` and ``fz`` the tyre forces (N) with the Fx flags,
-        ``speed`` the last V_x (m/s)."""
+        ``speed`` the best V_x (m/s; the aided one, dead-reckoned while invalid)."""
         c = self.config
         self._k += 1
         if not c.enabled or self._k % c.every:

@@ -85,7 +85,7 @@ class Strategy(LearnedState):
         # the lateral UKF's R (a_y, yaw rate): the chain decides, each partial step carries it
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
         self.steering, self.steps = RoadWheels.for_vehicle(v), 0
-        self._vx, self._slip = 0.0, (0.0,) * 4     # the last V_x; slips (inf where not valid)
+        self._vx, self._slip = 0.0, (0.0,) * 4     # the best V_x (valid or not); slips (inf: invalid)
         # the slip the mass supervisor gates on (an axle motor's pair against each other)
         self.pair_spin = PairSpin.for_vehicle(v, cfg.drivetrain_config)
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
@@ -207,7 +207,7 @@ class Strategy(LearnedState):
             w_t, omega_dot, wheel_ok, speed_wheels, slip, slip_std, slip_valid, fx, fx_valid,
             self._fz, r_z, body.ay_road, (c_fl, c_fr), body.ax_road, imu_ok, body.pitch_std, vx,
             vx_ok, dt)
-        self._vx = vx if vx_ok else self._vx
+        self._vx = vx if math.isfinite(vx) else self._vx   # while invalid: dead-reckoned, not stale
         self.friction.step(w_t, fx, fx_valid, self._fz, vx, self.velocity_aided.std, vx_ok, r_z
                            if gyro_ok else math.nan, heading, body.ay_road, (mass, self.mass.std), dt)
         self._slip = tuple(s if ok else math.inf for s, ok in zip(slip, slip_valid))

@@ -49,11 +49,11 @@ class Drive:
         return noisy
 
 
-def run(est: SlipEstimator, drive: Drive, lam_of_t, seconds: float):
+def run(est: SlipEstimator, drive: Drive, lam_of_t, seconds: float, road=None):
     out = []
     for _ in range(int(round(seconds / DT))):
         lam, lam_dot = lam_of_t(drive.t)
-        out.append((drive.t, lam, *est.step(**drive.sample(lam, lam_dot))))
+        out.append((drive.t, lam, *est.step(**drive.sample(lam, lam_dot), road=road)))
     return out
 
 
@@ -218,12 +218,12 @@ def test_a_state_driven_to_its_clip_restarts_from_the_data():
         assert not (valid & (np.abs(slip - lam) > 0.03)).any(), "valid but wrong after the restart"
 
 
-def _published_after(est: SlipEstimator, lam: np.ndarray, peak: float, lowest=None):
+def _published_after(est: SlipEstimator, lam: np.ndarray, peak: float, road=None):
     drive = Drive(v0=15.0, ax=G * float(np.mean(tyre(lam, peak))), seed=5, peak=peak)
-    out = run(est, drive, lambda t: (lam, None), 1.5)
+    out = run(est, drive, lambda t: (lam, None), 1.5, road)
     _, truth, slip, std, valid = out[-1]
     pub_std, pub_ok = est.published(tuple(slip.tolist()), tuple(std.tolist()),
-                                    tuple(valid.tolist()), lowest)
+                                    tuple(valid.tolist()))
     return truth, slip, std, valid, np.array(pub_std), np.array(pub_ok)
 
 
@@ -239,11 +239,11 @@ def test_the_published_sigma_keeps_what_averaging_cannot_remove():
 def test_a_force_the_lowest_road_cannot_carry_leaves_the_slip_unknown():
     # normalised force ~0.38: on a dry road slip ~0.02, on a road of 0.3 no slip carries it
     lam = np.array([0.02, 0.02, 0.02, 0.02])
-    truth, slip, std, valid, pub_std, pub_ok = _published_after(make(), lam, 1.0, lowest=0.3)
-    assert valid.all() and not pub_ok.any() and np.all(np.isinf(pub_std))
+    truth, slip, std, valid, pub_std, pub_ok = _published_after(make(), lam, 1.0, road=(0.4, 0.3))
+    assert not pub_ok.any() and np.all(np.isinf(pub_std))
     # on the filter's own lowest road (wet, 0.6) it is a slip of ~0.025: valid, and wider
     _, _, _, _, wet_std, wet_ok = _published_after(make(), lam, 1.0)
-    _, _, _, _, dry_std, dry_ok = _published_after(make(), lam, 1.0, lowest=0.9)
+    truth, slip, _, _, dry_std, dry_ok = _published_after(make(), lam, 1.0, road=(1.0, 0.9))
     assert wet_ok.all() and dry_ok.all() and np.all(wet_std > dry_std)
     assert np.all(np.abs(slip - truth) <= 2.0 * dry_std)
 
@@ -254,5 +254,64 @@ def test_a_gated_wheel_is_not_published_valid():
     out = run(est, drive, lambda t: (np.full(4, 0.04), None), 1.0)
     _, _, slip, std, valid = out[-1]
     assert est.gated.all()
-    _, ok = est.published(tuple(slip.tolist()), tuple(std.tolist()), tuple(valid.tolist()), 1.0)
+    _, ok = est.published(tuple(slip.tolist()), tuple(std.tolist()), tuple(valid.tolist()))
     assert not any(ok)
+
+
+def _ramp_to(peak: float, share: float, road):
+    """The slip ramped over 1 s to where the tyre of ``peak`` gives ``share`` of that peak, then
+    held 2 s: (|error| after the ramp, valid flags, published 1-sigma) per sample and wheel."""
+    lam_hold = 1.4 / (20.0 / (1.65 * peak)) * 0.5            # a bracket below the tyre's peak
+    lo, hi = 0.0, 2.0 * lam_hold
+    for _ in range(60):                                       # bisect tyre(lam) = share peak
+        lam_hold = 0.5 * (lo + hi)
+        lo, hi = (lam_hold, hi) if tyre(np.array([lam_hold]), peak)[0] < share * peak else (lo, lam_hold)
+    est, drive = make(), Drive(v0=15.0, ax=0.0, seed=5, peak=peak)
+    err, ok, sd = [], [], []
+    for k in range(300):
+        t = k * DT
+        lam = np.full(4, lam_hold * min(t, 1.0))
+        drive.ax = G * float(np.mean(tyre(lam, peak)))
+        slip, std, valid = est.step(**drive.sample(lam, np.full(4, lam_hold if t < 1.0 else 0.0)),
+                                    road=road)
+        pub_std, pub_ok = est.published(tuple(slip.tolist()), tuple(std.tolist()),
+                                        tuple(valid.tolist()))
+        if t > 1.0:
+            err.append(np.abs(slip - lam)), ok.append(pub_ok), sd.append(pub_std)
+    return lam_hold, np.array(err), np.array(ok, bool), np.array(sd)
+
+
+@pytest.mark.parametrize("share", [0.6, 0.8])
+def test_a_known_low_road_is_read_through_its_own_curve(share):
+    """Issue 13 item 1: on a road of 0.4 the dry curve reads a force of 0.8 of its peak as a slip
+    20 % too small, published valid; with the road known (0.4, lowest 0.34) the curve is that
+    road's and the gate skips the updates past 83 % of the lowest road, where the kinematic
+    prediction carries: the mean error less than half the dry curve's, valid only within 2 sigma."""
+    lam, dry_err, dry_ok, _ = _ramp_to(0.4, share, None)
+    _, err, ok, sd = _ramp_to(0.4, share, (0.4, 0.34))
+    assert dry_ok.all() and err.mean() < 0.5 * dry_err.mean()
+    assert np.all(err[ok] <= 2.0 * sd[ok])
+    if share == 0.6:
+        assert ok.all() and err.max() < 0.0015   # below the gate: its curve updates, valid
+    else:
+        assert dry_err.mean() > 0.15 * lam and err.mean() < 0.05 * lam
+        assert not ok.any()       # past the gate the update is skipped: not published valid
+
+
+def test_a_known_dry_road_keeps_the_slip_valid_further_up_its_curve():
+    """The dry curve's own gate sits at half its (assumed) peak; a valid friction estimate of a
+    dry road (1.0, lowest 0.9) lets the update run to 83 % of that lowest road."""
+    _, dry_err, dry_ok, _ = _ramp_to(1.0, 0.6, None)
+    _, err, ok, sd = _ramp_to(1.0, 0.6, (1.0, 0.9))
+    assert dry_ok[-100:].sum() == 0 and ok.all()
+    assert err.max() < 0.002 and np.all(err <= 2.0 * sd)
+
+
+@pytest.mark.parametrize("road", [(math.nan, math.nan), (0.4, math.inf), (0.4,), "0.4"])
+def test_a_road_that_is_not_two_finite_numbers_is_the_dry_curve(road):
+    """Bad data from the friction side never reaches the kernel: the filter runs the dry curve."""
+    lam = np.array([0.01, 0.005, -0.01, 0.0])
+    dry = run(make(), Drive(v0=15.0, ax=0.5), lambda t: (lam, None), 0.5)
+    bad = run(make(), Drive(v0=15.0, ax=0.5), lambda t: (lam, None), 0.5, road)
+    for a, b in zip(dry, bad):
+        assert np.array_equal(a[2], b[2]) and np.array_equal(a[4], b[4])

@@ -80,6 +80,19 @@ def test_the_road_friction_is_not_told_a_heading_it_does_not_have():
     assert not any(map(math.isfinite, seen[-1]))
 
 
+def test_the_slip_curve_is_the_road_the_friction_module_knows():
+    """Issue 13 item 1: the slip filter's curve and gate follow the road friction once that is
+    valid (`FrictionEstimator.road`, one step behind), and the dry curve while it is not."""
+    s = Strategy()
+    for k in range(20):
+        s.step(_sample(k * 0.01), 0.01)
+    assert s.friction.road() is None and s.slip._road is None
+    s.friction.road = lambda: (0.4, 0.34)
+    for k in range(2):
+        s.step(_sample(0.2 + k * 0.01), 0.01)
+    assert s.slip._road == (0.4, 0.34)
+
+
 def test_step_values_are_the_estimates_in_value_fields_order():
     """`Strategy.step_values` (replay's path) and `Strategy.step` give the same outputs, field by
     field, through lost inputs, a silent gap and recovery; and replay's CSV columns are the first

@@ -55,7 +55,8 @@ half their difference; one wheel learnt alone — a split road — leaves the ax
 with its 1-sigma and a flag: valid only while the 1-sigma is at most ``max_valid_std`` (so that 2
 sigma is the issue's 0.1) and something was learnt since the last restart; otherwise the value is
 held (or the prior) with a wide 1-sigma.
-A lost input takes no sample: the value is held and goes invalid as its 1-sigma grows.
+A lost input takes no sample (held, invalid as its 1-sigma grows). While valid the vehicle's mu
+sets the slip filter's curve and gate (`road`) and the lateral split's limit (`known`).
 """
 from __future__ import annotations
 
@@ -381,11 +382,10 @@ class FrictionEstimator:
         var = min(a[1] for a in learnt) + sum(wi * (a[0] - mu) ** 2 for wi, a in zip(w, learnt)) / sum(w)
         return mu, var, True
 
-    def lowest(self) -> float | None:
-        """The lowest road friction the vehicle estimate allows (mu - 2 sigma) while valid, else
-        None (the road is not known)."""
+    def road(self) -> tuple[float, float] | None:
+        """The vehicle's (mu, mu - 2 sigma: the lowest road it allows) while valid, else None."""
         mu, var, learnt = self.vehicle()
-        return max(mu - 2.0 * math.sqrt(var), 0.0) if learnt and var <= self._max_var else None
+        return (mu, max(mu - 2.0 * math.sqrt(var), 0.0)) if learnt and var <= self._max_var else None
 
     def known(self) -> float:
         """The vehicle's mu while valid, else NaN (the road is not known)."""

@@ -24,6 +24,14 @@ for passenger tyres). The slip stiffness is nearly independent of road friction;
 (dry ~1, wet ~0.6) and is unknown here. So the curve is trusted only at small normalised force:
 the update is skipped when |T - I w_dot| / (F_z r_l) exceeds ``trust_ratio`` mu_n, or when the slope
 C'(lambda_hat) has fallen below ``min_slope_ratio`` k, and the kinematic prediction (eq. 4) carries.
+Once the road friction is known (`vehcan.estimators.friction`: a valid mu_hat with its lowest
+plausible road mu_lo = mu_hat - 2 sigma), the curve's asymptote is mu_hat, the dry/wet spread of R
+becomes the spread between mu_hat and mu_lo, and the force gate moves with the road: the nominal
+gate accepts forces up to trust_ratio mu_n / mu_low (83 %) of the lowest road it allows, and so
+does the known-road gate, of mu_lo. On a road of 0.4 the dry curve reads a force of 0.35 of the
+load as a slip of 0.018 where a Magic-Formula tyre of the same stiffness is at 0.025: with mu_hat
+that update is skipped (past 83 % of mu_lo); a force of 0.2 reads 0.0110 (that tyre: 0.0108, the
+dry curve: 0.0101).
 
 Noise, from physics (all 1-sigma values are ``SlipConfig`` fields):
 
@@ -68,8 +76,8 @@ class SlipConfig:
     """Tuning of the slip filter. One configuration for every manoeuvre, road and payload."""
 
     slip_stiffness: float = 20.0        # 1/unit slip, C'(0) of the modal curve (C_kappa / F_z)
-    peak_friction_nominal: float = 1.0  # 1, asymptote mu_n of the modal curve (dry road)
-    peak_friction_low: float = 0.6      # 1, lowest road peak to allow for (wet); sets dC in R
+    peak_friction_nominal: float = 1.0  # 1, asymptote mu_n of the curve: dry (mu-hat once valid)
+    peak_friction_low: float = 0.6      # 1, lowest road for R's dC: wet (mu-hat - 2 sigma once valid)
     trust_ratio: float = 0.5            # 1, skip the update when |T - I w_dot|/(F_z r_l) > this * mu_n
     min_slope_ratio: float = 0.5        # 1, skip the update when C'(lambda_hat) < this * k
     torque_noise_std: float = 10.0      # N m, motor torque noise plus the error of I w_dot
@@ -160,7 +168,8 @@ class SlipEstimator:
         self._nis = (0.0,) * 4                    # normalised innovation squared of the last update
         self._force = (0.0,) * 4                  # |T - I w_dot| / (F_z r_l) of the last step
         self.resets = 0                           # count of non-finite / degenerate filter states
-        self._prm = self._params()
+        self._prm = self._prm_nominal = self._params()
+        self._road: tuple[float, float] | None = None   # (mu_hat, mu_lo) the curve last used
         self._kernel = kernel(_slip_step)
 
     @property
@@ -191,24 +200,22 @@ class SlipEstimator:
             slip[i], var[i], valid[i] = 0.0, self._p0, False
         self._slip, self._var, self._valid = tuple(slip), tuple(var), tuple(valid)
 
-    def published(self, slip: tuple, std: tuple, valid: tuple,
-                  lowest: float | None = None) -> tuple[tuple, tuple]:
+    def published(self, slip: tuple, std: tuple, valid: tuple) -> tuple[tuple, tuple]:
         """(1-sigma, flags) as published, from the last step's (slip, 1-sigma, flags). The filter's
         own variance is that of the noise it was told of; the curve's errors are common to every
         sample and never average away: this tyre's slip stiffness and the load (``slope_rel_std``,
         ``fz_rel_std`` of the slip), the slip a tyre shows at zero force (``offset_std``), and the
         road: the same force is a larger slip on a road of lower friction, so the 1-sigma holds
         the distance to the slip of this force on the lowest road that may be under the wheel
-        (``lowest``, from a valid friction estimate, else ``peak_friction_low``: the wet road the
-        filter is designed for); a force at that road's peak gives no slip at all. A wheel whose
-        update was skipped near the friction peak, or whose 1-sigma so widened exceeds
-        ``max_valid_std``, is not published valid. The filter, and what V_x and the mass
-        supervisor take from it, are unchanged."""
+        (mu_lo of the step's ``road``, from a valid friction estimate, else ``peak_friction_low``:
+        the wet road the filter is designed for), less its slip on the step's curve; a force at
+        that road's peak gives no slip at all. A wheel whose update was skipped near the friction
+        peak, or whose 1-sigma so widened exceeds ``max_valid_std``, is not published valid. The
+        filter, and what V_x and the mass supervisor take from it, are unchanged."""
         c = self.config
         rel = c.fz_rel_std * c.fz_rel_std + c.slope_rel_std * c.slope_rel_std
         floor = c.offset_std * c.offset_std
-        low = c.peak_friction_low if lowest is None else min(max(lowest, 0.02), c.peak_friction_nominal)
-        k, mu = c.slip_stiffness, c.peak_friction_nominal
+        k, mu, low = c.slip_stiffness, self._prm[_K_MU], self._prm[_K_MU_LOW]   # the step's curve
         out, ok = [], []
         for lam, sd, v, gated, f in zip(slip, std, valid, self._gated, self._force):
             # the same force's slip on the lowest road, less on the curve's: inf past that road's peak
@@ -267,15 +274,33 @@ class SlipEstimator:
         prm[_K_MIN_SPEED], prm[_K_LIMIT], prm[_K_MIN_FZ] = c.min_speed, c.slip_limit, c.min_fz
         return tuple(float(v) for v in prm)
 
+    def _road_params(self, road: tuple[float, float] | None) -> tuple[float, ...]:
+        """The kernel's constants for a known road (mu_hat, mu_lo), see the module doc; the
+        nominal ones for None (or a road that is not two finite numbers: bad data, not a crash)."""
+        try:
+            mu_hat, lowest = float(road[0]), float(road[1])
+        except (TypeError, ValueError, IndexError):
+            return self._prm_nominal
+        if not (math.isfinite(mu_hat) and math.isfinite(lowest)):
+            return self._prm_nominal
+        c, prm = self.config, list(self._prm_nominal)
+        low = min(max(lowest, 0.02), 2.0)
+        mu = max(min(mu_hat, 2.0), low + 0.01)
+        gate = c.trust_ratio * c.peak_friction_nominal / c.peak_friction_low   # of the lowest road
+        prm[_K_MU], prm[_K_MU_LOW], prm[_K_TRUST] = mu, low, min(gate * low / mu, 0.95)
+        return tuple(prm)
+
     def step(self, torque: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, fz: np.ndarray,
-             ax: float, valid: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             ax: float, valid: np.ndarray, dt: float, road: tuple[float, float] | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance all four filters by one sample.
 
         torque (4,) N m, applied wheel torque (+ drives forward); omega (4,) rad/s measured wheel
         spin; omega_dot (4,) rad/s^2 model-based wheel acceleration from the longitudinal-force
         observer (NOT a raw difference); fz (4,) N estimated vertical loads; ax float m/s^2,
         longitudinal acceleration of the car (used as v_dot of each wheel centre, eq. 3);
-        valid (4,) bool, inputs usable per wheel; dt s, time since the previous sample.
+        valid (4,) bool, inputs usable per wheel; dt s, time since the previous sample; road
+        (mu_hat, mu_lo) of a valid friction estimate, else None (the dry curve, see the module doc).
 
         Returns (slip (4,) 1, slip_std (4,) 1, slip_valid (4,) bool), copies. Never raises on data:
         a wheel with missing or non-finite inputs holds its slip, its variance grows by the random
@@ -310,16 +335,18 @@ class SlipEstimator:
             ax_f, dt_f = float(ax), float(dt)
         except (TypeError, ValueError):
             ax_f, dt_f = math.nan, math.nan
-        slip, std, valid_out = self.step_values(t, w, wd, f, ax_f, ok_in, dt_f)
+        slip, std, valid_out = self.step_values(t, w, wd, f, ax_f, ok_in, dt_f, road)
         return np.array(slip), np.array(std), np.array(valid_out, dtype=bool)
 
     def step_values(self, torque: tuple[float, ...], omega: tuple[float, ...],
                     omega_dot: tuple[float, ...], fz: tuple[float, ...], ax: float,
-                    valid: tuple[bool, ...], dt: float
+                    valid: tuple[bool, ...], dt: float, road: tuple[float, float] | None = None
                     ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[bool, ...]]:
         """`step` on tuples of four Python floats / bools and float ``ax``, ``dt``, already checked
         by the caller (the strategy's path: no arrays). Returns (slip, slip_std, slip_valid),
         tuples of four."""
+        if road != self._road:
+            self._road, self._prm = road, self._road_params(road)
         common = math.isfinite(ax) and math.isfinite(dt) and dt > 0.0
         dt = min(dt, self.config.max_dt) if common else 0.0
         (self._slip, self._var, self._valid, self._gated, self._nis, resets) = self._kernel(

@@ -197,7 +197,7 @@ class Strategy(LearnedState):
         w_t = tuple(omega)
         slip, slip_std, slip_valid = self.slip.step_values(
             tuple(torque), w_t, omega_dot, fz, body.ax_road,
-            tuple(ok and fz_ok and speeds_ok for ok in wheel_ok), dt)
+            tuple(ok and fz_ok and speeds_ok for ok in wheel_ok), dt, self.friction.road())
         slip_valid = tuple(warm(ok) for warm, ok in zip(self._warm_slip, slip_valid))
         speed_wheels = tuple(ok and speeds_ok and (steer_ok or i >= 2) for i, ok in enumerate(omega_ok))
         vx, vx_ok, vxb, vxb_ok = self.velocity.step_values(
@@ -214,7 +214,7 @@ class Strategy(LearnedState):
 
         self.steps, (mass_std, mass_converged) = self.steps + 1, self.mass.std_converged()
         nan, fx_out = math.nan, tuple(warm(ok) for warm, ok in zip(self._warm_fx, fx_valid))
-        slip_std, slip_valid = self.slip.published(slip, slip_std, slip_valid, self.friction.lowest())
+        slip_std, slip_valid = self.slip.published(slip, slip_std, slip_valid)
         return ChainStep(
             # 4. lateral forces: the leaf (``leaf_values``), on these inputs
             lateral=LateralInputs(float(body.ay_road), float(yaw_rate), float(vx),

@@ -1,14 +1,14 @@
-"""summary.md's "Issue 13 acceptance" section: each of that issue's campaign bars as a row with what
-the campaign measured, so that re-running the campaign re-checks them.
+"""summary.md's "Robustness bars" section: each campaign bar of the robustness work as a row with
+what the campaign measured, so that re-running the campaign re-checks them.
 
-The bars are the issue's: on the cases without a spin-out, every case's worst wheel (where excited,
+The bars: on the cases without a spin-out, every case's worst wheel (where excited,
 `summary.EXCITED_PEAK`) within the paper's worst value of Tables 2-4 (Fx 5.2, Fy 13.63, Fz 7.45,
 V_x 2.73 %) and the median of each within half of it; the final mass error within the paper's 1.49 %
 in every case that offers the force balance a straight acceleration or braking phase within the
 friction limit (`scoring.STRAIGHT_PHASE_S` of it, ``straight_ax_phase_s``), and never "converged"
 while more than 2 % off; on the spun cases V_x within 5 % and the mass unchanged (+-0.3 points) by
-the episode (``spin_mass_shift_pct``); the truth within 2 published sigma in >= 90 % of the valid
-samples, pooled (`coverage`). Rows for what vehcan does not estimate say so instead of a figure.
+the episode (``spin_mass_shift_pct``); the road friction within 0.1 of the road's in >= 95 % of its
+valid samples and valid in >= half of the samples after a wheel used 60 % of it. Rows for what vehcan does not estimate say so instead of a figure.
 """
 from __future__ import annotations
 
@@ -57,26 +57,15 @@ def _median_row(criterion: str, values: np.ndarray, bar: float) -> str:
     return f"| {criterion} | {bar:g} | median {med:.2f} of {len(v)} | {'yes' if med <= bar else 'no'} |"
 
 
-def _pooled(df, name: str) -> tuple[float, int]:
-    """(pooled coverage, counted samples) of quantity ``name`` over every wheel it has."""
-    from .summary import CoverageCells
-
-    cols = [c for c in (f"{name}", *(f"{name}_{w}" for w in WHEELS)) if f"cover2_{c}" in df]
-    if not cols:
-        return math.nan, 0
-    cells = CoverageCells.of(df, cols)
-    return cells.pooled, int(np.sum(cells.n))
-
-
-def issue13_lines(good, paper_worst: dict[str, float]) -> list[str]:
+def acceptance_lines(good, paper_worst: dict[str, float]) -> list[str]:
     """The section's lines over the scored cases ``good`` (empty if the rows lack its columns)."""
     need = ("spin_out", "straight_ax_phase_s", "mass_error_percent")
     if not len(good) or any(c not in good for c in need):
         return []
     spun = good["spin_out"].astype(bool).to_numpy()
     calm = good[~spun]
-    lines = ["## Issue 13 acceptance", "",
-             "Each bar of issue 13 that a campaign measures (`sim_ecu/campaign/acceptance.py`): "
+    lines = ["## Robustness bars", "",
+             "Each bar of the robustness work that a campaign measures (`sim_ecu/campaign/acceptance.py`): "
              "forces' and V_x's NRMS % of each case's worst excited wheel, on the cases without a "
              "spin-out unless the row says spun.", "",
              "| criterion | bar | measured | met |", "|---|---|---|---|"]
@@ -116,15 +105,10 @@ def issue13_lines(good, paper_worst: dict[str, float]) -> list[str]:
         keep = (n > 0) & np.isfinite(pct)
         pooled = float(np.sum(pct[keep] * n[keep]) / np.sum(n[keep])) if keep.any() else math.nan
         cases = int(np.sum(pct[keep] > 5.0))
-        lines.append(f"| V_x valid but more than 2 x max(0.3 m/s, 2 %) off (item 2's honest validity; "
+        lines.append(f"| V_x valid but more than 2 x max(0.3 m/s, 2 %) off (the aided filter's bound; "
                      f"all cases, information) | | {pooled:.2f} % of {int(np.sum(n[keep]))} valid "
                      f"samples; {cases} of {int(keep.sum())} cases above 5 % | — |")
     lines += _friction_lines(good)
-    for name in ("mass", "Fy", "mu"):
-        pooled, n = _pooled(good, name)
-        text = "no sample counted" if not n else f"{100 * pooled:.1f} % of {n} samples"
-        met = "—" if not n else ("yes" if pooled >= 0.9 else "no")
-        lines.append(f"| {name}: truth within 2 published sigma, pooled | 90 % | {text} | {met} |")
     lines += [f"| {text} | | not estimated by vehcan | no |" for text in NOT_ESTIMATED]
     lines.append("")
     return lines

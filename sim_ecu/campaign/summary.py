@@ -14,11 +14,9 @@ cent for an error of 100 N, which says nothing about the force estimate. The flo
 (`EXCITED_PEAK`) are well below the paper's manoeuvres (its "Max." rows: Fx ~1.7-2 kN, Fy up to
 ~7 kN per wheel); each table says how many cells a floor left out.
 
-"Issue 13 acceptance": each campaign bar of that issue, measured (`sim_ecu.campaign.acceptance`).
-
-"Honest uncertainty" (issue 13, item 8): for each output with a published 1-sigma, how often the
-truth lies within 2 sigma (`sim_ecu.campaign.coverage`), pooled over every counted sample of the
-campaign, per case, and per family.
+"Honest uncertainty": whether each output lies within its published bound, per quantity and per
+family, and the bars it is held to (`sim_ecu.campaign.honesty`). "Robustness bars": the NRMS and
+mass bars of a robustness campaign, measured (`sim_ecu.campaign.acceptance`).
 """
 from __future__ import annotations
 
@@ -29,8 +27,8 @@ import numpy as np
 
 from ..params import WHEELS
 from ..validate import PAPER_TABLES
-from .acceptance import issue13_lines
-from .coverage import FY_EXCITED_PEAK, K_SIGMA, PUBLISHED
+from . import honesty
+from .acceptance import acceptance_lines
 
 #: a campaign family that is one of the paper's manoeuvres, as run by `sim-ecu validate`
 PAPER_FAMILIES = {f"paper-{name}": name for name in PAPER_TABLES}
@@ -208,95 +206,6 @@ def _wall_text(meta: dict) -> str:
             + (f" over {len(runs)} runs of the command" if len(runs) > 1 else ""))
 
 
-#: the bar of issue 13: the truth within 2 sigma in at least this fraction of valid samples
-COVERAGE_BAR = 0.9
-
-
-@dataclass(frozen=True)
-class CoverageCells:
-    """One quantity's coverage cells over cases (or case-wheels): (k,) arrays, counted cells only."""
-
-    cover: np.ndarray        # fraction within 2 sigma
-    n: np.ndarray            # counted samples
-    ratio: np.ndarray        # rms(error) / rms(sigma)
-
-    @classmethod
-    def of(cls, df, names: list[str]) -> CoverageCells:
-        """The cells of columns ``cover2_<name>`` ... for each name (several: one per wheel)."""
-        cover = np.concatenate([df[f"cover2_{c}"].to_numpy(float) for c in names])
-        n = np.concatenate([df[f"n_cover_{c}"].to_numpy(float) for c in names])
-        ratio = np.concatenate([df[f"std_ratio_{c}"].to_numpy(float) for c in names])
-        keep = (n > 0) & np.isfinite(cover)
-        return cls(cover[keep], n[keep], ratio[keep])
-
-    @property
-    def pooled(self) -> float:
-        """Covered / counted samples over every cell (NaN without any)."""
-        if not len(self.n):
-            return math.nan
-        return float(np.sum(np.round(self.cover * self.n)) / np.sum(self.n))
-
-    def cells(self) -> list[str]:
-        """pooled, median per cell, fraction of cells at the bar, median ratio, cells, samples."""
-        if not len(self.n):
-            return ["—", "—", "—", "—", "0", "0"]
-        pooled = self.pooled
-        ratio = self.ratio[np.isfinite(self.ratio)]
-        return [f"{100 * pooled:.1f} %", f"{100 * float(np.median(self.cover)):.1f} %",
-                f"{100 * float(np.mean(self.cover >= COVERAGE_BAR)):.0f} %",
-                _fmt(float(np.median(ratio)) if len(ratio) else math.nan),
-                str(len(self.n)), str(int(np.sum(self.n)))]
-
-
-def coverage_rows(df) -> list[tuple[str, list[str]]]:
-    """(row name, the columns' names) of each coverage quantity the table holds, in `PUBLISHED`'s
-    order: a per-wheel one as all wheels (a case's four wheels are four cells), each wheel, and the
-    worst wheel."""
-    rows = []
-    for q in PUBLISHED:
-        wheels = [f"{q.name}_{w}" for w in WHEELS if f"cover2_{q.name}_{w}" in df]
-        if wheels:
-            rows.append((f"{q.name} (all wheels)", wheels))
-            rows += [(f"{q.name} {c.rsplit('_', 1)[1]}", [c]) for c in wheels]
-            if f"cover2_{q.name}_worst" in df:
-                rows.append((f"{q.name} (worst wheel of each case)", [f"{q.name}_worst"]))
-        elif f"cover2_{q.name}" in df:
-            rows.append((q.name, [q.name]))
-    return rows
-
-
-_COVERAGE_HEAD = ("pooled within 2 sigma | median per case | cases >= "
-                  f"{100 * COVERAGE_BAR:.0f} % | median std ratio | cases | samples")
-
-
-def honest_uncertainty(good) -> list[str]:
-    """The "Honest uncertainty" section of the scored cases (empty without coverage columns)."""
-    rows = coverage_rows(good)
-    if not rows or not len(good):
-        return []
-    lines = ["## Honest uncertainty", "",
-             (f"Issue 13: the truth within +-{K_SIGMA:g} published sigma in >= "
-             f"{100 * COVERAGE_BAR:.0f} % of valid samples (`sim_ecu/campaign/coverage.py`). A sample "
-             "counts when the output is flagged valid and its estimate, its 1-sigma (> 0) and the "
-             f"truth are finite; Fy only on a wheel whose truth peak is at least {FY_EXCITED_PEAK:g} N. "
-             "'pooled' = covered / counted samples over the whole campaign; 'median per case' and "
-             "'cases >= ...' over the cases with counted samples (for 'all wheels' a case's wheels "
-             "are separate cells); std ratio = rms(error) / rms(sigma) of a case: 1 honest, > 1 "
-             "overconfident, < 1 conservative."), "",
-             f"| quantity | {_COVERAGE_HEAD} |", "|---|---|---|---|---|---|---|"]
-    for name, cols in rows:
-        lines.append(f"| {name} | " + " | ".join(CoverageCells.of(good, cols).cells()) + " |")
-    lines.append("")
-    family_rows = [(n, c) for n, c in rows if n in ("Fy (all wheels)", "mass")]
-    for name, cols in family_rows:
-        lines += [f"### {name} per family", "", f"| family | {_COVERAGE_HEAD} |",
-                  "|---|---|---|---|---|---|---|"]
-        for label, group in good.groupby("label", sort=False):
-            lines.append(f"| {label} | " + " | ".join(CoverageCells.of(group, cols).cells()) + " |")
-        lines.append("")
-    return lines
-
-
 def markdown(df, meta: dict) -> str:
     good = scored(df)
     failed = df[df["error"] != ""] if len(df) else df
@@ -349,8 +258,8 @@ def markdown(df, meta: dict) -> str:
                          f"{row['worst_quantity']} = {row['worst_value']:.2f} | "
                          f"{_param_text(row, params)} | {_flag_text(row)} |")
         lines.append("")
-        lines += honest_uncertainty(good)
-        lines += issue13_lines(good, PAPER_WORST)
+        lines += honesty.section(good)
+        lines += acceptance_lines(good, PAPER_WORST)
     if len(failed):
         lines += ["## Failed cases", "", "| case | label | seed | error |", "|---|---|---|---|"]
         for _, row in failed.iterrows():

@@ -119,7 +119,7 @@ def _trace_mass(values):
 
 
 def test_the_mass_flags():
-    """Issue 13's mass bars: the straight phase that excites the mass, the mass over a spin-out
+    """The mass bars: the straight phase that excites the mass, the mass over a spin-out
     (and 2 s after it), the final converged flag."""
     n = 400
     ax = np.where((np.arange(n) >= 100) & (np.arange(n) < 250), 2.0, 0.0)    # 1.5 s at 2 m/s^2
@@ -178,10 +178,10 @@ def test_valid_but_wrong_vx_is_counted_against_its_bound():
     assert none["n_vx_valid"] == 0 and math.isnan(none["vx_outside_pct"])
 
 
-def test_the_issue13_section_counts_what_misses_its_bar():
+def test_the_robustness_bars_count_what_misses_its_bar():
     import pandas as pd
 
-    from sim_ecu.campaign.acceptance import issue13_lines
+    from sim_ecu.campaign.acceptance import acceptance_lines
     from sim_ecu.campaign.summary import PAPER_WORST
 
     rows = []
@@ -196,7 +196,7 @@ def test_the_issue13_section_counts_what_misses_its_bar():
             for w in WHEELS:
                 row[f"nrms_{kind}_{w}"], row[f"max_{kind}_{w}"] = (fx if kind == "Fx" else 1.0), 1000.0
         rows.append(row)
-    text = "\n".join(issue13_lines(pd.DataFrame(rows), PAPER_WORST))
+    text = "\n".join(acceptance_lines(pd.DataFrame(rows), PAPER_WORST))
     assert "| every case: Fx worst wheel | 5.2 | cases over 1 of 3, worst 6.00 | no |" in text
     assert "| every case: Fy worst wheel | 13.63 | cases over 0 of 3, worst 1.00 | yes |" in text
     # the case without a straight phase does not count for the mass bar, the spun one not at all

@@ -50,6 +50,12 @@ def _valid(name: str, what: str) -> SIG:
     return (name, 1, False, 1.0, "", 0, 1, f"1 = {what} is valid; 0 = do not use the value")
 
 
+def _std(name: str, bits: int, scale: float, unit: str, what: str) -> SIG:
+    top = round(((1 << bits) - 1) * scale, 6)
+    return (name, bits, False, scale, unit, 0, top,
+            f"1-sigma of {what}, rounded up; {top} {unit} = this much or more (or unknown)")
+
+
 # name: (frame id, transmitter, comment, data id, signals)
 MESSAGES = {
     "WheelSpeedsFront": (0x100, "WSS_ECU", "Front wheel speeds", 0x1100,
@@ -107,6 +113,20 @@ MESSAGES = {
                      ("MuRearStd", 7, False, 0.005, "1", 0, 0.635, "1-sigma of MuRear"),
                      _valid("Mu_Valid", "Mu"), _valid("MuFront_Valid", "MuFront"),
                      _valid("MuRear_Valid", "MuRear")]),
+    # the 1-sigma of every estimate, rounded up to the signal's resolution (never below the
+    # sigma) and saturating at its end: a value whose 1-sigma passes its limit is invalid anyway
+    "EstForceStd": (0x307, "VEHCAN", "1-sigma of the estimated longitudinal and lateral tyre "
+                    "forces (filter covariance and the spec sheet's tolerances)", 0x1307,
+                    [_std(f"Fx_{w}_Std", 7, 25.0, "N", f"Fx_{w}") for w in _WHEELS]
+                    + [_std(f"Fy_{w}_Std", 6, 50.0, "N", f"Fy_{w}") for w in _WHEELS]),
+    "EstLoadSpeedStd": (0x308, "VEHCAN", "1-sigma of the estimated vertical loads, longitudinal "
+                        "velocity, roll and pitch", 0x1308,
+                        [_std(f"Fz_{w}_Std", 7, 25.0, "N", f"Fz_{w}") for w in _WHEELS]
+                        + [_std("Vx_Std", 8, 0.01, "m/s", "Vx"),
+                           _std("Roll_Std", 8, 0.0002, "rad", "Roll"),
+                           _std("Pitch_Std", 8, 0.0002, "rad", "Pitch")]),
+    "EstSlipStd": (0x309, "VEHCAN", "1-sigma of the estimated slip ratios", 0x1309,
+                   [_std(f"Slip_{w}_Std", 8, 0.0005, "1", f"Slip_{w}") for w in _WHEELS]),
     "VehcanStatus": (0x310, "VEHCAN", "vehcan health: inputs, modules, loop timing", 0x1310,
                      [("SampleCounter", 4, False, 1.0, "", 0, 15,
                        "Alive counter of the newest sensor sample these estimates used. On a car's "

@@ -8,6 +8,7 @@ import pytest
 
 from sim_ecu import bench as plant_bench
 from sim_ecu.cli import main as sim_main
+from vehcan.can.publish import OUTPUTS
 from vehcan import bench
 from vehcan.can.bus import read_log
 from vehcan.can.codec import Codec
@@ -36,7 +37,7 @@ def test_ticks_send_every_output_and_time_every_stage(short_log):
     timers: dict = {}
     ticks, sent = bench.run_ticks(groups, codec, timers=timers, channel="test-bench-ticks")
     assert len(ticks) == 150 and all(t > 0 for t in ticks)
-    assert sent == 150 * 8                                # 7 estimate frames + status per tick
+    assert sent == 150 * len(OUTPUTS)                     # every estimate frame + status per tick
     assert {f"module/{label}" for label, _, _ in bench.MODULES} <= set(timers)
     assert all(len(v) == 150 for v in timers.values())
     summary = bench._summary(timers, 10)
@@ -46,14 +47,14 @@ def test_ticks_send_every_output_and_time_every_stage(short_log):
 def test_reference_codec_ticks_publish_the_same_frames(short_log):
     codec, ref = Codec(), bench.ReferenceCodec()
     groups = bench.sample_groups(short_log, codec)[:50]
-    assert bench.run_ticks(groups, ref, channel="test-bench-ref")[1] == 50 * 8
+    assert bench.run_ticks(groups, ref, channel="test-bench-ref")[1] == 50 * len(OUTPUTS)
 
 
 def test_run_reports_every_figure(short_log, tmp_path):
     doc = bench.run(short_log, repeats=1, warmup=20)
     for block in (doc["tick_cpu_us"], doc["reference"]["tick_cpu_us"], doc["compiled"]["tick_cpu_us"]):
         assert 0 < block["p50"] <= block["p99"] <= block["max"]
-    assert doc["ticks"] == 380 and doc["frames_sent"] == 400 * 8
+    assert doc["ticks"] == 380 and doc["frames_sent"] == 400 * len(OUTPUTS)
     assert doc["replay"]["samples"] == 400 and doc["replay_x_realtime"] > 0
     assert doc["replay_process_x_realtime"] > 0 and doc["replay_interpreted_x_realtime"] > 0
     assert doc["replay_compiled_x_realtime"] > 0 and doc["replay_one_process_x_realtime"] > 0

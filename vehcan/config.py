@@ -211,6 +211,15 @@ class EstimatorConfig:
     base_dir: Path = Path(".")
     #: [drivetrain]: the layout of the car's torque path (`vehcan.estimators.drivetrain`)
     drivetrain: Any = None
+    #: [tolerances]: what the spec sheet may get wrong (`vehcan.estimators.tolerances`)
+    tolerances: Any = None
+
+    @property
+    def tolerance_config(self):
+        """[tolerances] as a `ToleranceConfig` (the documented defaults when the file has none)."""
+        from .estimators.tolerances import ToleranceConfig
+
+        return self.tolerances if self.tolerances is not None else ToleranceConfig()
 
     @property
     def drivetrain_config(self):
@@ -245,6 +254,9 @@ class EstimatorConfig:
         kinds = {f.name: f.type for f in fields(cls)}
         values = {}
         for key, value in overrides.items():
+            moved = _MOVED.get((module, key))
+            if moved:
+                raise ConfigError(f"[tuning.{module}] {key} has moved: set {moved} instead")
             if key not in kinds:
                 raise ConfigError(f"[tuning.{module}] unknown key {key!r} "
                                   f"(allowed: {', '.join(sorted(kinds))})")
@@ -257,7 +269,30 @@ class EstimatorConfig:
             raise ConfigError(f"[tuning.{module}] {_one_line(exc)}") from None
 
 
-_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs", "drivetrain", "car")
+#: tuning keys that became keys of another table: (module, key) -> where they are now
+_MOVED = {("mass", "radius_tolerance"): "[tolerances] rolling_radius (the same 1-sigma, relative)"}
+
+_SECTIONS = ("vehicle", "sensors", "service", "tuning", "inputs", "drivetrain", "car",
+             "tolerances")
+
+
+def _tolerances(table: dict[str, Any], path: Path):
+    """[tolerances] as a `ToleranceConfig`: numbers, 0 allowed (a value known exactly)."""
+    from .estimators.tolerances import ToleranceConfig
+
+    if not table:
+        return None
+    kinds = {f.name: f.type for f in fields(ToleranceConfig)}
+    values = {}
+    for key, value in table.items():
+        if key not in kinds:
+            raise ConfigError(f"{path}: [tolerances] unknown key {key!r} "
+                              f"(allowed: {', '.join(sorted(kinds))})")
+        values[key] = _typed(f"{path}: [tolerances] {key}", value, kinds[key])
+    try:
+        return ToleranceConfig(**values)
+    except VehcanError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def _drivetrain(table: dict[str, Any], path: Path):
@@ -332,12 +367,14 @@ def load_config(path: Path | str = DEFAULT_CONFIG) -> EstimatorConfig:
                               f"(allowed: {', '.join(sorted(TUNING_SECTIONS))})")
     inputs = _table(raw, "inputs", path)
     drivetrain = _drivetrain(_table(raw, "drivetrain", path), path)
+    tolerances = _tolerances(_table(raw, "tolerances", path), path)
     if "car" in raw:                  # a car profile's description (`vehcan.cars`)
         from .cars import check_car_table
 
         check_car_table(_table(raw, "car", path), path)
     config = EstimatorConfig(vehicle=vehicle, sensors=sensors, service=service, tuning=tuning,
-                             inputs=inputs, base_dir=path.parent, drivetrain=drivetrain)
+                             inputs=inputs, base_dir=path.parent, drivetrain=drivetrain,
+                             tolerances=tolerances)
     try:
         for module, cls in TUNING_SECTIONS.items():
             config.tuning_for(module, cls)

@@ -35,6 +35,7 @@ from .can.logs import LogInfo, check_log_file, read_log
 from .cli_common import atomic_file
 from .config import EstimatorConfig, load_config
 from .errors import VehcanError
+from .estimators.values import VALUE_FIELDS
 # the two-process path. BATCH and MAX_AHEAD are re-exported for reading only: `_pipelined`
 # looks them up in vehcan.replay_pipeline, so that is where to set them.
 from .replay_pipeline import BATCH, MAX_AHEAD  # noqa: F401 - re-exported
@@ -44,7 +45,9 @@ WHEELS = ("FL", "FR", "RL", "RR")
 COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
            + ["mass", "Vx", "Vx_baseline", "roll", "pitch"]
            + [f"{q}_{w}_valid" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
-           + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"])
+           + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"]
+           + [f"{q}_{w}_std" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
+           + ["mass_std", "Vx_std", "roll_std", "pitch_std", "mu", "mu_valid", "mu_std"])
 
 
 #: Logs larger than this replay on compiled kernels, in one process and pipelined. A sample is 6
@@ -53,10 +56,14 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
 #: module docstring.
 COMPILE_ABOVE_BYTES = {1: 10_000_000, 2: 30_000_000}
 
-_ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22) + "\n"
-#: the CSV's columns but the sample counter are the first values of `Strategy.step_values`
-#: (`VALUE_FIELDS`, the same names in lower case; tested)
-_N_COLUMNS = len(COLUMNS) - 1
+_ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22 + ["%.4g"] * 20
+                       + ["%.4g", "%d", "%.4g"]) + "\n"
+#: the CSV's columns up to the sample counter are the first values of `Strategy.step_values`
+#: (`VALUE_FIELDS`, the same names in lower case; tested); after it come the 1-sigma of each
+#: value (`X_std` beside `X` and `X_valid`, the same units) and the road friction mu-hat
+_N_COLUMNS = COLUMNS.index("sample_counter")
+_STD = slice(VALUE_FIELDS.index("fx_FL_std"), VALUE_FIELDS.index("pitch_std") + 1)
+_MU = tuple(VALUE_FIELDS.index(f) for f in ("mu", "mu_valid", "mu_std"))
 
 
 def row_of(e, counter: int) -> str:
@@ -66,7 +73,9 @@ def row_of(e, counter: int) -> str:
                           e.mass, e.vx, e.vx_baseline, e.roll, e.pitch, *e.fx_valid.tolist(),
                           *e.fy_valid.tolist(), *e.fz_valid.tolist(), *e.slip_valid.tolist(),
                           e.mass_valid, e.vx_valid, e.vx_baseline_valid, e.roll_valid,
-                          e.pitch_valid, counter)
+                          e.pitch_valid, counter, *e.fx_std.tolist(), *e.fy_std.tolist(),
+                          *e.fz_std.tolist(), *e.slip_std.tolist(), e.mass_std, e.vx_std,
+                          e.roll_std, e.pitch_std, e.mu, e.mu_valid, e.mu_std)
 
 
 #: s: a gap in the sensor frames longer than this is a restart of the bus and of the daemon with
@@ -222,10 +231,13 @@ class _Writer:
         self._flags: dict[tuple, int] = {}
 
     def write(self, values: tuple, t: float, offset: float) -> None:
-        """One CSV row from the first `_N_COLUMNS` of a `Strategy.step_values` tuple."""
+        """One CSV row from a `Strategy.step_values` tuple: its first `_N_COLUMNS`, the sample
+        counter, its 1-sigmas and mu-hat."""
+        mu = tuple(values[i] for i in _MU)
+        std = values[_STD]
         if offset:
             values = (offset + t,) + values[1:_N_COLUMNS]
-        self.fh.write(_ROW_FORMAT % (*values[:_N_COLUMNS], round(t / 0.01) & 0x0F))
+        self.fh.write(_ROW_FORMAT % (*values[:_N_COLUMNS], round(t / 0.01) & 0x0F, *std, *mu))
         flags = values[_FLAGS]
         self._flags[flags] = self._flags.get(flags, 0) + 1
         self.n += 1

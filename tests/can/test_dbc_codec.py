@@ -21,7 +21,7 @@ def test_committed_dbc_matches_its_table_and_loads_strict():
     res = subprocess.run([sys.executable, str(ROOT / "dbc" / "make_dbc.py"), "--check"])
     assert res.returncode == 0, "dbc/vehcan.dbc differs from dbc/make_dbc.py: regenerate it"
     db = cantools.database.load_file(str(DEFAULT_DBC), strict=True)
-    assert len(db.messages) == 18
+    assert len(db.messages) == 21
     data_ids = set()
     for m in db.messages:
         assert m.cycle_time == 10 and m.length == 8 and m.senders
@@ -32,7 +32,7 @@ def test_committed_dbc_matches_its_table_and_loads_strict():
             if s.scale != 1.0:
                 assert s.unit is not None, (m.name, s.name)
         data_ids.add(CODEC.by_name[m.name].data_id)
-    assert len(data_ids) == 18
+    assert len(data_ids) == 21
 
 
 def test_crc_is_sae_j1850():

@@ -147,6 +147,30 @@ def test_the_road_friction_goes_out_with_its_sigma_and_an_honest_flag():
     assert mu["MuRearStd"] == pytest.approx(0.635)               # no 1-sigma: the signal's end
 
 
+def test_every_estimate_goes_out_with_its_1_sigma_rounded_up_and_saturating():
+    e = Estimates(fx_std=np.array([101.0, 25.0, math.nan, 9000.0]),
+                  fy_std=np.array([120.0, 0.0, 60.0, 50.0]),
+                  fz_std=np.array([240.0, 240.1, 10.0, -1.0]), vx_std=0.0412,
+                  roll_std=0.0031, pitch_std=math.inf, slip_std=np.array([0.004, 0.2, 0.0, 0.01]))
+    frames = dict(Publisher(CODEC).frames(e, {}))
+
+    def decoded(name):
+        return CODEC.decode(CODEC.by_name[name], frames[CODEC.by_name[name].frame_id])
+
+    f, z, s = decoded("EstForceStd"), decoded("EstLoadSpeedStd"), decoded("EstSlipStd")
+    assert f["Fx_FL_Std"] == 125.0 and f["Fx_FR_Std"] == 25.0       # up to the next 25 N, not down
+    assert f["Fx_RL_Std"] == f["Fx_RR_Std"] == 3175.0               # unknown or beyond: the top
+    assert f["Fy_FL_Std"] == 150.0 and f["Fy_FR_Std"] == 0.0 and f["Fy_RR_Std"] == 50.0
+    assert z["Fz_FL_Std"] == 250.0 and z["Fz_FR_Std"] == 250.0 and z["Fz_RR_Std"] == 3175.0
+    assert z["Vx_Std"] == pytest.approx(0.05) and z["Roll_Std"] == pytest.approx(0.0032)
+    assert z["Pitch_Std"] == pytest.approx(0.051)
+    assert s["Slip_FL_Std"] == pytest.approx(0.004) and s["Slip_FR_Std"] == pytest.approx(0.1275)
+    for name in ("EstForceStd", "EstLoadSpeedStd", "EstSlipStd"):     # units in the DBC
+        units = {sig.unit for sig in CODEC.db.get_message_by_name(name).signals
+                 if sig.name.endswith("_Std")}
+        assert units and units <= {"N", "m/s", "rad", "1"}
+
+
 def test_replay_of_a_recorded_log_matches_the_offline_run(dlc, tmp_path):
     log, out = tmp_path / "dlc.log", tmp_path / "est.csv"
     assert write_log(dlc, log) == dlc.n * 10
@@ -165,6 +189,30 @@ def test_replay_of_a_recorded_log_matches_the_offline_run(dlc, tmp_path):
     vx = np.array([float(r["Vx"]) for r in rows])
     assert nrms_percent(c["u"], vx) < nrms_percent(c["u"], offline.vx) + 0.1
     assert abs(float(rows[-1]["mass"]) - offline.mass[-1]) < 0.01 * offline.mass[-1]
+
+
+def test_replay_writes_a_1_sigma_beside_each_estimate_that_covers_the_truth(dlc, tmp_path):
+    log, out = tmp_path / "dlc.log", tmp_path / "est.csv"
+    write_log(dlc, log)
+    replay(log, out)
+    with open(out) as fh:
+        rows = list(csv.DictReader(fh))
+    c = dlc.columns
+    names = [f"{q}_{w}" for q in ("Fx", "Fy", "Fz") for w in ("FL", "FR", "RL", "RR")] + ["Vx"]
+    for name in names + ["mass", "slip_FL", "roll", "pitch"]:
+        valid = np.array([r[f"{name}_valid"] == "1" for r in rows])
+        std = np.array([float(r[f"{name}_std"]) for r in rows])
+        assert valid.any(), name
+        # a valid value always carries its 1-sigma, finite and positive
+        assert np.all(np.isfinite(std[valid]) & (std[valid] > 0)), name
+    for name in names:
+        truth = c["u"] if name == "Vx" else c[name]
+        valid = np.array([r[f"{name}_valid"] == "1" for r in rows])
+        value = np.array([float(r[name]) for r in rows])
+        std = np.array([float(r[f"{name}_std"]) for r in rows])
+        # quantisation-free CSV, so the DBC's resolution does not enter: truth within 2 sigma
+        inside = np.abs(value - truth)[valid] <= 2.0 * std[valid] + 1e-9
+        assert inside.mean() >= 0.9, (name, inside.mean())
 
 
 @pytest.mark.parametrize("gap", [3, 8, 15, 16, 17, 30, 45])

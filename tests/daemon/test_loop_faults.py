@@ -8,6 +8,7 @@ import can
 import pytest
 
 from sim_ecu.ecu import sample_frames
+from vehcan.can.publish import OUTPUTS
 from vehcan.can.codec import Codec
 from vehcan.daemon import loop
 from vehcan.daemon.loop import Service
@@ -65,7 +66,7 @@ def test_send_failures_back_off_exponentially_and_recover(refusing):
     n = len(bus.sent)
     clock[0] += 0.01
     service.tick()
-    assert len(bus.sent) == n + 8, "and every frame of a tick goes out again"
+    assert len(bus.sent) == n + len(OUTPUTS), "and every frame of a tick goes out again"
 
 
 def test_a_flood_is_drained_in_bounded_chunks(refusing):

@@ -9,6 +9,7 @@ import can
 import pytest
 
 from sim_ecu.ecu import sample_frames
+from vehcan.can.publish import OUTPUTS
 from vehcan.can.codec import Codec
 from vehcan.daemon import loop
 from vehcan.daemon.loop import Service
@@ -125,7 +126,7 @@ def test_a_burst_is_bounded_per_tick_and_the_status_frame_keeps_going(dlc):
         ticks.append(result)
         assert result.frames_in <= loop.MAX_FRAMES_PER_TICK
         assert result.samples <= loop.MAX_SAMPLES_PER_TICK
-    assert all(r.frames_out == 8 for r in ticks), "every tick published all its frames"
+    assert all(r.frames_out == len(OUTPUTS) for r in ticks), "every tick published all its frames"
     assert service.samples_skipped > 0
     assert service.samples_skipped + sum(r.samples for r in ticks) <= len(burst) // 6 + 1
     assert sum(m.arbitration_id == STATUS_ID for m in bus.sent) == len(ticks)

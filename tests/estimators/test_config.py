@@ -1,3 +1,4 @@
+import re
 from pathlib import Path
 
 import pytest
@@ -94,6 +95,38 @@ def test_the_shipped_config_lists_every_tuning_key_with_its_default():
                 assert m.group(1) == str(f.default).lower(), (module, f.name)
             else:
                 assert float(m.group(1)) == pytest.approx(float(f.default)), (module, f.name)
+    # and the [tolerances] table, the same way
+    from vehcan.estimators.tolerances import ToleranceConfig
+
+    block = text.split("# [tolerances]", 1)[1].split("# [tuning.", 1)[0]
+    for f in dataclasses.fields(ToleranceConfig):
+        m = re.search(rf"^# {f.name} = (\S+)", block, re.M)
+        assert m, f"[tolerances] {f.name} is not listed in {DEFAULT_CONFIG.name}"
+        assert float(m.group(1)) == pytest.approx(float(f.default)), f.name
+
+
+def test_a_tolerances_table_is_read_checked_and_zero_means_known_exactly(tmp_path):
+    path = tmp_path / "car.toml"
+    path.write_text(DEFAULT_CONFIG.read_text() + "\n[tolerances]\nrolling_radius = 0.003\ncg_x = 0\n")
+    cfg = load_config(path)
+    assert cfg.tolerance_config.rolling_radius == 0.003 and cfg.tolerance_config.cg_x == 0.0
+    assert load_config(DEFAULT_CONFIG).tolerance_config.rolling_radius == 0.029
+    for body, says in (("rolling_radius = -0.01", "[tolerances] rolling_radius = -0.01 must be"),
+                       ("cg_xx = 0.1", "[tolerances] unknown key 'cg_xx'"),
+                       ('cg_x = "5 cm"', "[tolerances] cg_x must be a number"),
+                       ("payload_height_min = 1.5\npayload_height_max = 1.0",
+                        "payload_height_max must not be below payload_height_min")):
+        path.write_text(DEFAULT_CONFIG.read_text() + f"\n[tolerances]\n{body}\n")
+        with pytest.raises(ConfigError, match=re.escape(says)):
+            load_config(path)
+
+
+def test_the_mass_radius_tolerance_says_where_it_went(tmp_path):
+    path = tmp_path / "car.toml"
+    path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mass]\nradius_tolerance = 0.003\n")
+    with pytest.raises(ConfigError, match=re.escape("[tuning.mass] radius_tolerance has moved: "
+                                                    "set [tolerances] rolling_radius")):
+        load_config(path)
 
 
 # --- issue 11 item 10: every bad file a one-line ConfigError, and check-config = run's checks ---

@@ -14,12 +14,11 @@ ACCEL_SD = math.sqrt(0.0003475)
 CALIBRATED = 0.003      # 1, the radius tolerance after a measured roll-out (the default is a spec's)
 
 
-def _estimator(nominal=1720.0, **cfg):
-    """The estimator of a car whose rolling radius is known to `CALIBRATED` unless ``cfg`` says."""
-    cfg.setdefault("radius_tolerance", CALIBRATED)
+def _estimator(nominal=1720.0, radius_tolerance=CALIBRATED, **cfg):
+    """The estimator of a car whose rolling radius is known to `CALIBRATED` unless told."""
     return MassEstimator(mass_nominal=nominal, fs=100.0, force_bandwidth_hz=20.0, force_damping=1.0,
                          accel_var=0.0003475, unloaded_radius=R0, tyre_vertical_stiffness=CZ,
-                         config=MassConfig(**cfg))
+                         radius_tolerance=radius_tolerance, config=MassConfig(**cfg))
 
 
 def _drive(est, true_mass, *, ay=0.0, seconds=8.0, seed=0, resist=300.0, front_share=0.5,
@@ -226,14 +225,17 @@ def test_a_short_gap_is_bridged_and_a_long_one_restarts():
 
 
 def test_the_published_1_sigma_carries_the_tolerance_of_the_rolling_radius():
-    """Issue 13 items 7 and 8: a tyre 1 % larger than its spec reads as a 1 % heavier car however
-    long the drive; the published 1-sigma says so (the spec radius's tolerance is part of it), and
-    'converged' means the 2-sigma band is within 2 % of the estimate: with a spec sheet's radius
-    (1.7 %) never, however much the drive has taught (`learnt`); with a measured one, yes."""
-    spec = _drive(_estimator(radius_tolerance=MassConfig().radius_tolerance), 1920.0, radius_scale=1.01)
+    """A tyre 1 % larger than its spec reads as a ~1.1 % heavier car however long the drive; the
+    published 1-sigma says so (the spec radius's tolerance is part of it), and 'converged' means
+    the 2-sigma band is within 2 % of the estimate: with a spec sheet's radius (2.9 %) never,
+    however much the drive has taught (`learnt`); with a measured one, yes."""
+    from vehcan.estimators.tolerances import ToleranceConfig
+
+    spec = _drive(_estimator(radius_tolerance=ToleranceConfig().rolling_radius), 1920.0,
+                  radius_scale=1.01)
     error = spec.mass - 1920.0
-    assert 0.007 < error / 1920.0 < 0.013                 # the radius error, not noise
-    assert abs(error) < 2.0 * spec.std and spec.std >= 0.017 * spec.mass
+    assert 0.007 < error / 1920.0 < 0.014                 # the radius error, not noise
+    assert abs(error) < 2.0 * spec.std and spec.std >= 0.029 * spec.mass
     assert not spec.converged and spec.learnt()[1]        # learnt all it can, still not known
     assert spec.learnt()[0] < 0.003 * spec.mass
     calibrated = _drive(_estimator(), 1920.0, radius_scale=1.003)

@@ -3,6 +3,7 @@ filters re-initialise from the data when clean data returns instead of latching.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -139,3 +140,54 @@ def test_wheel_speeds_that_contradict_the_accelerometer_and_the_resync():
     w_end = 50.0 + 100 * 0.01 * 20.0 / 0.3
     flags = [_step(chk, omega=(w_end,) * 4)[4] for _ in range(300)]
     assert not flags[0] and flags[-1]
+
+
+def test_wheels_lost_while_accelerating_are_trusted_again_when_they_return():
+    """Issue 24: both wheel-speed messages lost for 3 s while the car accelerates at 2 m/s^2 left
+    the reference speed behind, and the wheels flagged for the rest of the drive."""
+    chk = _checker()
+    v, r = 10.0, 0.3
+    for _ in range(100):
+        assert _step(chk, omega=(v / r,) * 4, accel=(0.0, 0.0, 9.81))[4]
+    for _ in range(300):                                     # 3 s without any wheel speed
+        v += 2.0 * 0.01
+        chk.step([math.nan] * 4, [0.0] * 4, (True,) * 4, (False,) * 4, 0.0, True,
+                 [2.0, 0.0, 9.81], True, [0.0, 0.0, 0.0], True, 0.01)
+    flags = []
+    for _ in range(200):
+        v += 2.0 * 0.01
+        flags.append(_step(chk, omega=(v / r,) * 4, accel=(2.0, 0.0, 9.81))[4])
+    assert all(flags[10:]), flags.index(False)
+
+
+def test_a_disagreement_ends_in_agreement_not_in_a_latch():
+    """The tolerance widens through a disagreement; one agreeing sample used to reset it (and
+    the resync timer), so wheels a little beyond the tolerance flickered bad one sample in two
+    for the rest of the drive. Now the agreement must last ``speed_agree_s`` to end it."""
+    chk = _checker()
+    v = 10.0
+    for _ in range(100):
+        _step(chk, omega=(v / 0.3,) * 4)
+    # the wheels 4.2 m/s faster at once (a jump a tyre can make), a_x says 0: beyond the
+    # tolerance (3.6 m/s at this speed) until the disagreement has widened it
+    flags = [_step(chk, omega=((v + 4.2) / 0.3,) * 4)[4] for _ in range(500)]
+    assert not flags[0]
+    # settled within 1.5 s and for good (before: bad in 243 of the last 300 samples)
+    assert all(flags[150:]), [i for i, f in enumerate(flags) if not f][-5:]
+
+
+def test_a_standing_car_feels_gravity_only_so_power_on_frames_are_implausible():
+    """A Kona EV's ESP12 power-on frames: +-10.23 m/s^2 and +-40.95 deg/s while parked."""
+    chk = _checker()
+    for _ in range(50):
+        assert _step(chk, omega=(0.0,) * 4)[2:4] == (True, True)
+    assert _step(chk, omega=(0.0,) * 4, accel=(0.0, 3.0, 9.3))[2]        # parked on a 18 deg bank
+    assert not _step(chk, omega=(0.0,) * 4, accel=(10.23, -10.23, 9.81))[2]
+    flags = [_step(chk, omega=(0.0,) * 4, gyro=(0.0, 0.0, 0.715))[3] for _ in range(30)]
+    assert not flags[-1] and all(flags[:5])      # low-passed: noise at rest is no alarm
+    # four wheels locked at speed are not a standstill: the reference still moves
+    chk = _checker()
+    for _ in range(100):
+        _step(chk)                                            # 15 m/s
+    for _ in range(50):
+        assert _step(chk, omega=(0.0,) * 4, accel=(-8.0, 0.0, 9.81))[2]

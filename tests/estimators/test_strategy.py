@@ -100,7 +100,12 @@ def test_step_values_are_the_estimates_in_value_fields_order():
     from vehcan.estimators.strategy import VALUE_FIELDS
     from vehcan.replay import COLUMNS
 
-    assert [c.lower() for c in COLUMNS[:-1]] == [f.lower() for f in VALUE_FIELDS[:len(COLUMNS) - 1]]
+    n = COLUMNS.index("sample_counter")
+    assert [c.lower() for c in COLUMNS[:n]] == [f.lower() for f in VALUE_FIELDS[:n]]
+    # then the 1-sigmas of those values, in the same order, and mu-hat
+    std = [c.lower() for c in COLUMNS[n + 1:] if c.endswith("_std") and c != "mu_std"]
+    assert std == [f.lower() for f in VALUE_FIELDS if f.endswith("_std") and not f.startswith("mu")]
+    assert COLUMNS[-3:] == ["mu", "mu_valid", "mu_std"]
     rng = np.random.default_rng(0)
     a, b = Strategy(), Strategy()
     checked_invalid = 0
@@ -116,7 +121,7 @@ def test_step_values_are_the_estimates_in_value_fields_order():
         e, v = a.step(sample, dt), b.step_values(sample, dt)
         assert len(v) == len(VALUE_FIELDS)
         for i, name in enumerate(VALUE_FIELDS):
-            if name in ("vx_baseline", "vx_baseline_valid", "mass_valid", "mass_std", "roll_valid",
+            if name in ("vx_baseline", "vx_baseline_valid", "mass_valid", "mass_std", "vx_std", "roll_valid",
                         "pitch_valid", "roll_std", "pitch_std", "mass_converged", "vx_valid",
                         "t", "mass", "vx", "roll", "pitch") or name.startswith("mu"):
                 got = getattr(e, name)

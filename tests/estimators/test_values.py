@@ -7,9 +7,10 @@ def _sentinel_step():
     """A ChainStep whose every field holds its own name (per wheel: name_FL ... name_RR)."""
     fields = {}
     for name in ChainStep._fields:
-        if name in ("lateral", "noise"):
+        if name in ("lateral", "noise", "fy_budget"):
             continue
-        per_wheel = name in ("fx", "fz", "slip", "fx_valid", "fz_valid", "slip_valid", "slip_std")
+        per_wheel = name in ("fx", "fz", "slip", "fx_valid", "fz_valid", "slip_valid", "slip_std",
+                             "fx_std", "fz_std")
         if per_wheel:
             quantity, _, suffix = name.partition("_")
             fields[name] = tuple(f"{quantity}_{w}" + (f"_{suffix}" if suffix else "") for w in WHEELS)
@@ -18,7 +19,7 @@ def _sentinel_step():
         else:
             fields[name] = name
     lateral = LateralInputs(*(f"lat_{f}" for f in LateralInputs._fields))
-    return ChainStep(lateral=lateral, noise=("r_ay", "r_yaw"), **fields)
+    return ChainStep(lateral=lateral, noise=("r_ay", "r_yaw"), fy_budget="budget", **fields)
 
 
 def test_complete_puts_every_named_value_at_its_value_fields_position():

@@ -12,6 +12,7 @@ import cantools
 import pytest
 
 from sim_ecu.ecu import sample_frames
+from vehcan.can.publish import OUTPUTS
 from vehcan.can.bus import BusError, open_bus, socketcan_available
 from vehcan.can.codec import DEFAULT_DBC, Codec
 from vehcan.daemon.loop import RateKeeper, Service
@@ -54,7 +55,7 @@ def test_service_ticks_publish_estimates_and_go_invalid_on_silence(run_manoeuvre
                                        is_extended_id=False))
             clock.t += 0.01
             tick = service.tick()
-            assert tick.samples == 1 and tick.frames_out == 8
+            assert tick.samples == 1 and tick.frames_out == len(OUTPUTS)
         assert service.ingest.stats.rejected == 0
         published = []
         while (msg := probe.recv(timeout=0.0)) is not None:

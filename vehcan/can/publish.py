@@ -12,7 +12,15 @@ from .codec import Codec
 
 WHEELS = ("FL", "FR", "RL", "RR")
 OUTPUTS = ("EstFx", "EstFy", "EstFz", "EstMassVelocity", "EstSlip", "EstBody", "EstFriction",
-           "VehcanStatus")
+           "EstForceStd", "EstLoadSpeedStd", "EstSlipStd", "VehcanStatus")
+#: the 1-sigma messages: signal -> `Estimates` field (per wheel: the field and its index)
+STD_SIGNALS = {
+    "EstForceStd": [(f"{q}_{w}_Std", f"{q.lower()}_std", i) for q in ("Fx", "Fy")
+                    for i, w in enumerate(WHEELS)],
+    "EstLoadSpeedStd": [(f"Fz_{w}_Std", "fz_std", i) for i, w in enumerate(WHEELS)]
+    + [("Vx_Std", "vx_std", None), ("Roll_Std", "roll_std", None), ("Pitch_Std", "pitch_std", None)],
+    "EstSlipStd": [(f"Slip_{w}_Std", "slip_std", i) for i, w in enumerate(WHEELS)],
+}
 #: the road friction's signals: (value, 1-sigma, validity) names and `Estimates` fields
 FRICTION = tuple((f"Mu{a}", f"Mu{a}Std", f"Mu{a}_Valid", f"mu{f}")
                  for a, f in (("", ""), ("Front", "_front"), ("Rear", "_rear")))
@@ -26,6 +34,13 @@ class Publisher:
         self._keys = {label: tuple((f"{label}_{w}", f"{label}_{w}_Valid") for w in WHEELS)
                       for label in ("Fx", "Fy", "Fz", "Slip")}
         self._status_signals = self.codec.by_name["VehcanStatus"].signals
+        # (scale, top) of every 1-sigma signal: encoded rounded up, saturating at the top
+        self._std = {}
+        for name, signals in STD_SIGNALS.items():
+            msg = self.codec.db.get_message_by_name(name)
+            for sig_name, _, _ in signals:
+                sig = msg.get_signal_by_name(sig_name)
+                self._std[sig_name] = (float(sig.scale), float(sig.maximum))
         # (lo, hi) of every estimate signal with a validity bit: valid only strictly inside
         inf = float("inf")
         self._range = {}
@@ -49,6 +64,14 @@ class Publisher:
         if lo < value < hi:
             return value, 1.0
         return (lo if value <= lo else hi), 0.0       # at the frame's limit: not an estimate
+
+    def _sigma(self, key: str, std: float) -> float:
+        """A 1-sigma as signal ``key`` carries it: rounded up to its resolution (the bus never
+        shows a sigma smaller than the estimator's), its top for one beyond it or unknown."""
+        scale, top = self._std[key]
+        if not (math.isfinite(std) and std >= 0.0):
+            return top
+        return min(top, math.ceil(std / scale - 1e-9) * scale)
 
     def _wheels(self, label: str, values, flags) -> dict[str, float]:
         sig = {}
@@ -80,6 +103,10 @@ class Publisher:
             std = getattr(e, f"{field}_std")        # saturates at the signal's end, as MassStd
             sig[std_key] = std if math.isfinite(std) else self._range[std_key][1]
         out.append(self._put("EstFriction", sig))
+        for name, signals in STD_SIGNALS.items():
+            out.append(self._put(name, {key: self._sigma(key, getattr(e, field) if i is None
+                                                          else getattr(e, field)[i])
+                                        for key, field, i in signals}))
         out.append(self._put("VehcanStatus", {k: float(status.get(k, 0.0))
                                               for k in self._status_signals}))
         return out

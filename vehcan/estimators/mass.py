@@ -49,13 +49,13 @@ spread over 20 noise seeds on the paper's runs), with a model-error floor (the r
 error at the end of ten plant runs, payload 0-600 kg, mu 0.4-1: 0.08 %).
 
 What the data cannot reduce: the tyre moment becomes a force through the spec rolling radius, so
-a radius e off its spec makes the estimate (1 + e) m however long the drive (0.3609 -> 0.3687 m
-gave ~2 %). The radius is not learnt (a_x against wheel speeds: 0.5-0.9 % rms on 24 plant cases,
-+2 % on the paper's launch: grade, slip and its curvature look like e), so its tolerance
-``radius_tolerance`` is part of the published 1-sigma: 1.7 %, the fitted tyre anywhere within +-3 %
-of the spec (tread new to worn ~2.5 %, one size across makes ~+-1 %, inflation and speed ~0.5 %;
-uniform: 3 / sqrt 3). ``converged`` (2-sigma band within +-2 ``converged_rel``, 2 %) is then never
-set until the radius is measured (a roll-out: its radius and ~0.3 %); `learnt` is the data's part.
+a radius e off its spec makes the estimate (1 + s e) m however long the drive, s = d ln m / d ln R0
+= (R0 / R_l) (R0 - c m) / (R0 - 2 c m) ~ 1.14 (the loaded radius follows the unloaded one, and the
+quadratic's slope). The radius is not learnt (a_x against wheel speeds: 0.5-0.9 % rms on 24 plant
+cases, +2 % on the paper's launch: grade, slip and its curvature look like e), so its tolerance
+(``radius_tolerance``: [tolerances] rolling_radius, `vehcan.estimators.tolerances`) times s is part
+of the published 1-sigma. ``converged`` (2-sigma band within +-2 ``converged_rel``, 2 %) is then never
+set until the radius is measured (a roll-out: its radius to ~0.3 %); `learnt` is the data's part.
 """
 from __future__ import annotations
 
@@ -80,10 +80,11 @@ class MassEstimator:
 
     @classmethod
     def for_vehicle(cls, vehicle, sensors, *, fs: float, force_observer, air_density: float,
-                    gravity: float, config: MassConfig) -> MassEstimator:
+                    gravity: float, config: MassConfig, radius_tolerance: float) -> MassEstimator:
         """The estimator of a `VehicleConfig` whose forces come from an observer configured by
-        ``force_observer`` (`ForceObserverConfig`), sampled at ``fs`` Hz."""
-        return cls(mass_nominal=vehicle.mass_nominal, fs=fs,
+        ``force_observer`` (`ForceObserverConfig`), sampled at ``fs`` Hz, with the rolling radius
+        known to ``radius_tolerance`` (1, relative 1-sigma)."""
+        return cls(mass_nominal=vehicle.mass_nominal, fs=fs, radius_tolerance=radius_tolerance,
                    force_bandwidth_hz=force_observer.natural_frequency_hz,
                    force_damping=force_observer.damping_ratio, accel_var=sensors.accel_var,
                    unloaded_radius=vehicle.tyre_unloaded_radius,
@@ -94,13 +95,17 @@ class MassEstimator:
     def __init__(self, *, mass_nominal: float, fs: float, force_bandwidth_hz: float,
                  force_damping: float, accel_var: float, unloaded_radius: float,
                  tyre_vertical_stiffness: float, drag_area: float = 0.0, air_density: float = 1.2,
-                 gravity: float = 9.81, config: MassConfig = MassConfig()) -> None:
+                 gravity: float = 9.81, radius_tolerance: float = 0.029,
+                 config: MassConfig = MassConfig()) -> None:
         if not (mass_nominal > 0 and fs > 0 and unloaded_radius > 0 and tyre_vertical_stiffness > 0
                 and accel_var > 0 and drag_area >= 0 and air_density > 0):
             raise VehcanError("mass estimator needs positive mass_nominal, fs, accel_var, radius, "
                               "tyre stiffness and air density, and drag_area >= 0")
+        if not (math.isfinite(radius_tolerance) and radius_tolerance >= 0.0):
+            raise VehcanError(f"radius_tolerance = {radius_tolerance!r} must be a 1-sigma >= 0")
         self.config = c = config
         self.nominal = float(mass_nominal)
+        self.radius_tolerance = float(radius_tolerance)
         self._fs = float(fs)
         self._r0 = float(unloaded_radius)
         self._c = gravity / (4.0 * tyre_vertical_stiffness)    # m of mean radius lost per kg
@@ -243,12 +248,18 @@ class MassEstimator:
             self._std_key = key
         return self._std_value
 
+    def radius_sensitivity(self, mass: float) -> float:
+        """s = d ln m / d ln R0 at ``mass`` (module docstring): the mass error per radius error."""
+        r_l = self._radius(mass)
+        return (self._r0 / r_l) * r_l / (self._r0 - 2.0 * self._c * mass)
+
     @property
     def std(self) -> float:
         """kg, the published 1-sigma: `data_std` and the rolling radius's tolerance."""
         if self.updates < self.config.release_updates_s * self._fs:
             return self._prior_std
-        return math.hypot(self.data_std, self.config.radius_tolerance * self.mass)
+        m = self.mass
+        return math.hypot(self.data_std, self.radius_tolerance * self.radius_sensitivity(m) * m)
 
     @property
     def converged(self) -> bool:

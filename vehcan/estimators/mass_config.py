@@ -59,7 +59,6 @@ class MassConfig:
                                      # would feed back through the vertical loads and radii
     restart_standstill_s: float = 30.0  # s below min_speed: a new journey, the payload may differ
     model_error: float = 0.001      # 1, relative 1-sigma of the errors that are not noise (docstring)
-    radius_tolerance: float = 0.017  # 1, 1-sigma of the rolling radius / its spec - 1 (mass docstring)
 
     def __post_init__(self) -> None:
         if not (0.01 <= self.highpass_hz < self.lowpass_hz <= 10.0):
@@ -67,7 +66,7 @@ class MassConfig:
         for name in ("min_speed", "start_speed", "start_delay_s", "baseline_s", "max_lateral_accel",
                      "max_yaw_rate", "max_steer", "max_slip", "min_excitation", "prior_std",
                      "max_extra", "max_less", "converged_rel", "restart_standstill_s",
-                     "gate_filter_hz", "memory_s", "release_updates_s", "model_error", "radius_tolerance",
+                     "gate_filter_hz", "memory_s", "release_updates_s", "model_error",
                      "restore_std", "max_bridge_s", "bridge_settle_s"):
             if not getattr(self, name) > 0:
                 raise VehcanError(f"mass config {name} must be positive")

@@ -27,8 +27,20 @@ sheet only (no tyre or road data), with bounds wide enough that no real driving 
   once): the speed-derived outputs (V_x, slip, lateral force, mass learning) go invalid until they
   agree again. The tolerance widens by ``speed_drift`` per second of disagreement, and after
   ``speed_resync_s`` the reference restarts from the wheels (then nothing is left to tell which of
-  the two is wrong). Without a plausible accelerometer there is nothing to check the wheels
-  against: the reference follows them and this check passes.
+  the two is wrong). A disagreement ends only after ``speed_agree_s`` (10 samples) of agreement:
+  a single agreeing sample inside it neither resets the resync timer nor the widened tolerance
+  (before, wheels and a_x that agreed one sample in a few kept the wheels flagged for the rest of
+  a drive). While fewer than two wheel speeds arrive the reference dead-reckons on a_x, so the
+  wheels come back to the speed the car has by then (before, a 2-3 s loss while accelerating
+  left the reference behind and the wheels flagged). Without a plausible accelerometer there is
+  nothing to check the wheels against: the reference follows them and this check passes.
+* **A standing car** (every wheel and the reference speed slower than ``rest_speed``): gravity is
+  all its accelerometer feels, so |a_x| and |a_y| are g times the sine of the road's slope and
+  bank (``rest_max_horizontal_accel``, 4 m/s^2, 24 deg, steeper than a car parks on), and its yaw
+  rate, low-passed as a_z is, is the gyro's offset and noise (``rest_max_yaw_rate``). An IMU's
+  power-on frames (a real Kona EV's
+  ESP12: +-10.23 m/s^2 and +-40.95 deg/s while parked, in range and CRC-correct) fail it. Four
+  wheels locked at speed are not a standstill: the reference, integrating a_x, still moves.
 
 What it says when it cannot check (a lost input): nothing; the lost input is already invalid.
 """
@@ -66,6 +78,12 @@ class PlausibilityConfig:
     speed_tolerance_rel: float = 0.15    # 1, the same per m/s of speed (slip of every wheel)
     speed_drift: float = 1.0             # m/s per s of disagreement the tolerance widens by
     speed_resync_s: float = 10.0         # s of disagreement after which the reference restarts
+    speed_agree_s: float = 0.1           # s of agreement that ends a disagreement
+    rest_speed: float = 0.05             # m/s, every wheel and the reference slower: the car stands
+    rest_max_horizontal_accel: float = 4.0  # m/s^2, |a_x|, |a_y| of a standing car (g sin 24 deg)
+    rest_max_yaw_rate: float = 0.3       # rad/s, |r| low-passed over gravity_tau_s of a standing
+                                         # car: a gyro offset (<= 0.05) and 4 sigma of the
+                                         # paper's gyro noise x 20 (sigma 0.45 raw, 0.07 low-passed)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -135,6 +153,8 @@ class InputPlausibility:
         self._omega_age = [0.0] * 4             # s since then
         self._v_ref: float | None = None        # reference speed, m/s (None: not started)
         self._disagree_s = 0.0
+        self._agree_s = 0.0                     # s of agreement inside a disagreement
+        self._r_lp: float | None = None         # low-passed yaw rate, rad/s (None: restart)
         self.implausible = {"accel": 0, "gyro": 0, "steer": 0, "wheels": 0, "speeds": 0}
 
     def screen(self, torque, omega, steer: float, accel, gyro, torque_valid, omega_valid,
@@ -195,8 +215,13 @@ class InputPlausibility:
             p, q, r = gyro
             gyro_ok = (abs(p) <= c.max_roll_pitch_rate and abs(q) <= c.max_roll_pitch_rate
                        and abs(r) <= c.max_yaw_rate)
-            if not gyro_ok:
+            if gyro_ok:
+                lp = self._r_lp
+                self._r_lp = r if lp is None else lp + min(dt / c.gravity_tau_s, 1.0) * (r - lp)
+            else:
                 imp["gyro"] += 1
+        else:
+            self._r_lp = None
         if steer_ok and not abs(steer) <= self._max_steer:
             steer_ok = False
             imp["steer"] += 1
@@ -217,10 +242,24 @@ class InputPlausibility:
             else:
                 imp["wheels"] += 1
             wheels[i] = ok
+        if (accel_ok or gyro_ok) and self._standing(omega, wheels):
+            if accel_ok and not (abs(accel[0]) <= c.rest_max_horizontal_accel
+                                 and abs(accel[1]) <= c.rest_max_horizontal_accel):
+                accel_ok = False
+                imp["accel"] += 1
+            if gyro_ok and not abs(self._r_lp) <= c.rest_max_yaw_rate:
+                gyro_ok = False
+                imp["gyro"] += 1
         speeds_ok = self._speeds_agree(omega, wheels, accel[0] if accel_ok else math.nan, dt)
         if not speeds_ok:
             imp["speeds"] += 1
         return (wheels[0], wheels[1], wheels[2], wheels[3]), steer_ok, accel_ok, gyro_ok, speeds_ok
+
+    def _standing(self, omega, wheels: list) -> bool:
+        """Every wheel plausible and at rest, and the reference speed too (module docstring)."""
+        lim = self.config.rest_speed
+        return (all(wheels) and self._v_ref is not None and abs(self._v_ref) < lim
+                and all(abs(w) * self._r < lim for w in omega))
 
     def _speeds_agree(self, omega, wheels: list, ax: float, dt: float) -> bool:
         """The wheel-speeds-against-accelerometer check of the module docstring."""
@@ -228,7 +267,11 @@ class InputPlausibility:
         speeds = sorted(omega[i] * self._r for i in range(4) if wheels[i])
         n = len(speeds)
         if n < 2:
-            return True                 # too few wheels to say what the car does: not checked
+            # too few wheels to say what the car does: not checked, the reference dead-reckons
+            # on a_x so that the wheels, when they return, meet the speed the car has by then
+            if self._v_ref is not None and math.isfinite(ax):
+                self._v_ref += ax * dt
+            return True
         v_w = speeds[n // 2] if n % 2 else 0.5 * (speeds[n // 2 - 1] + speeds[n // 2])
         if self._v_ref is None or not math.isfinite(ax):
             self._v_ref = v_w           # nothing to check against: follow the wheels
@@ -240,12 +283,18 @@ class InputPlausibility:
                      + c.speed_drift * self._disagree_s)
         if abs(error) <= tolerance:
             self._v_ref = v_ref + min(dt / c.speed_tau_s, 1.0) * error
-            self._disagree_s = 0.0
+            if self._disagree_s > 0.0:           # inside a disagreement: it must last to end it
+                self._agree_s += dt
+                if self._agree_s < c.speed_agree_s - 1e-9:
+                    self._disagree_s += dt       # the resync timer runs on through it
+                    return False
+            self._disagree_s = self._agree_s = 0.0
             return True
+        self._agree_s = 0.0
         self._disagree_s += dt
         self._v_ref = v_w if self._disagree_s > c.speed_resync_s else v_ref
         if self._disagree_s > c.speed_resync_s:
-            self._disagree_s = 0.0
+            self._disagree_s = self._agree_s = 0.0
         return False
 
 

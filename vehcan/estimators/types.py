@@ -69,9 +69,13 @@ class Estimates:
     vx_baseline_valid: bool = False
     roll_valid: bool = False
     pitch_valid: bool = False
-    fy_std: np.ndarray = field(default_factory=_wheels)      # N, 1-sigma where the filter has one
-    slip_std: np.ndarray = field(default_factory=_wheels)
+    # 1-sigma of each estimate, in its units (NaN: none; an output valid is never without one)
+    fx_std: np.ndarray = field(default_factory=_wheels)      # N
+    fy_std: np.ndarray = field(default_factory=_wheels)      # N
+    fz_std: np.ndarray = field(default_factory=_wheels)      # N
+    slip_std: np.ndarray = field(default_factory=_wheels)    # 1
     mass_std: float = np.nan                                 # kg
+    vx_std: float = np.nan                                   # m/s
     roll_std: float = np.nan                                 # rad
     pitch_std: float = np.nan                                # rad
     mass_converged: bool = False                             # 1-sigma < 1 % of the mass (MassConfig)

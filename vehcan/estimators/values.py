@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .types import Estimates, SensorSample
+from .uncertainty import LateralBudget
 
 WHEELS = ("FL", "FR", "RL", "RR")
 NAN4 = (math.nan,) * 4
@@ -23,13 +24,13 @@ FRICTION_FIELDS = tuple(f"mu{a}{s}" for s in ("", "_valid", "_std") for a in (""
 
 #: The outputs of `Strategy.step_values`, in order: the sample time, the per-wheel values (four
 #: each, FL FR RL RR) and the scalars of `Estimates`, then their validity flags, then the 1-sigma
-#: values and the mass's converged flag, then the road friction's. The first 43 are replay's CSV columns.
+#: values and the mass's converged flag, then the road friction's.
 VALUE_FIELDS = (("t",) + tuple(f"{q}_{w}" for q in ("fx", "fy", "fz", "slip") for w in WHEELS)
                 + ("mass", "vx", "vx_baseline", "roll", "pitch")
                 + tuple(f"{q}_{w}_valid" for q in ("fx", "fy", "fz", "slip") for w in WHEELS)
                 + ("mass_valid", "vx_valid", "vx_baseline_valid", "roll_valid", "pitch_valid")
-                + tuple(f"{q}_{w}_std" for q in ("fy", "slip") for w in WHEELS)
-                + ("mass_std", "roll_std", "pitch_std", "mass_converged")
+                + tuple(f"{q}_{w}_std" for q in ("fx", "fy", "fz", "slip") for w in WHEELS)
+                + ("mass_std", "vx_std", "roll_std", "pitch_std", "mass_converged")
                 + FRICTION_FIELDS)
 
 
@@ -72,13 +73,17 @@ class ChainStep(NamedTuple):
     vx_baseline_valid: bool
     roll_valid: bool
     pitch_valid: bool
+    fx_std: tuple
+    fz_std: tuple
     slip_std: tuple
     mass_std: float
+    vx_std: float
     roll_std: float
     pitch_std: float
     mass_converged: bool
     friction: tuple           # the values of FRICTION_FIELDS, in order
     noise: tuple              # (a_y variance, yaw-rate variance): the leaf UKF's R
+    fy_budget: LateralBudget  # what the leaf's 1-sigma adds to its filter's (`uncertainty`)
 
 
 def complete(c: ChainStep, fy: tuple, fy_ok: bool, fy_std: tuple) -> tuple:
@@ -88,7 +93,8 @@ def complete(c: ChainStep, fy: tuple, fy_ok: bool, fy_std: tuple) -> tuple:
     return (c.t, *c.fx, *fy, *c.fz, *c.slip, c.mass, c.vx, c.vx_baseline, c.roll, c.pitch,
             *c.fx_valid, *fy_valid, *c.fz_valid, *c.slip_valid, c.mass_valid, c.vx_valid,
             c.vx_baseline_valid, c.roll_valid, c.pitch_valid,
-            *fy_std, *c.slip_std, c.mass_std, c.roll_std, c.pitch_std, c.mass_converged,
+            *c.fx_std, *fy_std, *c.fz_std, *c.slip_std, c.mass_std, c.vx_std, c.roll_std,
+            c.pitch_std, c.mass_converged,
             *c.friction)
 
 
@@ -108,7 +114,7 @@ NOTHING_ROW = (math.nan, NAN4, NAN4, math.nan, (math.nan,) * 3, (math.nan,) * 3,
 
 # -- `Estimates` from a `VALUE_FIELDS` tuple, by name ------------------------------------------------
 _INDEX = {name: i for i, name in enumerate(VALUE_FIELDS)}
-_FLOAT_ARRAYS = ("fx", "fy", "fz", "slip", "fy_std", "slip_std")
+_FLOAT_ARRAYS = ("fx", "fy", "fz", "slip", "fx_std", "fy_std", "fz_std", "slip_std")
 _FLAG_ARRAYS = ("fx_valid", "fy_valid", "fz_valid", "slip_valid")
 
 

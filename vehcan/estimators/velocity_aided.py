@@ -89,11 +89,30 @@ sigma_z at 100 Hz pins a constant b to sqrt(12 sigma_z^2 dt / T^3) after T secon
 from the prior ``bias_prior_std`` (0.5 m/s^2: 5 % of grade, 2 deg of static pitch, the sensor's
 0.1 m/s^2), then it follows its random walk. A loaded wheel at steady slip lambda biases b by at
 most lambda a_x, but at walking pace (|z| < ``slip_min_speed``, 3 m/s, where the slip filter holds
-lambda = 0) a loaded wheel's slip speed is unbounded: there only freely rolling wheels teach b,
-the others update u alone (a Schmidt update: b considered, K_b = 0). A wrong rolling radius makes
+lambda = 0) a loaded wheel's slip speed is unbounded: there only freely rolling wheels correct a
+running filter (a launch from rest dead-reckons on the b its standstill measured; a loaded wheel
+still starts a filter that has nothing else, then updating u alone: a Schmidt update, K_b = 0). A wrong rolling radius makes
 the wheels read (1 + e) u, which b absorbs as -e a_x while the car accelerates: b is only as good
 as the radius. Published: ``bias``, ``bias_std`` (the prior until a wheel has taught it);
 without the accelerometer b is held and its P_bb grows back towards the prior.
+
+At a standstill (every wheel slower than ``standstill_speed``, 0.02 m/s) u = 0 and a_x,road is b
+itself (no u_dot, no v r_z): one sample measures b with the accelerometer's noise and the pitch
+observer's 1-sigma (g sigma_theta), so a launch from rest dead-reckons on a known b, and four
+wheels spinning together at the launch (traction control on ice) fall outside the innovation gate
+instead of teaching b. Two things look like a standstill and are not, and are guarded against:
+four wheels locked at speed (the filter's predicted u must be within 3 of its sigma of rest, and
+that sigma within its bound: a filter that has lost track restarts from a freely rolling wheel
+as ever), and the body still rocking on its springs after a stop (g theta on a_x: after motion the
+wheels must have been at rest for ``standstill_settle_s``, 0.5 s, two pitch periods, before b is
+measured; until then a standstill holds u at 0 and teaches nothing). And a wheel-speed sensor
+reads 0 below its minimum speed, or holds its last frame (a car bus at 50 Hz, km/h): a launch
+looks like rest for its first ticks while a_x is already the launch's. So b is measured from the
+a_x of ``standstill_delay_s`` before (0.01 s, one wheel-speed period of vehcan's bus; a car bus
+at 50 Hz km/h is covered by it, measured: a launch at t = 0 through `config/example_oem_bus.toml`
+dead-reckons 26 % low without it), and only once the wheels have stood that long on both sides
+of it: a launch clears the samples it may have spoiled instead of teaching them. Wheel-speed
+sensors with a minimum speed (ABS sensors reading 0 below ~0.3 m/s) want it at their latency.
 
 Without the accelerometer (lost, implausible) or before the first wheel estimate the output is
 the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one) and ``std`` is NaN; the
@@ -103,6 +122,7 @@ Plain Python floats per step (numpy's per-call cost would dominate a 2-state fil
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, fields
 
 from ..errors import VehcanError
@@ -131,8 +151,13 @@ class AidedVelocityConfig:
     free_rolling_utilisation: float = 0.1  # 1, |F_x| / F_z of a wheel that rolls on any road
     slide_ratio: float = 0.08            # 1, |v_y| / |u| (4.6 deg) beyond which the car slides
     slip_min_speed: float = 3.0          # m/s, below this a loaded wheel's slip is unbounded
+    standstill_speed: float = 0.02       # m/s, every wheel slower than this: the car stands
+    standstill_settle_s: float = 0.5     # s at rest after motion before a stop measures b
+    standstill_delay_s: float = 0.01     # s, b is measured from the a_x of this long ago
     std_abs: float = 0.3                 # m/s, published valid while sqrt(P_uu) <= max(this,
     std_rel: float = 0.02                # 1,   this * |u|)
+    slide_speed_std: float = 0.03        # 1, of |u|: the wheels' speed in a slide (published
+                                         # 1-sigma of the wheel-based estimate handed out then)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -150,28 +175,39 @@ class AidedVelocityEstimator:
 
     Parameters: ``wheel_radius`` m (dynamic rolling radius), ``track_front`` / ``track_rear`` m,
     ``accel_var`` (m/s^2)^2, ``wheel_speed_var`` (rad/s)^2, ``gyro_var`` (rad/s)^2 (the sensor
-    noises of ``[sensors]``), ``config``. After each step: ``std`` m/s (NaN while the filter is not
-    running), ``bias`` m/s^2 and ``bias_std`` m/s^2, ``used`` (4,) wheels in the last update.
+    noises of ``[sensors]``), ``radius_tolerance`` (1, relative 1-sigma of the rolling radius),
+    ``config``. After each step: ``std`` m/s (the filter's; NaN while it is not running),
+    ``published_std`` (what the estimate returned is good to: the filter's or the wheel-based
+    fallback's, and the radius's tolerance), ``bias`` m/s^2 and ``bias_std`` m/s^2, ``used`` (4,)
+    wheels in the last update.
     """
 
     @classmethod
-    def for_vehicle(cls, vehicle, sensors, config: AidedVelocityConfig) -> AidedVelocityEstimator:
+    def for_vehicle(cls, vehicle, sensors, config: AidedVelocityConfig, *,
+                    radius_tolerance: float = 0.0) -> AidedVelocityEstimator:
         """The estimator of a `VehicleConfig` with the noise of its `SensorConfig`."""
         return cls(wheel_radius=vehicle.wheel_radius_dynamic, track_front=vehicle.track_front,
                    track_rear=vehicle.track_rear, accel_var=sensors.accel_var,
                    wheel_speed_var=sensors.wheel_speed_var, gyro_var=sensors.gyro_var,
-                   config=config)
+                   radius_tolerance=radius_tolerance, config=config)
 
     def __init__(self, *, wheel_radius: float, track_front: float, track_rear: float,
                  accel_var: float, wheel_speed_var: float, gyro_var: float,
+                 radius_tolerance: float = 0.0,
                  config: AidedVelocityConfig = AidedVelocityConfig()) -> None:
         for name, value in (("wheel_radius", wheel_radius), ("track_front", track_front),
                             ("track_rear", track_rear), ("accel_var", accel_var),
                             ("wheel_speed_var", wheel_speed_var), ("gyro_var", gyro_var)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise VehcanError(f"AidedVelocityEstimator: {name} = {value!r} must be positive")
+        if not (math.isfinite(radius_tolerance) and radius_tolerance >= 0.0):
+            raise VehcanError(f"AidedVelocityEstimator: radius_tolerance = {radius_tolerance!r} "
+                              "must be a 1-sigma >= 0")
         c = config
         self.config = c
+        self.radius_tolerance = float(radius_tolerance)
+        #: of |u|, the wheel-based fallback's 1-sigma (besides the radius): set per step
+        self._fallback_rel = c.unknown_slip_std
         self._r = float(wheel_radius)
         self._y = (track_front / 2.0, -track_front / 2.0, track_rear / 2.0, -track_rear / 2.0)
         self._accel_var = float(accel_var)
@@ -190,6 +226,9 @@ class AidedVelocityEstimator:
         self.used = (False,) * 4
         self.resets = 0
         self.implausible = 0      # updates refused: the wheels would need b beyond its bound
+        self._moved = False       # a wheel has turned since start: a stop must settle first
+        self._rest_s = 0.0        # s every wheel has been at rest
+        self._rest_ax: deque = deque()   # a_x,road of the rest so far, the newest last
 
     @property
     def bias(self) -> float:
@@ -222,8 +261,13 @@ class AidedVelocityEstimator:
             self._running = False
             self._pbb = min(self._pbb + self._q_b * dt, c.bias_prior_std ** 2)
             self.std, self.used = math.nan, (False,) * 4
+            self._fallback_rel = c.unknown_slip_std
             return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
         r, y = self._r, self._y
+        if self._standstill(omega, wheel_ok, dt):
+            at_rest = self._at_rest(ax_road, pitch_std, dt)
+            if at_rest is not None:
+                return at_rest
         rz = yaw_rate if isfinite(yaw_rate) else 0.0
         cf = (cos_front[0], cos_front[1], 1.0, 1.0)
         running = self._running
@@ -239,6 +283,7 @@ class AidedVelocityEstimator:
             # alone (as without a_x) until it ends, then a restart from them
             self._running = False
             self.std, self.used = math.nan, (False,) * 4
+            self._fallback_rel = c.slide_speed_std
             return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
         lim = max(c.std_abs, c.std_rel * abs(u))
         # a filter whose 1-sigma is beyond its bound no longer tells a rolling wheel from a slipping
@@ -287,17 +332,23 @@ class AidedVelocityEstimator:
             s2 = base + s_lam * s_lam
             # utilisation |F_x| / F_z <= free_util: freely rolling; unknown force: not known to
             fi, fzi = fx[i], fz[i]
-            rolls = (fx_valid[i] and isfinite(fi) and isfinite(fzi) and fzi > 0.0
-                     and abs(fi) <= free_util * fzi)
+            # (a wheel whose acceleration is unknown is not known to roll freely: at a launch its
+            # tyre force lags while it spins up)
+            rolls = (fx_valid[i] and omega_dot_ok[i] and isfinite(fi) and isfinite(fzi)
+                     and fzi > 0.0 and abs(fi) <= free_util * fzi)
             if rolls:
                 fn, fz_, fy, fs, fmask = fn + 1, fz_ + z, fy + yi, fs + s2, fmask | (1 << i)
+            # a loaded wheel's slip speed at walking pace is unbounded (the slip filter holds
+            # lambda = 0 there): it is no measurement of a running filter's u
+            if running and not rolls and abs(z) < min_speed:
+                continue
             if running:
                 nu = z - u
                 if nu * nu > gate2 * (puu + w_var + g_var * yi * yi + u * u * s2):
                     outside = outside or rolls
                     continue
             # a loaded wheel teaches b only where its slip ratio means something (steady slip
-            # biases b by lambda a_x at most); at walking pace its slip speed is unbounded
+            # biases b by lambda a_x at most)
             gn, gz, gy, gs, gmask = gn + 1, gz + z, gy + yi, gs + s2, gmask | (1 << i)
             gteach = gteach or rolls or abs(z) >= min_speed
         # a freely rolling wheel outranks the integrated speed: when one contradicts the filter,
@@ -338,6 +389,7 @@ class AidedVelocityEstimator:
                     puu, pub, pbb = puu - k_u * puu, pub - k_u * pub, pbb - k_b * pub
         if not running:
             self.std = math.nan
+            self._fallback_rel = c.unknown_slip_std
             return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
         # 4. health: a non-finite or non-positive-definite state restarts from the data
         if not (isfinite(u) and isfinite(b) and isfinite(puu) and isfinite(pub) and isfinite(pbb)
@@ -350,12 +402,81 @@ class AidedVelocityEstimator:
         self.std = std
         return u, std <= max(c.std_abs, c.std_rel * abs(u))
 
+    def set_noise(self, *, accel_var: float) -> None:
+        """The accelerometer's white-noise variance (m/s^2)^2, learnt (`sensor_noise`)."""
+        if math.isfinite(accel_var) and accel_var > 0.0:
+            self._accel_var = float(accel_var)
+
+    def _standstill(self, omega, wheel_ok, dt: float) -> bool:
+        """Every wheel known and slower than ``standstill_speed`` (and the time it has been so)."""
+        c, r = self.config, self._r
+        rest = True
+        for i in range(4):
+            w = omega[i]
+            if not (wheel_ok[i] and math.isfinite(w)):
+                rest = False
+            elif abs(w) * r >= c.standstill_speed:
+                rest, self._moved = False, True
+        if rest:
+            self._rest_s += dt
+        else:
+            self._rest_s = 0.0
+            self._rest_ax.clear()
+        return rest
+
+    def _at_rest(self, ax_road: float, pitch_std: float, dt: float) -> tuple[float, bool] | None:
+        """A standstill (module docstring): u = 0 and, once the body has settled, b measured as
+        a_x,road. None when the wheels stand but the filter says the car moves (locked wheels)."""
+        c = self.config
+        if self._running:
+            puu = self._puu - 2.0 * dt * self._pub + dt * dt * self._pbb
+            u = self._u + (ax_road - self._b) * dt
+            lim = max(c.std_abs, c.std_rel * abs(u))
+            if not (puu <= lim * lim and abs(u) <= 3.0 * math.sqrt(max(puu, 0.0)) + c.standstill_speed):
+                return None
+        settle = c.standstill_settle_s if self._moved else 0.0
+        buf = self._rest_ax
+        buf.append(ax_road)
+        if self._rest_s >= settle + c.standstill_delay_s - 1e-9:
+            # never moved: the body is at its static rest, the only error the sensor's noise;
+            # after a stop, what the pitch observer has not taken out of the settling body. The
+            # sample is the one of standstill_delay_s ago (module docstring), rest on both sides
+            while dt * (len(buf) - 1) > c.standstill_delay_s + 1e-9:
+                buf.popleft()
+            ax_then = buf[0]
+            ps = pitch_std if self._moved and math.isfinite(pitch_std) else 0.0
+            pbb = self._pbb
+            k = pbb / (pbb + self._accel_var + (_G * ps) ** 2)
+            b_max = 2.0 * c.bias_prior_std
+            self._b = min(max(self._b + k * (ax_then - self._b), -b_max), b_max)
+            self._pbb = pbb * (1.0 - k)
+        else:
+            while dt * (len(buf) - 1) > c.standstill_delay_s + 1e-9:
+                buf.popleft()
+            self._pbb = min(self._pbb + self._q_b * dt, c.bias_prior_std ** 2)
+        self._u, self._puu, self._pub, self._v = 0.0, self._w_var, 0.0, 0.0
+        self._running = True
+        self.std, self.used = math.sqrt(self._w_var), (True,) * 4
+        return 0.0, True
+
+    def published_std(self, vx: float) -> float:
+        """m/s, the 1-sigma of the ``vx`` the last step returned: the filter's own while it runs,
+        else the wheel-based estimate's (``std_abs`` and a slip of ``unknown_slip_std``, or
+        ``slide_speed_std`` of the speed in a slide), with the rolling radius's tolerance: every
+        wheel reads (1 + e) u for a radius e off its spec, and the filter follows the wheels."""
+        u = abs(vx) if math.isfinite(vx) else 0.0
+        own = self.std
+        if not math.isfinite(own):
+            own = math.hypot(self.config.std_abs, self._fallback_rel * u)
+        return math.hypot(own, self.radius_tolerance * u)
+
     def reset(self) -> None:
         """Forget the state (and the bias): the next sample with a wheel restarts the filter."""
         c = self.config
         self._running = False
         self._u = self._v = self._puu = self._pub = 0.0
         self._b, self._pbb = 0.0, c.bias_prior_std ** 2
+        self._rest_ax.clear()
         self.std = math.nan
         self.used = (False,) * 4
         self.resets += 1

@@ -1,4 +1,4 @@
-"""The cases of issue 24's list, each one scored as the campaign scores it: a value published
+"""The cases the honest-uncertainty work was filed on, each scored as the campaign scores it: a value published
 valid lies within its published 1-sigma (``cover2_Q``: the share of its valid samples within 2
 sigma; ``over3_Q``: the share more than 3 sigma off). Before the budget these were valid and
 wrong: a tyre 4 % off its spec (mass 5 % off, V_x 4 % off), a low-mu launch (V_x 26 % high), a

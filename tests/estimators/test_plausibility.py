@@ -143,7 +143,7 @@ def test_wheel_speeds_that_contradict_the_accelerometer_and_the_resync():
 
 
 def test_wheels_lost_while_accelerating_are_trusted_again_when_they_return():
-    """Issue 24: both wheel-speed messages lost for 3 s while the car accelerates at 2 m/s^2 left
+    """Both wheel-speed messages lost for 3 s while the car accelerates at 2 m/s^2 used to leave
     the reference speed behind, and the wheels flagged for the rest of the drive."""
     chk = _checker()
     v, r = 10.0, 0.3

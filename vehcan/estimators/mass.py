@@ -38,8 +38,7 @@ Memory. The mass does not change while driving, so the RLS does not forget: ever
 event of the journey adds its information (the end of the acceleration and the braking carry
 several times the information of the first seconds, and the per-event biases average). A
 standstill longer than ``restart_standstill_s`` (people and luggage may have changed) starts a new
-estimation from the last value with a fresh prior. The estimate is saturated at nominal + 700 kg
-as in the paper (and nominal - 300 kg below).
+estimation from the last value with a fresh prior. Saturated at nominal + 700 kg (the paper's), - 300.
 
 Confidence. The band-passed accelerometer noise is coloured (correlated over ~1 / bandwidth), so
 the RLS covariance (white residuals) understates the error several times. The 1-sigma is the
@@ -48,14 +47,12 @@ and each restart's noisy start (recursive, from the filter's state-space form; 9
 spread over 20 noise seeds on the paper's runs), with a model-error floor (the rms zero-noise
 error at the end of ten plant runs, payload 0-600 kg, mu 0.4-1: 0.08 %).
 
-What the data cannot reduce: the tyre moment becomes a force through the spec rolling radius, so
-a radius e off its spec makes the estimate (1 + s e) m however long the drive, s = d ln m / d ln R0
-= (R0 / R_l) (R0 - c m) / (R0 - 2 c m) ~ 1.14 (the loaded radius follows the unloaded one, and the
-quadratic's slope). The radius is not learnt (a_x against wheel speeds: 0.5-0.9 % rms on 24 plant
-cases, +2 % on the paper's launch: grade, slip and its curvature look like e), so its tolerance
-(``radius_tolerance``: [tolerances] rolling_radius, `vehcan.estimators.tolerances`) times s is part
-of the published 1-sigma. ``converged`` (2-sigma band within +-2 ``converged_rel``, 2 %) is then never
-set until the radius is measured (a roll-out: its radius to ~0.3 %); `learnt` is the data's part.
+What the data cannot reduce: the moment becomes a force through the spec radius, so a radius e
+off its spec gives (1 + s e) m however long the drive, s = d ln m / d ln R0 = R0 / (R0 - 2 c m)
+~ 1.14 (the loaded radius follows R0, and the quadratic's slope). The radius is not learnt (a_x
+against wheel speeds: 0.5-0.9 % rms on 24 plant cases), so ``radius_tolerance`` ([tolerances]
+rolling_radius) times s is in the published 1-sigma, and ``converged`` (2 sigma within 2
+``converged_rel``, 2 %) waits for a measured radius (a roll-out, ~0.3 %); `learnt` is the data's.
 """
 from __future__ import annotations
 
@@ -73,17 +70,15 @@ class MassEstimator:
     """Mass from the longitudinal force balance; usable as soon as constructed.
 
     Parameters: ``unloaded_radius`` m and ``tyre_vertical_stiffness`` N/m give the loaded radii;
-    ``drag_area`` m^2 (Cd*A, 0 if unknown) and ``air_density`` kg/m^3 the drag;
-    ``force_bandwidth_hz`` / ``force_damping`` are the force observer's, whose lag the
-    acceleration is given too; ``accel_var`` (m/s^2)^2 is the accelerometer's white-noise variance.
-    """
+    ``drag_area`` m^2 (Cd*A, 0 if unknown) and ``air_density`` kg/m^3 the drag; ``force_bandwidth_hz``
+    / ``force_damping`` the force observer's, whose lag the acceleration is given too; ``accel_var``
+    (m/s^2)^2 the accelerometer's white-noise variance; ``radius_tolerance`` the spec radius's."""
 
     @classmethod
     def for_vehicle(cls, vehicle, sensors, *, fs: float, force_observer, air_density: float,
                     gravity: float, config: MassConfig, radius_tolerance: float) -> MassEstimator:
         """The estimator of a `VehicleConfig` whose forces come from an observer configured by
-        ``force_observer`` (`ForceObserverConfig`), sampled at ``fs`` Hz, with the rolling radius
-        known to ``radius_tolerance`` (1, relative 1-sigma)."""
+        ``force_observer`` (`ForceObserverConfig`), at ``fs`` Hz; ``radius_tolerance`` 1, 1-sigma."""
         return cls(mass_nominal=vehicle.mass_nominal, fs=fs, radius_tolerance=radius_tolerance,
                    force_bandwidth_hz=force_observer.natural_frequency_hz,
                    force_damping=force_observer.damping_ratio, accel_var=sensors.accel_var,
@@ -98,11 +93,9 @@ class MassEstimator:
                  gravity: float = 9.81, radius_tolerance: float = 0.029,
                  config: MassConfig = MassConfig()) -> None:
         if not (mass_nominal > 0 and fs > 0 and unloaded_radius > 0 and tyre_vertical_stiffness > 0
-                and accel_var > 0 and drag_area >= 0 and air_density > 0):
+                and accel_var > 0 and drag_area >= 0 and air_density > 0 and radius_tolerance >= 0):
             raise VehcanError("mass estimator needs positive mass_nominal, fs, accel_var, radius, "
-                              "tyre stiffness and air density, and drag_area >= 0")
-        if not (math.isfinite(radius_tolerance) and radius_tolerance >= 0.0):
-            raise VehcanError(f"radius_tolerance = {radius_tolerance!r} must be a 1-sigma >= 0")
+                              "tyre stiffness and air density, drag_area and radius_tolerance >= 0")
         self.config = c = config
         self.nominal = float(mass_nominal)
         self.radius_tolerance = float(radius_tolerance)
@@ -248,18 +241,14 @@ class MassEstimator:
             self._std_key = key
         return self._std_value
 
-    def radius_sensitivity(self, mass: float) -> float:
-        """s = d ln m / d ln R0 at ``mass`` (module docstring): the mass error per radius error."""
-        r_l = self._radius(mass)
-        return (self._r0 / r_l) * r_l / (self._r0 - 2.0 * self._c * mass)
-
     @property
     def std(self) -> float:
         """kg, the published 1-sigma: `data_std` and the rolling radius's tolerance."""
         if self.updates < self.config.release_updates_s * self._fs:
             return self._prior_std
-        m = self.mass
-        return math.hypot(self.data_std, self.radius_tolerance * self.radius_sensitivity(m) * m)
+        m = self.mass                   # the radius's share: tolerance * s * m (module docstring)
+        s = self._r0 / (self._r0 - 2.0 * self._c * m)
+        return math.hypot(self.data_std, self.radius_tolerance * s * m)
 
     @property
     def converged(self) -> bool:

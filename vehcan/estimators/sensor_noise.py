@@ -146,3 +146,18 @@ class SensorNoise:
         if all(abs(a - b) <= change * b for a, b in zip(new, used)):
             return None
         return new
+
+    def pass_on(self, used: tuple, body, friction, mass, aided) -> tuple | None:
+        """`moved`, and if so the new variances given to the filters that take them: the roll
+        observer's input and gyro noise, the pitch observer's gyro noise (``body``, `BodyPlanes`),
+        the road friction's yaw-rate noise, the mass 1-sigma's a_x and the aided V_x's a_x. The
+        lateral UKF's R (a_y, yaw rate) is the caller's to pass on (the leaf may run elsewhere)."""
+        new = self.moved(used)
+        if new is not None:
+            ax, ay, p, q, r = new
+            body.roll.set_noise(accel_var=ay, gyro_var=p)
+            body.pitch.set_noise(gyro_var=q)
+            friction.gyro_var = r
+            mass.set_accel_noise(ax)
+            aided.set_noise(accel_var=ax)
+        return new

@@ -25,12 +25,12 @@ from .lateral_force import LateralForceEstimator
 from .longitudinal_force import LongitudinalForceObserver, TyreForceAtLoad
 from .mass import MassEstimator
 from .plausibility import InputPlausibility
+from .publication import Publication
 from .roll_pitch import BodyPlanes
 from .sensor_noise import SensorNoise
 from .slip import SlipEstimator
 from .tuning import TUNING_SECTIONS
 from .types import Estimates, SensorSample
-from .uncertainty import MASS_LIMIT_SHARE, Uncertainty, fy_std, slip_agrees, vx_limit
 from .values import (NAN4, NOTHING_ROW, VALUE_FIELDS, ChainStep, LateralInputs, complete,
                      estimates, sample_row)
 from .velocity import VelocityEstimator
@@ -72,18 +72,14 @@ class Strategy(LearnedState):
         self.mass = MassEstimator.for_vehicle(v, s, fs=sample_rate_hz, force_observer=fx_cfg,
                                               air_density=AIR_DENSITY, gravity=G, config=mass_cfg,
                                               radius_tolerance=tol.rolling_radius)
-        #: the published 1-sigmas of the forces and their validity limits (`uncertainty`)
-        self.budget = Uncertainty.for_vehicle(v, s, tol, force_bandwidth_hz=fx_cfg.natural_frequency_hz,
-                                              force_damping=fx_cfg.damping_ratio)
-        # kg: the mass is valid while its 1-sigma is within the larger of the share and the
-        # prior it starts from (a small car's 400 kg prior is > 25 % of it; `uncertainty`)
-        self._mass_limit = max(MASS_LIMIT_SHARE * v.mass_nominal, self.mass.std)
         self.fz, self.slip = VerticalForceEstimator(v), SlipEstimator.for_vehicle(v, s, tuning("slip"))
         self.velocity = VelocityEstimator.for_vehicle(v, s, tuning("velocity"))
         # 7b. the published V_x: a_x integrated, corrected by the wheels that roll
         self.velocity_aided = AidedVelocityEstimator.for_vehicle(
             v, s, tuning("velocity_aided"), radius_tolerance=tol.rolling_radius)
         self.lateral = LateralForceEstimator.for_vehicle(v, s, tuning("lateral_force"))
+        # what goes out: every estimate's 1-sigma and validity bit (`publication`)
+        self.out = Publication(v, s, tol, fx_cfg, self.mass, self.velocity_aided, self.slip)
         self.friction = FrictionEstimator.for_vehicle(v, tuning("friction"), gyro_var=s.gyro_var)  # mu
         # the IMU's noise variances, learnt (`sensor_noise`); what the filters were last given
         self.noise = SensorNoise(accel_var=s.accel_var, gyro_var=s.gyro_var, period=PERIOD_S,
@@ -95,8 +91,6 @@ class Strategy(LearnedState):
         # the lateral UKF's R (a_y, yaw rate): the chain decides, each partial step carries it
         self._lateral_noise = self._leaf_noise = (s.accel_var, s.gyro_var)
         self.steering, self.steps = RoadWheels.for_vehicle(v), 0
-        self._half_tracks = (0.5 * v.track_front, -0.5 * v.track_front, 0.5 * v.track_rear,
-                             -0.5 * v.track_rear)      # m, each wheel's y (+ left)
         self._vx, self._slip = 0.0, (0.0,) * 4     # the best V_x (valid or not); slips (inf: invalid)
         # the slip the mass supervisor gates on (an axle motor's pair against each other)
         self.pair_spin = PairSpin.for_vehicle(v, cfg.drivetrain_config)
@@ -105,10 +99,9 @@ class Strategy(LearnedState):
         self._warm_fx, self._warm_slip = [Warmup() for _ in range(4)], [Warmup() for _ in range(4)]
 
     def step(self, sample: SensorSample, dt: float) -> Estimates:
-        """One sensor sample; ``dt`` s since the previous one. A gap of more than ``GAP_S`` (the
-        bus was silent) is first stepped over as one sample with every input missing, so that
-        each module restarts from fresh data exactly as after a lost input (and its outputs wait
-        out their warm-up), instead of integrating stale states across the gap."""
+        """One sensor sample; ``dt`` s since the previous one. A gap over ``GAP_S`` (a silent bus)
+        is first stepped over as one sample with every input missing: each module restarts from
+        fresh data as after a lost input (its outputs wait out their warm-up)."""
         return estimates(self.step_values(sample, dt))
 
     def step_values(self, sample: SensorSample, dt: float) -> tuple:
@@ -138,11 +131,8 @@ class Strategy(LearnedState):
             self._leaf_noise = partial.noise
             self.lateral.set_noise(accel_var=partial.noise[0], gyro_var=partial.noise[1])
         fy, fy_own, fy_valid = self.lateral.step_values(*partial.lateral)
-        b = partial.fy_budget
-        std = fy_std(fy, fy_own, b, cg_to_front_axle=self.vehicle.cg_to_front_axle,
-                     cg_to_rear_axle=self.vehicle.cg_to_rear_axle)
-        fy_ok = (self._warm_fy(fy_valid) and partial.mass_valid
-                 and all(x <= b.limit for x in std))
+        std, fy_ok = self.out.fy(fy, fy_own, partial.fy_budget,
+                                 self._warm_fy(fy_valid) and partial.mass_valid)
         return complete(partial, fy if fy_ok else NAN4, fy_ok, std)
 
     def _chain(self, t: float, torque, omega, steer_wheel_angle: float, accel, gyro, torque_valid,
@@ -159,8 +149,10 @@ class Strategy(LearnedState):
             self.plausibility.screen(torque, omega, steer_wheel_angle, accel, gyro, torque_valid,
                                      omega_valid, steer_valid, accel_valid, gyro_valid, dt)
         self.noise.step(accel, imu_ok, gyro, gyro_ok, dt, imu_fresh)
-        if self.steps % 10 == 0:
-            self._apply_noise()
+        # the learnt IMU noise, once moved, to its filters; the leaf's goes with the partial step
+        if self.steps % 10 == 0 and (new := self.noise.pass_on(
+                self._noise_used, self.body, self.friction, self.mass, self.velocity_aided)):
+            self._noise_used, self._lateral_noise = new, (new[1], new[4])
         (accel, gyro), raw_gyro = self.bias.correct(accel, gyro), gyro
         yaw_rate = gyro[2]
         wheel_ok = tuple(a and b for a, b in zip(torque_ok, omega_ok))
@@ -208,20 +200,10 @@ class Strategy(LearnedState):
         if fz_ok := imu_ok and angles_ok and all(math.isfinite(f) for f in fz):
             self._fz = fz
         # the published 1-sigmas: the modules' own and what the spec sheet may get wrong
-        budget = self.budget
-        mass_std, mass_converged = self.mass.std_converged()
-        mass_ok = self.mass.healthy and not self.mass.saturated and mass_std <= self._mass_limit
-        cg = budget.cg(mass, mass_std)
-        roll_std = budget.roll_std(body.roll_sigma, body.roll, mass, cg)
-        fz_std, transfer_std = budget.fz(
-            mass=mass, mass_std=mass_std, cg=cg, ax=body.ax_road, ay=body.ay_road,
-            az=body.az_road, roll=body.roll, roll_std=roll_std, pitch_accel=body.pitch_accel,
-            fz=fz, accel_var=self._noise_used[0])
-        limit = budget.force_limit(mass)
-        fz_out = tuple(fz_ok and mass_ok and f > 0.0 and sd <= limit for f, sd in zip(fz, fz_std))
-        fx_std = budget.fx(fx=fx, torque=torque, omega_dot=omega_dot, fz=fz_prev, brake=brake,
-                           brake_std=(math.sqrt(self.brakes.gain.var) if self.brakes else 0.0),
-                           dt=dt)
+        loads = self.out.loads(mass, body, fz, fz_ok, self._noise_used[0])
+        fx_std, fx_out = self.out.fx(fx, tuple(w(ok) for w, ok in zip(self._warm_fx, fx_valid)),
+                                     mass, torque=torque, omega_dot=omega_dot, fz=fz_prev,
+                                     brake=brake, brakes=self.brakes, dt=dt)
 
         # 6. slip ratio per wheel, 7. longitudinal velocity; without the steering angle the speed
         # comes from the rear wheels, and wheel speeds that contradict a_x say nothing of either
@@ -243,17 +225,9 @@ class Strategy(LearnedState):
                            if gyro_ok else math.nan, heading, body.ay_road, (mass, self.mass.std), dt)
         self._slip = tuple(s if ok else math.inf for s, ok in zip(slip, slip_valid))
 
-        self.steps += 1
-        nan = math.nan
-        fx_out = tuple(warm(ok) and sd <= limit for warm, ok, sd in zip(self._warm_fx, fx_valid, fx_std))
-        vx_std = self.velocity_aided.published_std(vx)
-        vx_ok = vx_ok and vx_std <= vx_limit(vx)
-        slip_std, slip_valid = self.slip.published(slip, slip_std, slip_valid)
-        # a published slip rests on V_x: the wheel kinematics against it must confirm it
-        slip_valid = slip_agrees(slip, slip_std, slip_valid, w_t, vx if vx_ok else nan, vx_std,
-                                 r_z, (c_fl, c_fr, 1.0, 1.0),
-                                 radius=self.vehicle.wheel_radius_dynamic,
-                                 half_tracks=self._half_tracks, gyro_var=self._noise_used[4])
+        self.steps, nan = self.steps + 1, math.nan
+        vx_std, vx_ok, slip_std, slip_valid = self.out.speed_and_slip(
+            vx, vx_ok, slip, slip_std, slip_valid, w_t, r_z, (c_fl, c_fr), self._noise_used[4])
         return ChainStep(
             # 4. lateral forces: the leaf (``leaf_values``), on these inputs
             lateral=LateralInputs(float(body.ay_road), float(yaw_rate), float(vx),
@@ -261,36 +235,16 @@ class Strategy(LearnedState):
                                   imu_ok and gyro_ok and steer_ok and vx_ok and fz_ok
                                   and all_fx_valid, dt, self.friction.known()),
             t=t, fx=tuple(f if ok else nan for f, ok in zip(fx, fx_out)),
-            fz=tuple(f if ok else nan for f, ok in zip(fz, fz_out)),
+            fz=tuple(f if ok else nan for f, ok in zip(fz, loads.fz_valid)),
             slip=tuple(s if ok else nan for s, ok in zip(slip, slip_valid)),
             mass=mass, vx=vx if vx_ok else nan, vx_baseline=vxb if vxb_ok else nan,
             roll=body.roll if body.roll_valid else nan,
             pitch=body.pitch if body.pitch_valid else nan,
-            fx_valid=fx_out, fz_valid=fz_out, slip_valid=slip_valid,
-            # the mass is learnt, not measured: a lost input holds it (valid); it is invalid only
-            # if its state is broken, it sits at its saturation (a clip, not an estimate) or its
-            # 1-sigma passes a quarter of the nominal mass
-            mass_valid=mass_ok, vx_valid=bool(vx_ok),
+            fx_valid=fx_out, fz_valid=loads.fz_valid, slip_valid=slip_valid,
+            # the mass is learnt, not measured: a lost input holds it, valid (`publication`)
+            mass_valid=loads.mass_valid, vx_valid=bool(vx_ok),
             vx_baseline_valid=bool(vxb_ok), roll_valid=body.roll_valid,
-            pitch_valid=body.pitch_valid, fx_std=fx_std, fz_std=fz_std, slip_std=slip_std,
-            mass_std=mass_std, vx_std=vx_std, roll_std=roll_std, pitch_std=body.pitch_sigma,
-            mass_converged=mass_converged, friction=self.friction.published(),
-            noise=self._lateral_noise,
-            fy_budget=budget.lateral_budget(mass=mass, mass_std=mass_std, cg=cg, fz=fz,
-                                            transfer_std=transfer_std))
-
-    def _apply_noise(self) -> None:
-        """Pass the learnt IMU noise variances on once one has moved (`SensorNoise.moved`): the
-        lateral UKF's R (a_y, yaw rate; via the partial step to ``leaf_values``), the roll
-        observer's input and gyro noise, the pitch observer's gyro noise, the mass 1-sigma (a_x)
-        and the aided V_x's accelerometer noise (a_x)."""
-        new = self.noise.moved(self._noise_used)
-        if new is None:
-            return
-        ax, ay, p, q, r = self._noise_used = new
-        self._lateral_noise = (ay, r)
-        self.body.roll.set_noise(accel_var=ay, gyro_var=p)
-        self.body.pitch.set_noise(gyro_var=q)
-        self.friction.gyro_var = r
-        self.mass.set_accel_noise(ax)
-        self.velocity_aided.set_noise(accel_var=ax)
+            pitch_valid=body.pitch_valid, fx_std=fx_std, fz_std=loads.fz_std, slip_std=slip_std,
+            mass_std=loads.mass_std, vx_std=vx_std, roll_std=loads.roll_std,
+            pitch_std=body.pitch_sigma, mass_converged=loads.mass_converged,
+            friction=self.friction.published(), noise=self._lateral_noise, fy_budget=loads.lateral)

@@ -96,23 +96,8 @@ the wheels read (1 + e) u, which b absorbs as -e a_x while the car accelerates: 
 as the radius. Published: ``bias``, ``bias_std`` (the prior until a wheel has taught it);
 without the accelerometer b is held and its P_bb grows back towards the prior.
 
-At a standstill (every wheel slower than ``standstill_speed``, 0.02 m/s) u = 0 and a_x,road is b
-itself (no u_dot, no v r_z): one sample measures b with the accelerometer's noise and the pitch
-observer's 1-sigma (g sigma_theta), so a launch from rest dead-reckons on a known b, and four
-wheels spinning together at the launch (traction control on ice) fall outside the innovation gate
-instead of teaching b. Two things look like a standstill and are not, and are guarded against:
-four wheels locked at speed (the filter's predicted u must be within 3 of its sigma of rest, and
-that sigma within its bound: a filter that has lost track restarts from a freely rolling wheel
-as ever), and the body still rocking on its springs after a stop (g theta on a_x: after motion the
-wheels must have been at rest for ``standstill_settle_s``, 0.5 s, two pitch periods, before b is
-measured; until then a standstill holds u at 0 and teaches nothing). And a wheel-speed sensor
-reads 0 below its minimum speed, or holds its last frame (a car bus at 50 Hz, km/h): a launch
-looks like rest for its first ticks while a_x is already the launch's. So b is measured from the
-a_x of ``standstill_delay_s`` before (0.01 s, one wheel-speed period of vehcan's bus; a car bus
-at 50 Hz km/h is covered by it, measured: a launch at t = 0 through `config/example_oem_bus.toml`
-dead-reckons 26 % low without it), and only once the wheels have stood that long on both sides
-of it: a launch clears the samples it may have spoiled instead of teaching them. Wheel-speed
-sensors with a minimum speed (ABS sensors reading 0 below ~0.3 m/s) want it at their latency.
+At a standstill u = 0 and the a_x,road of the standing car is b itself: `velocity_rest`
+measures it there, guarded against what only looks like a standstill.
 
 Without the accelerometer (lost, implausible) or before the first wheel estimate the output is
 the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one) and ``std`` is NaN; the
@@ -123,53 +108,17 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, fields
 
 from ..errors import VehcanError
+from .velocity_aided_config import AidedVelocityConfig
+from .velocity_rest import Standstill
+
+__all__ = ["AidedVelocityConfig", "AidedVelocityEstimator"]
 
 _G = 9.80665  # m/s^2
 
 
-@dataclass(frozen=True, kw_only=True)
-class AidedVelocityConfig:
-    """Noise bounds and trust tests of the aided V_x ([tuning.velocity_aided]); see the module
-    docstring for where each number comes from."""
-
-    bias_prior_std: float = 0.5          # m/s^2, b before any wheel has been seen
-    bias_rate_std: float = 0.1           # m/s^2, b may change by this ...
-    bias_rate_window_s: float = 10.0     # s, ... over this long (q_b = std^2 / window)
-    sideslip_std: float = 0.035          # rad, body sideslip in ordinary driving (v_y r_z term)
-    correlation_s: float = 0.5           # s, time scale of the v_y r_z and pitch errors
-    lateral_leak_s: float = 1.0          # s, leak of the v_y integral (drift of gyro bias, bank)
-    lateral_rel_std: float = 0.5         # 1, v_y r_z is uncertain by this fraction of itself
-    slip_residual: float = 0.005         # 1, slip of a rolling tyre left after the slip correction
-    unknown_slip_std: float = 0.015      # 1, slip 1-sigma of a wheel without a slip estimate
-    max_accel_mismatch: float = 1.5      # m/s^2, |w_dot r - (a_x - b)| of a rolling wheel
-    max_rolling_slip: float = 0.05       # 1, |slip estimate| of a rolling wheel
-    max_slip_correction: float = 0.3     # 1, a slip estimate beyond this is not used to correct
-    gate: float = 3.0                    # sigma, innovation gate per wheel
-    free_rolling_utilisation: float = 0.1  # 1, |F_x| / F_z of a wheel that rolls on any road
-    slide_ratio: float = 0.08            # 1, |v_y| / |u| (4.6 deg) beyond which the car slides
-    slip_min_speed: float = 3.0          # m/s, below this a loaded wheel's slip is unbounded
-    standstill_speed: float = 0.02       # m/s, every wheel slower than this: the car stands
-    standstill_settle_s: float = 0.5     # s at rest after motion before a stop measures b
-    standstill_delay_s: float = 0.01     # s, b is measured from the a_x of this long ago
-    std_abs: float = 0.3                 # m/s, published valid while sqrt(P_uu) <= max(this,
-    std_rel: float = 0.02                # 1,   this * |u|)
-    slide_speed_std: float = 0.03        # 1, of |u|: the wheels' speed in a slide (published
-                                         # 1-sigma of the wheel-based estimate handed out then)
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value <= 0.0):
-                raise VehcanError(f"AidedVelocityConfig.{f.name} = {value!r} must be a positive number")
-        if self.max_slip_correction >= 1.0 or self.max_rolling_slip >= 1.0:
-            raise VehcanError("AidedVelocityConfig: slip bounds must be below 1")
-
-
-class AidedVelocityEstimator:
+class AidedVelocityEstimator(Standstill):
     """V_x from a_x,road integrated and corrected by the wheels that roll; arrays of four are
     tuples of Python floats / bools, order FL FR RL RR.
 
@@ -406,58 +355,6 @@ class AidedVelocityEstimator:
         """The accelerometer's white-noise variance (m/s^2)^2, learnt (`sensor_noise`)."""
         if math.isfinite(accel_var) and accel_var > 0.0:
             self._accel_var = float(accel_var)
-
-    def _standstill(self, omega, wheel_ok, dt: float) -> bool:
-        """Every wheel known and slower than ``standstill_speed`` (and the time it has been so)."""
-        c, r = self.config, self._r
-        rest = True
-        for i in range(4):
-            w = omega[i]
-            if not (wheel_ok[i] and math.isfinite(w)):
-                rest = False
-            elif abs(w) * r >= c.standstill_speed:
-                rest, self._moved = False, True
-        if rest:
-            self._rest_s += dt
-        else:
-            self._rest_s = 0.0
-            self._rest_ax.clear()
-        return rest
-
-    def _at_rest(self, ax_road: float, pitch_std: float, dt: float) -> tuple[float, bool] | None:
-        """A standstill (module docstring): u = 0 and, once the body has settled, b measured as
-        a_x,road. None when the wheels stand but the filter says the car moves (locked wheels)."""
-        c = self.config
-        if self._running:
-            puu = self._puu - 2.0 * dt * self._pub + dt * dt * self._pbb
-            u = self._u + (ax_road - self._b) * dt
-            lim = max(c.std_abs, c.std_rel * abs(u))
-            if not (puu <= lim * lim and abs(u) <= 3.0 * math.sqrt(max(puu, 0.0)) + c.standstill_speed):
-                return None
-        settle = c.standstill_settle_s if self._moved else 0.0
-        buf = self._rest_ax
-        buf.append(ax_road)
-        if self._rest_s >= settle + c.standstill_delay_s - 1e-9:
-            # never moved: the body is at its static rest, the only error the sensor's noise;
-            # after a stop, what the pitch observer has not taken out of the settling body. The
-            # sample is the one of standstill_delay_s ago (module docstring), rest on both sides
-            while dt * (len(buf) - 1) > c.standstill_delay_s + 1e-9:
-                buf.popleft()
-            ax_then = buf[0]
-            ps = pitch_std if self._moved and math.isfinite(pitch_std) else 0.0
-            pbb = self._pbb
-            k = pbb / (pbb + self._accel_var + (_G * ps) ** 2)
-            b_max = 2.0 * c.bias_prior_std
-            self._b = min(max(self._b + k * (ax_then - self._b), -b_max), b_max)
-            self._pbb = pbb * (1.0 - k)
-        else:
-            while dt * (len(buf) - 1) > c.standstill_delay_s + 1e-9:
-                buf.popleft()
-            self._pbb = min(self._pbb + self._q_b * dt, c.bias_prior_std ** 2)
-        self._u, self._puu, self._pub, self._v = 0.0, self._w_var, 0.0, 0.0
-        self._running = True
-        self.std, self.used = math.sqrt(self._w_var), (True,) * 4
-        return 0.0, True
 
     def published_std(self, vx: float) -> float:
         """m/s, the 1-sigma of the ``vx`` the last step returned: the filter's own while it runs,

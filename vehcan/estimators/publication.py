@@ -1,0 +1,100 @@
+"""What goes out of the strategy: each estimate's published 1-sigma and its validity bit.
+
+The box after the modules of Figure 1: it applies the budget of `vehcan.estimators.uncertainty`
+(the filters' own covariances with the spec sheet's tolerances) to what the chain computed, and
+the rule that a value is valid only while that 1-sigma is within its limit and what it rests on
+is valid: the loads and the lateral forces on the mass, a slip on V_x (the wheel kinematics
+against the published V_x must confirm it). The modules keep their own validity (inputs, warm-up,
+clips); this box can only clear a bit, never set one.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .tolerances import ToleranceConfig
+from .uncertainty import (MASS_LIMIT_SHARE, CgSpread, LateralBudget, Uncertainty, fy_std,
+                          slip_agrees, vx_limit)
+
+
+class Loads(NamedTuple):
+    """The mass and the loads as published (`Publication.loads`)."""
+
+    mass_std: float            # kg
+    mass_converged: bool
+    mass_valid: bool
+    cg: CgSpread
+    roll_std: float            # rad
+    fz_std: tuple              # (4,) N
+    fz_valid: tuple            # (4,) bool
+    lateral: LateralBudget     # what the leaf's lateral-force 1-sigma takes from the chain
+
+
+class Publication:
+    """The published 1-sigmas and validity of one car (``vehicle``, ``sensors``, its
+    `ToleranceConfig`, the force observer's tuning) and of its estimators whose 1-sigma it
+    publishes: the ``mass`` (`MassEstimator`), the aided V_x (`AidedVelocityEstimator`) and the
+    slip (`SlipEstimator`). The mass is valid while its 1-sigma is within the larger of
+    `MASS_LIMIT_SHARE` of the nominal mass and the prior it starts from (a small car's 400 kg)."""
+
+    def __init__(self, vehicle, sensors, tolerances: ToleranceConfig, force_observer, mass,
+                 aided, slip) -> None:
+        self.budget = Uncertainty.for_vehicle(
+            vehicle, sensors, tolerances, force_bandwidth_hz=force_observer.natural_frequency_hz,
+            force_damping=force_observer.damping_ratio)
+        self._mass, self._aided, self._slip = mass, aided, slip
+        self.mass_limit = max(MASS_LIMIT_SHARE * vehicle.mass_nominal, mass.std)   # kg
+        self._a, self._b = vehicle.cg_to_front_axle, vehicle.cg_to_rear_axle
+        self._radius = vehicle.wheel_radius_dynamic
+        self._half_tracks = (0.5 * vehicle.track_front, -0.5 * vehicle.track_front,
+                             0.5 * vehicle.track_rear, -0.5 * vehicle.track_rear)   # m, + left
+
+    def loads(self, mass: float, body, fz: tuple, fz_ok: bool, accel_var: float) -> Loads:
+        """The mass (``mass`` kg, the estimator's) and the loads ``fz`` (N, ``fz_ok``: the
+        vertical-force module's own validity) of the step's ``body`` planes."""
+        budget, estimator = self.budget, self._mass
+        mass_std, converged = estimator.std_converged()
+        mass_ok = estimator.healthy and not estimator.saturated and mass_std <= self.mass_limit
+        cg = budget.cg(mass, mass_std)
+        roll_std = budget.roll_std(body.roll_sigma, body.roll, mass, cg)
+        std, transfer_std = budget.fz(
+            mass=mass, mass_std=mass_std, cg=cg, ax=body.ax_road, ay=body.ay_road,
+            az=body.az_road, roll=body.roll, roll_std=roll_std, pitch_accel=body.pitch_accel,
+            fz=fz, accel_var=accel_var)
+        limit = budget.force_limit(mass)
+        valid = tuple(fz_ok and mass_ok and f > 0.0 and sd <= limit for f, sd in zip(fz, std))
+        lateral = budget.lateral_budget(mass=mass, mass_std=mass_std, cg=cg, fz=fz,
+                                        transfer_std=transfer_std)
+        return Loads(mass_std, converged, mass_ok, cg, roll_std, std, valid, lateral)
+
+    def fx(self, fx: tuple, valid: tuple, mass: float, *, torque: tuple, omega_dot: tuple,
+           fz: tuple, brake: tuple, brakes, dt: float) -> tuple[tuple, tuple]:
+        """(1-sigma (4,) N, validity (4,)) of the longitudinal forces ``fx`` (N, ``valid`` as the
+        observer and its warm-up say); ``brakes`` the `FrictionBrakes` (None: none to know), whose
+        learnt gain's 1-sigma replaces the spec's tolerance."""
+        std = self.budget.fx(fx=fx, torque=torque, omega_dot=omega_dot, fz=fz, brake=brake,
+                             brake_std=math.sqrt(brakes.gain.var) if brakes else 0.0, dt=dt)
+        limit = self.budget.force_limit(mass)
+        return std, tuple(ok and sd <= limit for ok, sd in zip(valid, std))
+
+    def speed_and_slip(self, vx: float, vx_ok: bool, slip: tuple, slip_std: tuple,
+                       slip_valid: tuple, omega: tuple, yaw_rate: float, cos_front: tuple,
+                       gyro_var: float) -> tuple[float, bool, tuple, tuple]:
+        """(V_x's 1-sigma m/s, its validity, the slips' published 1-sigma and validity): V_x from
+        the aided filter, valid within `vx_limit`; each slip as the slip filter publishes it,
+        valid where the wheel kinematics confirm it against a valid V_x."""
+        vx_std = self._aided.published_std(vx)
+        vx_ok = vx_ok and vx_std <= vx_limit(vx)
+        slip_std, slip_valid = self._slip.published(slip, slip_std, slip_valid)
+        slip_valid = slip_agrees(slip, slip_std, slip_valid, omega, vx if vx_ok else math.nan,
+                                 vx_std, yaw_rate, (cos_front[0], cos_front[1], 1.0, 1.0),
+                                 radius=self._radius, half_tracks=self._half_tracks,
+                                 gyro_var=gyro_var)
+        return vx_std, vx_ok, slip_std, slip_valid
+
+    def fy(self, fy: tuple, fy_own: tuple, budget: LateralBudget, valid: bool
+           ) -> tuple[tuple, bool]:
+        """(1-sigma (4,) N, validity) of the leaf's lateral forces ``fy`` (N; ``fy_own`` its
+        filter's 1-sigma; ``valid`` as the leaf, its warm-up and the mass say)."""
+        std = fy_std(fy, fy_own, budget, cg_to_front_axle=self._a, cg_to_rear_axle=self._b)
+        return std, valid and all(x <= budget.limit for x in std)

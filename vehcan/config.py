@@ -251,22 +251,29 @@ class EstimatorConfig:
         Each value must have its field's type: a number (int or float, not a bool, not NaN) for a
         float field."""
         overrides = self.tuning.get(module, {})
-        kinds = {f.name: f.type for f in fields(cls)}
-        values = {}
-        for key, value in overrides.items():
+        for key in overrides:
             moved = _MOVED.get((module, key))
             if moved:
                 raise ConfigError(f"[tuning.{module}] {key} has moved: set {moved} instead")
-            if key not in kinds:
-                raise ConfigError(f"[tuning.{module}] unknown key {key!r} "
-                                  f"(allowed: {', '.join(sorted(kinds))})")
-            values[key] = _typed(f"[tuning.{module}] {key}", value, kinds[key])
+        values = _typed_fields(overrides, cls, f"[tuning.{module}]")
         try:
             return cls(**values)
         except VehcanError as exc:
             raise ConfigError(f"[tuning.{module}] {exc}") from None
         except (TypeError, ValueError, ArithmeticError) as exc:
             raise ConfigError(f"[tuning.{module}] {_one_line(exc)}") from None
+
+
+def _typed_fields(table: dict[str, Any], cls, where: str) -> dict[str, Any]:
+    """``table``'s values checked against the fields of dataclass ``cls`` (``where``: the table,
+    for the errors): an unknown key or a value not of its field's type is a ConfigError."""
+    kinds = {f.name: f.type for f in fields(cls)}
+    values = {}
+    for key, value in table.items():
+        if key not in kinds:
+            raise ConfigError(f"{where} unknown key {key!r} (allowed: {', '.join(sorted(kinds))})")
+        values[key] = _typed(f"{where} {key}", value, kinds[key])
+    return values
 
 
 #: tuning keys that became keys of another table: (module, key) -> where they are now
@@ -282,15 +289,8 @@ def _tolerances(table: dict[str, Any], path: Path):
 
     if not table:
         return None
-    kinds = {f.name: f.type for f in fields(ToleranceConfig)}
-    values = {}
-    for key, value in table.items():
-        if key not in kinds:
-            raise ConfigError(f"{path}: [tolerances] unknown key {key!r} "
-                              f"(allowed: {', '.join(sorted(kinds))})")
-        values[key] = _typed(f"{path}: [tolerances] {key}", value, kinds[key])
     try:
-        return ToleranceConfig(**values)
+        return ToleranceConfig(**_typed_fields(table, ToleranceConfig, f"{path}: [tolerances]"))
     except VehcanError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 

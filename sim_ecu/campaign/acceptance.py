@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 
-from ..params import WHEELS
 from .scoring import SPIN_AFTERMATH_S, STRAIGHT_PHASE_S
 
 MASS_CONVERGED_BAR_PCT = 2.0

@@ -142,7 +142,7 @@ def section(good) -> list[str]:
         return []
     names = [q.name for q in PUBLISHED if quantity_columns(good, q.name)]
     lines = ["## Honest uncertainty", "",
-             f"Does each output lie within its published bound (`sim_ecu/campaign/coverage.py`)? A "
+             "Does each output lie within its published bound (`sim_ecu/campaign/coverage.py`)? A "
              "sample counts when the output went out valid and both its estimate and the truth are "
              "finite; a valid sample without a 1-sigma counts as outside any bound. 'pooled' = "
              "over every counted sample of the campaign; a case's four wheels are four cells; std "

@@ -159,7 +159,6 @@ class Uncertainty:
         fzf = fz[0] + fz[1]
         fzr = fz[2] + fz[3]
         # sources acting on the axle loads (both wheels alike) and on the transfer (+ right wheel)
-        v0 = v1 = v2 = v3 = 0.0
         vt_f = vt_r = 0.0
         # 1. the mass: every load scales with it
         rel = (mass_std / mass) if mass > 0.0 and math.isfinite(mass_std) else 0.0

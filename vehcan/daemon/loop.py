@@ -6,9 +6,10 @@ the newest estimates and the status frame. A late tick is counted, never made up
 inputs silent for more than TIMEOUT_PERIODS (9) periods the estimates go out with every validity bit
 cleared.
 
-The tick's work is bounded, so the status frame keeps its 10 ms rhythm whatever arrives: at most
-``MAX_FRAMES_PER_TICK`` frames and ``RX_BUDGET_S`` of receiving per tick (the rest waits), at most
-``MAX_SAMPLES_PER_TICK`` samples stepped (of a burst the newest, the older skipped and counted: the
+The tick's work is bounded in time (`timing.TickBudget`, on the thread's CPU time), so the status
+frame keeps its 10 ms rhythm whatever arrives: receiving stops when stepping what it released would
+take the tick past ``TICK_BUDGET_S`` (the rest waits in the receive buffer), stepping ends with the
+period; of more samples than fit, the newest are stepped, the older skipped and counted (the
 strategy steps over the gap as over a silent bus). A bus that refuses frames (ENOBUFS, bus-off)
 drops the tick's remaining frames and pauses sending for 1, 2, 4 ... 64 ticks. A receive error of
 any kind is counted, logged (rate-limited) and never ends the loop; after ``REOPEN_AFTER_S``
@@ -16,9 +17,8 @@ without a frame the bus is reopened (if the service was given a way to), with ba
 mass is saved (see `state`) once the drive has taught it (`MassEstimator.learnt`), every
 ``SAVE_INTERVAL_S`` while it changes, and at shutdown; it is restored at start.
 
-The systemd watchdog means "the loop runs and is on time": WATCHDOG=1 goes out while the loop has
-run at least half its ticks since the last ping, whatever its inputs do (a lost sensor is the status
-frame's business and goes into the STATUS= text, not a reason to be restarted).
+The systemd watchdog (`watchdog`) means "the loop is alive and its ticks are bounded", not "it
+keeps its rate" nor "its inputs are alive": checked after every tick and inside a long one.
 """
 from __future__ import annotations
 
@@ -41,7 +41,8 @@ from .state import MassState, StateStore
 # the period, the per-tick budgets and the rate keeping (re-exported, as before the split)
 from .timing import (MAX_BACKOFF_TICKS, MAX_FRAMES_PER_TICK, MAX_REOPEN_BACKOFF_S,
                      MAX_RX_ERRORS_PER_TICK, MAX_SAMPLES_PER_TICK, PERIOD_S, REOPEN_AFTER_S,
-                     RX_BUDGET_S, SAVE_INTERVAL_S, RateKeeper, RateLimitedLog)
+                     SAVE_INTERVAL_S, RateKeeper, RateLimitedLog, TickBudget)
+from .watchdog import Watchdog
 
 log = logging.getLogger("vehcan")
 
@@ -68,14 +69,15 @@ class Service:
     def __init__(self, bus, *, strategy: Strategy | None = None, codec: Codec | None = None,
                  clock=time.monotonic, sleep=time.sleep, notifier: Notifier | None = None,
                  state_store: StateStore | None = None, wall_clock=time.time,
-                 reopen=None, budget_clock=time.perf_counter, ingest=None) -> None:
+                 reopen=None, budget_clock=time.thread_time, ingest=None) -> None:
         """``reopen``: a callable returning a fresh bus, used when receiving keeps failing (None:
-        keep retrying the same bus). ``budget_clock``: the clock the per-tick receive budget is
-        measured with (tests pass a fake one). ``ingest``: what turns frames into samples
-        (default: `Ingest` on ``codec``, vehcan's own bus; `MappedIngest` for a car's DBC)."""
+        keep retrying the same bus). ``budget_clock``: the clock of the tick's work budget and of
+        the watchdog's bound on it, the loop thread's CPU time: the tick's own work, not the time
+        other processes had the CPU (tests pass a fake one). ``ingest``: what turns frames into
+        samples (default: `Ingest` on ``codec``, vehcan's own bus; `MappedIngest`: a car's DBC)."""
         self.bus = bus
         self._reopen = reopen
-        self.budget_clock = budget_clock
+        self.budget = TickBudget(budget_clock)
         self.codec = codec or Codec()
         self.ingest = ingest if ingest is not None else Ingest(self.codec)
         self.publisher = Publisher(self.codec)
@@ -92,7 +94,7 @@ class Service:
         self.internal_errors = 0
         self.rx_errors = 0              # receive calls that raised (bad datagram, interface down)
         self.rx_budget_hits = 0         # ticks that stopped receiving at their frame or time budget
-        self.samples_skipped = 0        # released samples not stepped (a burst beyond the cap)
+        self.samples_skipped = 0        # released samples not stepped (beyond the tick's budget)
         self.reopens = 0                # successful bus reopenings
         self._rx_failing_since: float | None = None
         self._next_reopen = -math.inf
@@ -101,9 +103,8 @@ class Service:
         self._stop = False
         self.ticks = 0
         self.notifier = notifier or Notifier()
-        self._last_watchdog = clock()
-        self._ticks_at_last_watchdog = 0
-        self._last_status_text = ""
+        self.watchdog = Watchdog(self.notifier, self.status_text, clock=clock,
+                                 budget_clock=budget_clock)
         self._backoff_ticks = 0            # ticks still to wait before sending again
         self._backoff_next = 1
         self.store = state_store
@@ -169,12 +170,6 @@ class Service:
         if learnt_now or now - self._last_save >= SAVE_INTERVAL_S:
             self.save_state()
 
-    def on_time(self, now: float) -> bool:
-        """The loop has run at least half the ticks it should have since the last watchdog ping
-        (a VM stall of a few hundred ms passes; a hung or crawling loop does not)."""
-        expected = (now - self._last_watchdog) / PERIOD_S
-        return self.ticks - self._ticks_at_last_watchdog >= 0.5 * expected
-
     def status_text(self, now: float) -> str:
         """One line for systemd's STATUS=: input health and the loop's counters."""
         inputs = self.ingest.inputs_ok(now)
@@ -185,24 +180,18 @@ class Service:
                 f"{self.rate.late_ticks}; rx errors {self.rx_errors}; send failures "
                 f"{self.send_failures}")
 
-    def _watchdog(self, now: float) -> None:
-        period = self.notifier.watchdog_s
-        if period is None or now - self._last_watchdog < period:
-            return
-        if self.on_time(now):
-            self.notifier.notify("WATCHDOG=1")
-        text = self.status_text(now)
-        if text != self._last_status_text:
-            self.notifier.notify(f"STATUS={text}")
-            self._last_status_text = text
-        self._last_watchdog = now
-        self._ticks_at_last_watchdog = self.ticks
-
     def stop(self) -> None:
         self._stop = True
 
     def tick(self) -> TickResult:
-        now = self.clock()
+        self.budget.begin()
+        self.watchdog.tick_started()
+        try:
+            return self._tick(self.clock())
+        finally:
+            self.watchdog.tick_done()
+
+    def _tick(self, now: float) -> TickResult:
         n_in, released = self._receive(now)
         samples = self._step(released, now)
         estimates = self.latest
@@ -243,15 +232,17 @@ class Service:
 
     def _receive(self, now: float) -> tuple[int, list]:
         """Drain this tick's share of the receive buffer into ingest: (frames taken, samples
-        released, oldest first). Bounded by `MAX_FRAMES_PER_TICK`, `RX_BUDGET_S` and
-        `MAX_RX_ERRORS_PER_TICK` errors in a row; never raises."""
+        released, oldest first). Bounded by `MAX_FRAMES_PER_TICK`, the tick's budget (receiving's
+        own and the time to step what it released) and `MAX_RX_ERRORS_PER_TICK` errors in a row;
+        never raises."""
         released: list = []
         n_in = errors_in_row = 0
-        deadline = self.budget_clock() + RX_BUDGET_S
         while n_in < MAX_FRAMES_PER_TICK:
-            if n_in & 15 == 15 and self.budget_clock() > deadline:
-                self.rx_budget_hits += 1
-                break
+            if n_in & 15 == 15:
+                self.watchdog.poll()
+                if self.budget.receive_over(len(released)):
+                    self.rx_budget_hits += 1
+                    break
             try:
                 msg = self.bus.recv(timeout=0.0)
             except Exception as exc:        # any backend, any error: count, log, go on
@@ -294,16 +285,18 @@ class Service:
         return n_in, released
 
     def _step(self, released: list, now: float) -> int:
-        """Step the strategy on the newest `MAX_SAMPLES_PER_TICK` released samples (the older
-        ones are skipped and counted); returns how many were stepped."""
-        if len(released) > MAX_SAMPLES_PER_TICK:
-            skipped = len(released) - MAX_SAMPLES_PER_TICK
-            self.samples_skipped += skipped
-            self._log("skip", "a burst released %d samples in one tick: the newest %d stepped, "
-                      "%d older ones skipped", len(released), MAX_SAMPLES_PER_TICK, skipped)
-            released = released[skipped:]
-        stepped = 0
-        for sample in released:
+        """Step the strategy on the newest released samples that fit the tick's budget, at most
+        `MAX_SAMPLES_PER_TICK`; the older ones are skipped and counted. Out of time before the
+        newest (steps slower than their running mean), it skips on to the newest. Returns how
+        many were stepped."""
+        queue = released[-min(MAX_SAMPLES_PER_TICK, self.budget.samples_that_fit()):]
+        stepped = tried = 0
+        clock = self.budget.clock
+        for i, sample in enumerate(queue):
+            if 0 < i < len(queue) - 1 and self.budget.over():
+                continue
+            tried += 1
+            start = clock()
             try:
                 dt = PERIOD_S if self._last_t is None else sample.t - self._last_t
                 self._last_t = sample.t
@@ -322,6 +315,12 @@ class Service:
                 self._log("internal-step", "internal error in the strategy (sample skipped)",
                           level=logging.ERROR)
                 log.debug("internal error", exc_info=True)
+            self.budget.stepped(clock() - start)
+            self.watchdog.poll()
+        if tried < len(released):
+            self.samples_skipped += len(released) - tried
+            self._log("skip", "%d samples released in one tick, more than its budget steps: the "
+                      "newest stepped, %d older ones skipped", len(released), len(released) - tried)
         return stepped
 
     def _reopen_bus(self, now: float) -> None:
@@ -376,20 +375,19 @@ class Service:
     def run(self, max_ticks: int | None = None) -> None:
         log.info("vehcan running: %d input messages expected", len(INPUTS))
         self.notifier.notify("READY=1")
-        self._last_watchdog = self.clock()
-        self._ticks_at_last_watchdog = self.ticks
+        self.watchdog.restart()
         try:
             while not self._stop and (max_ticks is None or self.ticks < max_ticks):
                 self.rate.wait()
                 try:
                     self.tick()
-                    self._watchdog(self.clock())
                 except Exception:          # noqa: BLE001 - the loop never ends on a bug
                     self.internal_errors += 1
                     self.ticks += 1
                     self._log("internal-tick", "internal error in the loop (tick skipped)",
                               level=logging.ERROR)
                     log.debug("internal error", exc_info=True)
+                self.watchdog.poll()
         finally:
             self.notifier.notify("STOPPING=1")
             self.save_state()

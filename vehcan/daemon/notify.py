@@ -1,9 +1,9 @@
 """systemd's notify protocol (sd_notify), without libsystemd: datagrams to $NOTIFY_SOCKET.
 
-READY=1 once the bus is up; WATCHDOG=1 at half the WatchdogSec interval while the loop runs on
-time, so that systemd restarts a daemon that hangs; STATUS= lines with input health (the loop
-decides when, `vehcan.daemon.loop`). The socket never blocks: a notification systemd has no room
-for is dropped. Outside systemd (no NOTIFY_SOCKET) every call is a no-op.
+READY=1 once the bus is up; WATCHDOG=1 at half the WatchdogSec interval while the loop is alive
+and its ticks are bounded, so that systemd restarts a daemon that hangs; STATUS= lines with input
+health (`vehcan.daemon.watchdog` decides when). The socket never blocks: a notification systemd
+has no room for is dropped. Outside systemd (no NOTIFY_SOCKET) every call is a no-op.
 """
 from __future__ import annotations
 

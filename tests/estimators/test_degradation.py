@@ -17,6 +17,14 @@ from vehcan.estimators.types import SensorSample
 LOST = (700, 760)          # samples: 7.0-7.6 s, in the middle of the lane change
 
 
+def _as_valid_as(flags: dict, reference: dict) -> bool:
+    """Every output but the slips valid that is valid in ``reference`` (the nominal run's
+    sample). A slip goes out invalid on an unknown road wherever its force could be past ice's
+    peak (issue 24): in this lane change its force hovers about that line, and its flag with it,
+    in the nominal run as in any other; its honesty is `test_slip`'s and the campaign's."""
+    return all(flags[o] or not reference[o] for o in flags if not o.startswith("Slip"))
+
+
 def _without(sample: SensorSample, message: str) -> SensorSample:
     """The sample as ingest releases it while ``message`` is lost: its signals invalid (and NaN)."""
     nan2, nan3 = np.full(2, np.nan), np.full(3, np.nan)
@@ -56,11 +64,13 @@ def test_losing_an_input_degrades_as_the_table_says(dlc, nominal, message):
     for k, s in enumerate(sensor_samples(dlc)):
         run.append(strategy.step(_without(s, message) if LOST[0] <= k < LOST[1] else s, 0.01))
     before = flags_of(nominal[LOST[0] - 1])
-    assert all(before.values()), "every output is valid in the nominal run before the loss"
+    assert all(v for o, v in before.items() if not o.startswith("Slip")), \
+        "every output but the slips is valid in the nominal run before the loss"
     for k in range(LOST[0], LOST[1]):
-        flags = flags_of(run[k])
+        flags, ref = flags_of(run[k]), flags_of(nominal[k])
         assert not any(flags[o] for o in row.invalid), (k, [o for o in row.invalid if flags[o]])
-        assert all(flags[o] for o in row.kept), (k, [o for o in row.kept if not flags[o]])
+        assert _as_valid_as({o: flags[o] for o in row.kept}, ref), \
+            (k, [o for o in row.kept if not flags[o]])
         e = run[k]
         for name in ("fx", "fy", "fz", "slip"):          # an invalid value never looks like one
             values, valid = getattr(e, name), getattr(e, f"{name}_valid")
@@ -78,9 +88,10 @@ def test_losing_an_input_degrades_as_the_table_says(dlc, nominal, message):
         assert np.max(np.abs(fz - fz_true)) < 0.1 * np.max(fz_true)
     assert run[LOST[1] + 50].mass == pytest.approx(nominal[LOST[1] + 50].mass, rel=2e-3)
     # recovery: every output valid again within 0.5 s of the input's return, and for good
-    back = next(k for k in range(LOST[1], len(run)) if all(flags_of(run[k]).values()))
+    back = next(k for k in range(LOST[1], len(run))
+                if _as_valid_as(flags_of(run[k]), flags_of(nominal[k])))
     assert back - LOST[1] <= 50, back - LOST[1]
-    assert all(all(flags_of(e).values()) for e in run[back:back + 200])
+    assert all(_as_valid_as(flags_of(run[k]), flags_of(nominal[k])) for k in range(back, back + 200))
     # ... and as accurate as without the loss, 1-3 s later (RMS error against the plant)
     late = slice(LOST[1] + 100, LOST[1] + 300)
     for name, label in (("fx", "Fx"), ("fy", "Fy"), ("fz", "Fz")):
@@ -131,18 +142,21 @@ def test_a_silent_gap_restarts_every_module_cleanly(dlc, nominal):
             err = np.abs(getattr(e, name)[valid] - true[valid])
             assert np.all(err < 1.5 * nominal_err[label] + 50.0), (k, label, err, nominal_err[label])
         assert abs(e.mass - nominal[k].mass) < 0.002 * nominal[k].mass
-    back = next(k for k in after if all(flags_of(run[k]).values()))
+    back = next(k for k in after if _as_valid_as(flags_of(run[k]), flags_of(nominal[k])))
     assert back - after[0] <= 50
-    assert all(all(flags_of(run[k]).values()) for k in after if back <= k < back + 200)
+    assert all(_as_valid_as(flags_of(run[k]), flags_of(nominal[k]))
+               for k in after if back <= k < back + 200)
 
 
 def test_mask_clears_exactly_the_table_bits(nominal):
     from vehcan.degradation import mask
 
     e = nominal[LOST[0]]
+    ref = flags_of(e)
     for message, row in TABLE.items():
         flags = flags_of(mask(e, [message]))
-        assert [o for o in OUTPUTS if not flags[o]] == [o for o in OUTPUTS if o in row.invalid]
+        assert [o for o in OUTPUTS if not flags[o]] == [o for o in OUTPUTS
+                                                        if o in row.invalid or not ref[o]]
     both = flags_of(mask(e, ["ImuAccel", "Steering"]))
     assert not any(both[o] for o in set(TABLE["ImuAccel"].invalid) | set(TABLE["Steering"].invalid))
     masked = mask(e, ["MotorTorques"])

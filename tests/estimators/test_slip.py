@@ -248,6 +248,26 @@ def test_a_force_the_lowest_road_cannot_carry_leaves_the_slip_unknown():
     assert np.all(np.abs(slip - truth) <= 2.0 * dry_std)
 
 
+def test_what_goes_out_allows_ice_while_the_road_is_unknown():
+    """Issue 24: on a road of 0.19 a force of 0.135 of the load read as a slip of 0.007 +- 0.002,
+    published valid, where the tyre was at 0.02 or more. What goes out (``any_road``) allows the
+    lowest road nothing rules out, ice (``lowest_road_mu`` 0.1), while mu-hat is not valid: no
+    slip carries that force there. The aided V_x's bound (the wet road) is unchanged."""
+    est = make()
+    lam = np.array([0.0068] * 4)                       # force ~0.135 on the dry curve
+    truth, slip, std, valid, wet_std, wet_ok = _published_after(est, lam, 1.0)
+    assert wet_ok.all() and np.all(wet_std < 0.005)
+    out_std, out_ok = est.published(tuple(slip.tolist()), tuple(std.tolist()),
+                                    tuple(valid.tolist()), any_road=True)
+    assert not any(out_ok) and all(math.isinf(s) for s in out_std)
+    small = np.array([0.002] * 4)                      # force ~0.04: bounded on ice too
+    est = make()
+    truth, slip, std, valid, _, _ = _published_after(est, small, 1.0)
+    out_std, out_ok = est.published(tuple(slip.tolist()), tuple(std.tolist()),
+                                    tuple(valid.tolist()), any_road=True)
+    assert all(math.isfinite(s) for s in out_std)
+
+
 def test_a_gated_wheel_is_not_published_valid():
     drive = Drive(v0=15.0, ax=3.0, seed=3)
     est = make()

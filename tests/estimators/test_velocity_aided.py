@@ -114,13 +114,14 @@ def test_comes_back_to_the_wheels_when_one_rolls_freely():
     d.aided._b, d.aided._pbb = 0.0, 0.5 ** 2    # forget it: as after a start on a grade
     ok = True
     for _ in range(3000):
-        _, ok, _ = d.step(0.0, excess=(-0.2,) * 4, util=(0.5,) * 4)   # all wheels locked-ish
+        # all wheels locked-ish: they carry a braking force (as locking wheels do)
+        _, ok, _ = d.step(0.0, excess=(-0.2,) * 4, util=(-0.5,) * 4)
         if not ok:
             break
     assert not ok
     # the rear-left wheel rolls freely again (no force, its true speed)
     for k in range(20):
-        vx, ok, _ = d.step(0.0, excess=(-0.2, -0.2, 0.0, -0.2), util=(0.5, 0.5, 0.02, 0.5))
+        vx, ok, _ = d.step(0.0, excess=(-0.2, -0.2, 0.0, -0.2), util=(-0.5, -0.5, 0.02, -0.5))
     assert ok and abs(vx - d.u) < 0.1
     assert d.aided.used == (False, False, True, False)
 
@@ -138,7 +139,8 @@ def test_a_launch_whose_wheels_need_an_implausible_bias_goes_invalid():
         errors.append(vx - d.u)
         valid.append(ok)
     c = d.aided.config
-    assert d.aided.implausible > 0
+    # refused, as needing an implausible bias, or kept out as spun up to their peak (test 4)
+    assert d.aided.implausible > 0 or any(d.aided.at_peak)
     assert abs(d.aided.bias) <= 2.0 * c.bias_prior_std
     last_valid = max(k for k, ok in enumerate(valid) if ok)
     assert last_valid < 300                      # invalid within 3 s of the launch, and stays so
@@ -186,3 +188,107 @@ def test_config_rejects_nonsense():
     with pytest.raises(VehcanError, match="accel_var"):
         AidedVelocityEstimator(wheel_radius=R, track_front=TRACK, track_rear=TRACK,
                                accel_var=0.0, wheel_speed_var=1e-4, gyro_var=0.01)
+
+
+def test_wheels_seen_spinning_up_stay_out_until_they_roll_freely():
+    """Traction control on ice (issue 24): every wheel spins up, then is held 25 % fast while
+    it carries 8 % of its load, the force of a tyre rolling on a dry road. The spin-up latches
+    each wheel as at its road's peak: when the dead-reckoned speed loses its bound, the filter
+    does not restart from those wheels (it did from any wheel under 10 % utilisation: V_x 25 %
+    high and valid); it comes back once a wheel rolls freely."""
+    d = Drive(6.0)
+    for _ in range(300):                        # 3 s of rolling: b and u settle
+        d.step(0.5, util=(0.02,) * 4)
+    f = d.aided
+    for _ in range(30):                         # the spin-up (0.3 s)
+        d.step(0.5, excess=(0.25,) * 4, util=(0.08,) * 4)
+    assert f.at_peak == (True,) * 4 and f.peak
+    wrong_valid = 0
+    for _ in range(2000):                       # 20 s held at slip 0.2: the bound is lost
+        vx, ok, _ = d.step(0.5, excess=(0.25,) * 4, util=(0.08,) * 4)
+        wrong_valid += ok and abs(vx - d.u) > 3.0 * f.std
+    assert wrong_valid == 0
+    assert not ok                               # dead-reckoned beyond its bound: invalid
+    for _ in range(40):                         # the driver lifts: the wheels roll freely
+        vx, ok, _ = d.step(0.0, util=(0.02,) * 4)
+    assert ok and abs(vx - d.u) < 0.1 and not f.peak
+
+
+def test_one_sample_of_a_transient_against_the_force_is_no_peak():
+    """The force observer's w_dot at a launch from rest swings for a sample or two; a wheel is
+    latched only after `peak_samples` in a row, in the direction of its force."""
+    d = Drive(8.0)
+    for _ in range(100):
+        d.step(0.0, util=(0.02,) * 4)
+    w = [8.0 / R] * 4
+    d.aided.step(tuple(w), (-40.0,) * 4, (True,) * 4, (True,) * 4, (0.0,) * 4, (0.003,) * 4,
+                 (True,) * 4, (600.0,) * 4, (True,) * 4, FZ, 0.0, 0.0, (1.0, 1.0), 0.0, True,
+                 0.002, 8.0, True, DT)       # decelerating wheels under a driving force
+    assert not d.aided.peak
+
+
+def test_an_ay_offset_at_walking_pace_is_no_slide():
+    """The leaky v_y integrates an a_y offset (a sensor bias, a laden car's static roll) to
+    offset x leak: 0.2 m/s^2 held it at 0.2 m/s, a 'slide' at 2 m/s (8 % of u), and the
+    filter handed out the wheels' speed for the whole launch."""
+    f = _aided()
+    u = 2.0
+    for _ in range(300):
+        w = (u / R,) * 4
+        f.step(w, (0.0,) * 4, (True,) * 4, (True,) * 4, (0.0,) * 4, (0.003,) * 4, (True,) * 4,
+               (80.0,) * 4, (True,) * 4, FZ, 0.0, 0.2, (1.0, 1.0), 0.0, True, 0.002, u, True, DT)
+    assert math.isfinite(f.std)                 # the filter runs: no slide
+
+
+def test_the_wheel_speed_handed_out_needs_a_wheel_not_at_its_peak():
+    """Without the accelerometer the output is the wheel-based speed: not valid while all four
+    wheels have been seen spinning up and none has rolled freely since (it read the spin)."""
+    d = Drive(6.0)
+    for _ in range(100):
+        d.step(0.5, util=(0.02,) * 4)
+    for _ in range(30):                         # the spin-up latches all four
+        d.step(0.5, excess=(0.25,) * 4, util=(0.08,) * 4)
+    d.ax_ok = False
+    vx, ok, old = d.step(0.5, excess=(0.25,) * 4, util=(0.08,) * 4)
+    assert vx == old and not ok
+    d.ax_ok = True
+    for _ in range(20):                         # the wheels roll freely again: the latch clears
+        d.step(0.0, util=(0.02,) * 4)
+    assert not any(d.aided.at_peak)
+
+
+def test_every_believed_wheel_outside_the_gate_together_reopens_the_bias():
+    """A car rolling at power-on (released on a 5 % grade) teaches b that sample's acceleration:
+    the launch dead-reckons on it below 3 m/s (no loaded wheel is a measurement there), and past
+    it the innovation gate, sized by the filter's own small 1-sigma, rejected all four loaded
+    wheels for the rest of the drive (14 % low, valid). After `disagree_s` of every believed
+    wheel outside on the same side the filter restarts from them with b reopened."""
+    d = Drive(0.0)
+    for _ in range(100):                                # parked: b measured (0)
+        d.step(0.0)
+    f = d.aided
+    f._b = 0.5                                          # ... as if the rest had been a launch
+    errors, valid = [], []
+    for _ in range(500):                                # 5 s at 2 m/s^2, loaded wheels
+        vx, ok, _ = d.step(2.0, util=(0.3,) * 4)
+        errors.append(abs(vx - d.u))
+        valid.append(ok)
+    assert max(errors[:140]) > 0.4                      # the spoilt b below 3 m/s ...
+    assert valid[-1] and errors[-1] < 0.1               # ... and the speed right again
+    k = next(i for i in range(140, 500) if errors[i] < 0.1)
+    assert k < 250                                      # within ~1 s of the wheels' 3 m/s
+    assert f.bias_std > 0.05 or abs(f.bias) < 0.1       # b reopened (or relearnt)
+
+
+def test_dead_reckoning_from_the_wheels_carries_their_radius_error_at_their_speed():
+    """Every wheel reads (1 + e) u on tyres e off the spec radius; a stop dead-reckoned from the
+    wheels' last speed U keeps the e U it took over (22 m/s on tyres 3.7 % large ended 1.0 m/s
+    off at 4 m/s, where the published e u was 0.16): the radius's share of the 1-sigma is e U."""
+    from vehcan.estimators.publication import _vx_std
+
+    f = _aided()
+    f.radius_tolerance, f.std, f.wheel_speed = 0.03, 0.1, 22.0
+    assert _vx_std(f, 4.0) == pytest.approx(math.hypot(0.1, 0.03 * 22.0))
+    f.std = math.nan                             # the wheels' own speed: e of that speed
+    assert _vx_std(f, 4.0) == pytest.approx(math.hypot(
+        math.hypot(f.config.std_abs, f.fallback_rel * 4.0), 0.03 * 4.0))

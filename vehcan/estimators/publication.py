@@ -81,11 +81,14 @@ class Publication:
                        slip_valid: tuple, omega: tuple, yaw_rate: float, cos_front: tuple,
                        gyro_var: float) -> tuple[float, bool, tuple, tuple]:
         """(V_x's 1-sigma m/s, its validity, the slips' published 1-sigma and validity): V_x from
-        the aided filter, valid within `vx_limit`; each slip as the slip filter publishes it,
-        valid where the wheel kinematics confirm it against a valid V_x."""
-        vx_std = self._aided.published_std(vx)
+        the aided filter, valid within `vx_limit`; each slip as the slip filter publishes it on
+        the lowest road nothing rules out (ice, while mu-hat is not valid), valid where the aided
+        filter has not seen its wheel at the road's peak and the wheel kinematics confirm it
+        against a valid V_x."""
+        vx_std = _vx_std(self._aided, vx)
         vx_ok = vx_ok and vx_std <= vx_limit(vx)
-        slip_std, slip_valid = self._slip.published(slip, slip_std, slip_valid)
+        slip_std, slip_valid = self._slip.published(slip, slip_std, slip_valid, any_road=True)
+        slip_valid = tuple(ok and not p for ok, p in zip(slip_valid, self._aided.at_peak))
         slip_valid = slip_agrees(slip, slip_std, slip_valid, omega, vx if vx_ok else math.nan,
                                  vx_std, yaw_rate, (cos_front[0], cos_front[1], 1.0, 1.0),
                                  radius=self._radius, half_tracks=self._half_tracks,
@@ -98,3 +101,19 @@ class Publication:
         filter's 1-sigma; ``valid`` as the leaf, its warm-up and the mass say)."""
         std = fy_std(fy, fy_own, budget, cg_to_front_axle=self._a, cg_to_rear_axle=self._b)
         return std, valid and all(x <= budget.limit for x in std)
+
+
+def _vx_std(aided, vx: float) -> float:
+    """m/s, the 1-sigma of the ``vx`` the aided filter (`AidedVelocityEstimator`) last returned:
+    its own while it runs, else the wheel-based estimate's (``std_abs`` and a slip of
+    ``unknown_slip_std``, or ``slide_speed_std`` of the speed in a slide), with the rolling
+    radius's tolerance: every wheel reads (1 + e) u for a radius e off its spec, and the filter
+    follows the wheels; dead-reckoning on from the wheels' last speed U it carries e U (a stop
+    from 22 m/s on tyres 3.7 % large ended 1.0 m/s off at 4 m/s, where e u was 0.16)."""
+    u = abs(vx) if math.isfinite(vx) else 0.0
+    own = aided.std
+    if not math.isfinite(own):
+        own = math.hypot(aided.config.std_abs, aided.fallback_rel * u)
+    else:
+        u = max(u, aided.wheel_speed)
+    return math.hypot(own, aided.radius_tolerance * u)

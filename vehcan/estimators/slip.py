@@ -78,6 +78,7 @@ class SlipConfig:
     slip_stiffness: float = 20.0        # 1/unit slip, C'(0) of the modal curve (C_kappa / F_z)
     peak_friction_nominal: float = 1.0  # 1, asymptote mu_n of the curve: dry (mu-hat once valid)
     peak_friction_low: float = 0.6      # 1, lowest road for R's dC: wet (mu-hat - 2 sigma once valid)
+    lowest_road_mu: float = 0.1         # 1, the lowest road of a published slip while mu is unknown
     trust_ratio: float = 0.5            # 1, skip the update when |T - I w_dot|/(F_z r_l) > this * mu_n
     min_slope_ratio: float = 0.5        # 1, skip the update when C'(lambda_hat) < this * k
     torque_noise_std: float = 10.0      # N m, motor torque noise plus the error of I w_dot
@@ -99,6 +100,7 @@ class SlipConfig:
         _check("slip_stiffness", self.slip_stiffness, 1.0, 100.0)
         _check("peak_friction_nominal", self.peak_friction_nominal, 0.2, 2.0)
         _check("peak_friction_low", self.peak_friction_low, 0.05, self.peak_friction_nominal)
+        _check("lowest_road_mu", self.lowest_road_mu, 0.02, self.peak_friction_low)
         _check("trust_ratio", self.trust_ratio, 0.05, 0.95)
         _check("min_slope_ratio", self.min_slope_ratio, 0.0, 0.99)
         _check("torque_noise_std", self.torque_noise_std, 1e-3, 1e3)
@@ -200,7 +202,8 @@ class SlipEstimator:
             slip[i], var[i], valid[i] = 0.0, self._p0, False
         self._slip, self._var, self._valid = tuple(slip), tuple(var), tuple(valid)
 
-    def published(self, slip: tuple, std: tuple, valid: tuple) -> tuple[tuple, tuple]:
+    def published(self, slip: tuple, std: tuple, valid: tuple, any_road: bool = False
+                  ) -> tuple[tuple, tuple]:
         """(1-sigma, flags) as published, from the last step's (slip, 1-sigma, flags). The filter's
         own variance is that of the noise it was told of; the curve's errors are common to every
         sample and never average away: this tyre's slip stiffness and the load (``slope_rel_std``,
@@ -208,14 +211,20 @@ class SlipEstimator:
         road: the same force is a larger slip on a road of lower friction, so the 1-sigma holds
         the distance to the slip of this force on the lowest road that may be under the wheel
         (mu_lo of the step's ``road``, from a valid friction estimate, else ``peak_friction_low``:
-        the wet road the filter is designed for), less its slip on the step's curve; a force at
-        that road's peak gives no slip at all. A wheel whose update was skipped near the friction
-        peak, or whose 1-sigma so widened exceeds ``max_valid_std``, is not published valid. The
-        filter, and what V_x and the mass supervisor take from it, are unchanged."""
+        the wet road the filter is designed for; with ``any_road``, what goes out, else
+        ``lowest_road_mu``: ice, for nothing rules it out, and on a road of 0.19 a force of 0.135
+        read as a slip of 0.007 +- 0.002 was 0.02 or more), less its slip on the step's curve; a
+        force at that road's peak has no slip bound at all. A wheel whose update was skipped near
+        the friction peak, or whose 1-sigma so widened exceeds ``max_valid_std``, is not published
+        valid. The aided V_x takes the wet road's bound (a wheel without one is no measurement of
+        the car's speed; `velocity_aided_config`); the filter and the mass supervisor are
+        unchanged."""
         c = self.config
         rel = c.fz_rel_std * c.fz_rel_std + c.slope_rel_std * c.slope_rel_std
         floor = c.offset_std * c.offset_std
         k, mu, low = c.slip_stiffness, self._prm[_K_MU], self._prm[_K_MU_LOW]   # the step's curve
+        if any_road and self._prm is self._prm_nominal:
+            low = c.lowest_road_mu
         out, ok = [], []
         for lam, sd, v, gated, f in zip(slip, std, valid, self._gated, self._force):
             # the same force's slip on the lowest road, less on the curve's: inf past that road's peak

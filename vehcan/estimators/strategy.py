@@ -163,8 +163,7 @@ class Strategy(LearnedState):
         # 1. longitudinal forces (wheel dynamics only): the tyre moment, at the last step's load
         moment = self.tyre.moments(self.fx.step_values(torque, omega, dt, wheel_ok))
         fx_valid = self.fx.valid_values
-        all_fx_valid = all(fx_valid)
-        fz_prev = tuple(max(f, 0.0) for f in self._fz)
+        all_fx_valid, fz_prev = all(fx_valid), tuple(max(f, 0.0) for f in self._fz)
         fx = self.tyre.forces(moment, fz_prev, omega)
         fx_used = tuple(f if ok else 0.0 for f, ok in zip(fx, fx_valid))
         omega_dot = tuple(a if ok else 0.0
@@ -188,7 +187,8 @@ class Strategy(LearnedState):
                                   self._slip, omega, omega_ok, yaw_rate if gyro_ok else math.inf,
                                   self._vx),
                               valid=imu_ok and angles_ok and steer_ok and all_fx_valid and speeds_ok
-                              and not (self.brakes and self.brakes.braking(brake)))
+                              and not (self.brakes and self.brakes.braking(brake))
+                              and not self.velocity_aided.peak)   # no tyre at its limit
         if self.brakes:
             self.brakes.learn(fx, (c_fl, c_fr), brake, self.mass, body, self._vx,
                               imu_ok and angles_ok and all_fx_valid and speeds_ok)
@@ -205,19 +205,19 @@ class Strategy(LearnedState):
                                      mass, torque=torque, omega_dot=omega_dot, fz=fz_prev,
                                      brake=brake, brakes=self.brakes, dt=dt)
 
-        # 6. slip ratio per wheel, 7. longitudinal velocity; without the steering angle the speed
-        # comes from the rear wheels, and wheel speeds that contradict a_x say nothing of either
+        # 6. slip, 7. V_x (without steering from the rear wheels; none that contradict a_x)
         w_t = tuple(omega)
         slip, slip_std, slip_valid = self.slip.step_values(
             tuple(torque), w_t, omega_dot, fz, body.ax_road,
             tuple(ok and fz_ok and speeds_ok for ok in wheel_ok), dt, self.friction.road())
         slip_valid = tuple(warm(ok) for warm, ok in zip(self._warm_slip, slip_valid))
+        bound, _ = self.slip.published(slip, slip_std, slip_valid)   # on a wet road at worst
         speed_wheels = tuple(ok and speeds_ok and (steer_ok or i >= 2) for i, ok in enumerate(omega_ok))
         vx, vx_ok, vxb, vxb_ok = self.velocity.step_values(
             w_t, omega_dot, r_z, (float(d_fl), float(d_fr)), slip, slip_valid, speed_wheels, dt)
         # 7b. published V_x: the wheel-based one aided by a_x,road (through all-wheel slip)
         vx, vx_ok = self.velocity_aided.step(
-            w_t, omega_dot, wheel_ok, speed_wheels, slip, slip_std, slip_valid, fx, fx_valid,
+            w_t, omega_dot, wheel_ok, speed_wheels, slip, bound, slip_valid, fx, fx_valid,
             self._fz, r_z, body.ay_road, (c_fl, c_fr), body.ax_road, imu_ok, body.pitch_std, vx,
             vx_ok, dt)
         self._vx = vx if math.isfinite(vx) else self._vx   # while invalid: dead-reckoned, not stale

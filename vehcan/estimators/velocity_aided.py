@@ -55,22 +55,9 @@ where it is valid and small, else 0), z = mean of the wheels used, H = [1, 0]::
   1.5 %, without a slip estimate). Slip errors are common to the wheels (same tyres, same
   manoeuvre): not divided by n.
 
-Trust tests per wheel (a wheel that fails one is not a measurement this sample):
-
-1. its circumferential acceleration w_dot r (from the force observer) is within
-   ``max_accel_mismatch`` of a_x,road - b: a spinning-up or locking wheel accelerates its rotation
-   far beyond the car. 1.5 m/s^2 is four times the observer's own w_dot r noise
-   (L1 r sigma_w = 2 zeta w_n r sigma_w = 0.38 m/s^2 at 10 Hz, zeta 1).
-2. its slip estimate is within ``max_rolling_slip`` (5 %): a rolling tyre at mu = 1 reaches its
-   peak near 10 % and is linear to ~0.5 mu / k = 2.5 %.
-3. its innovation |z_i - u_pred| is within ``gate`` (3) sigma of sqrt(P_uu + R_i): every wheel
-   diverging together from the integrated speed (traction control holding slip, ABS cycling at
-   low mu) is not rolling, whatever the slip filter reads.
-
-A wheel that passes 1 and 2 and carries |F_x| <= ``free_rolling_utilisation`` F_z (0.1: its slip
-is below ~1 % on any road with mu >= 0.2) *rolls freely*; it outranks the integrated speed: if it
-falls outside the gate, or the filter's 1-sigma is beyond its bound, the filter restarts from the
-freely rolling wheels (u = their mean, P_uu = R; b and P_bb carry on).
+Trust tests per wheel (acceleration, slip, innovation gate, not seen at its road's peak), the
+freely rolling wheel that outranks the integrated speed, and a slide: `velocity_aided_config`'s
+docstring, beside their thresholds.
 
 With no wheel left the filter integrates a_x,road - b + v r_z: from the last update,
 P_uu(t) = P_uu - 2 P_ub t + P_bb t^2 + q_b t^3 / 3 + (the white terms) t. The estimate is
@@ -78,30 +65,13 @@ published as valid while sqrt(P_uu) <= max(``std_abs``, ``std_rel`` |u|) (0.3 m/
 speed, the paper's V_x accuracy); beyond that it goes out invalid, and comes back with the first
 freely rolling wheel. With b learnt to 0.05 m/s^2 that is ~5 s of dead reckoning at 15 m/s.
 
-In a slide (|v| > ``slide_ratio`` |u|, 4.6 deg of sideslip as the leaky v sees it) u_dot hangs on
-a v r_z this kinematics knows only roughly: the output is the wheel-based estimate handed in, as
-without a_x, and the filter restarts from the wheels when the slide has ended.
-
-Observability of b (the learnt quantity, `style.md` rule 13): b is seen through the difference of
-the integrated a_x,road and the wheel speeds, whenever a wheel is used. A wheel speed of 1-sigma
-sigma_z at 100 Hz pins a constant b to sqrt(12 sigma_z^2 dt / T^3) after T seconds of rolling
-(sigma_z = 0.1 m/s: 0.04 m/s^2 after 1 s, 0.01 after 2 s; correlated slip errors make it slower),
-from the prior ``bias_prior_std`` (0.5 m/s^2: 5 % of grade, 2 deg of static pitch, the sensor's
-0.1 m/s^2), then it follows its random walk. A loaded wheel at steady slip lambda biases b by at
-most lambda a_x, but at walking pace (|z| < ``slip_min_speed``, 3 m/s, where the slip filter holds
-lambda = 0) a loaded wheel's slip speed is unbounded: there only freely rolling wheels correct a
-running filter (a launch from rest dead-reckons on the b its standstill measured; a loaded wheel
-still starts a filter that has nothing else, then updating u alone: a Schmidt update, K_b = 0). A wrong rolling radius makes
-the wheels read (1 + e) u, which b absorbs as -e a_x while the car accelerates: b is only as good
-as the radius. Published: ``bias``, ``bias_std`` (the prior until a wheel has taught it);
-without the accelerometer b is held and its P_bb grows back towards the prior.
-
-At a standstill u = 0 and the a_x,road of the standing car is b itself: `velocity_rest`
-measures it there, guarded against what only looks like a standstill.
+Observability of b (`style.md` rule 13), and b measured at a standstill (u = 0: a standing car's
+a_x,road is b itself; guarded against what only looks like one): `velocity_rest`'s docstring.
 
 Without the accelerometer (lost, implausible) or before the first wheel estimate the output is
-the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one) and ``std`` is NaN; the
-filter restarts from the wheels when a_x returns. A non-finite state restarts it from the data.
+the wheel-based estimate handed in (`VelocityEstimator`'s slip-aware one; valid only while a wheel
+has a slip bound and is not at its peak) and ``std`` is NaN; the filter restarts from the wheels
+when a_x returns. A non-finite state restarts it from the data.
 Plain Python floats per step (numpy's per-call cost would dominate a 2-state filter).
 """
 from __future__ import annotations
@@ -122,13 +92,11 @@ class AidedVelocityEstimator(Standstill):
     """V_x from a_x,road integrated and corrected by the wheels that roll; arrays of four are
     tuples of Python floats / bools, order FL FR RL RR.
 
-    Parameters: ``wheel_radius`` m (dynamic rolling radius), ``track_front`` / ``track_rear`` m,
-    ``accel_var`` (m/s^2)^2, ``wheel_speed_var`` (rad/s)^2, ``gyro_var`` (rad/s)^2 (the sensor
-    noises of ``[sensors]``), ``radius_tolerance`` (1, relative 1-sigma of the rolling radius),
-    ``config``. After each step: ``std`` m/s (the filter's; NaN while it is not running),
-    ``published_std`` (what the estimate returned is good to: the filter's or the wheel-based
-    fallback's, and the radius's tolerance), ``bias`` m/s^2 and ``bias_std`` m/s^2, ``used`` (4,)
-    wheels in the last update.
+    Parameters: ``wheel_radius`` m (dynamic), ``track_front`` / ``track_rear`` m, ``accel_var``
+    (m/s^2)^2, ``wheel_speed_var`` (rad/s)^2, ``gyro_var`` (rad/s)^2 (of ``[sensors]``),
+    ``radius_tolerance`` (1, the radius's relative 1-sigma), ``config``. After each step: ``std``
+    m/s (the filter's; NaN while not running), ``fallback_rel`` (of |u|, the handed-out wheel
+    speed's 1-sigma; `publication` adds the radius), ``bias``, ``bias_std`` m/s^2, ``used`` (4,).
     """
 
     @classmethod
@@ -156,13 +124,14 @@ class AidedVelocityEstimator(Standstill):
         self.config = c
         self.radius_tolerance = float(radius_tolerance)
         #: of |u|, the wheel-based fallback's 1-sigma (besides the radius): set per step
-        self._fallback_rel = c.unknown_slip_std
+        self.fallback_rel = c.unknown_slip_std
         self._r = float(wheel_radius)
         self._y = (track_front / 2.0, -track_front / 2.0, track_rear / 2.0, -track_rear / 2.0)
         self._accel_var = float(accel_var)
         self._w_var = float(wheel_speed_var) * self._r ** 2
         self._gyro_var = float(gyro_var)
         self._q_b = c.bias_rate_std ** 2 / c.bias_rate_window_s
+        self._v_offset = c.lateral_bias_std * c.lateral_leak_s   # m/s, v_y an a_y offset holds
         # the trust tests' constants, read every sample
         self._k = (c.max_accel_mismatch, c.unknown_slip_std, c.max_rolling_slip,
                    c.max_slip_correction, c.free_rolling_utilisation, c.slip_residual ** 2,
@@ -175,9 +144,27 @@ class AidedVelocityEstimator(Standstill):
         self.used = (False,) * 4
         self.resets = 0
         self.implausible = 0      # updates refused: the wheels would need b beyond its bound
+        self._peak = 0            # bit i: wheel i seen at its road's peak (trust test 4)
+        self._runs = [0, 0, 0, 0]  # samples in a row each wheel has spun up / locked
+        self._disagree_s = 0.0     # s every believed wheel has been outside the gate together
+        self.wheel_speed = 0.0     # m/s, |speed| of the wheels last updated from
         self._moved = False       # a wheel has turned since start: a stop must settle first
         self._rest_s = 0.0        # s every wheel has been at rest
         self._rest_ax: deque = deque()   # a_x,road of the rest so far, the newest last
+
+    @property
+    def at_peak(self) -> tuple:
+        """(4,) the wheels seen spinning up or locking and not rolling freely since (trust test 4):
+        their slip is past what any curve bounds."""
+        return _MASKS[self._peak]
+
+    @property
+    def peak(self) -> bool:
+        """Every wheel `at_peak` (all four spun up together, as under traction control on a
+        low-mu launch, and none has rolled freely since): the tyre forces of such a launch are
+        no data for the mass, which waits. (One wheel alone is not enough: in a dry slalom a
+        wheel's w_dot leaves the body's a_x by the yaw acceleration times its half-track.)"""
+        return self._peak == 15
 
     @property
     def bias(self) -> float:
@@ -194,15 +181,12 @@ class AidedVelocityEstimator(Standstill):
              vx_wheels: float, vx_wheels_ok: bool, dt: float) -> tuple[float, bool]:
         """One sample. omega (4,) rad/s; omega_dot (4,) rad/s^2 from the force observer, usable
         where omega_dot_ok; wheel_ok (4,) the wheels whose speed may be used at all; slip, slip_std
-        (4,) 1 and slip_valid (4,) from `SlipEstimator`; fx (4,) N, fx_valid (4,) and fz (4,) N,
-        the wheel forces (their ratio, the utilisation, tells a freely rolling wheel); yaw_rate
-        rad/s (0 if unknown); ay_road m/s^2 (for v_y); cos_front (2,) cosines of the front
-        road-wheel angles; ax_road m/s^2 and whether it is usable;
-        pitch_std rad (the pitch observer's); vx_wheels, vx_wheels_ok the wheel-based estimate
-        (the fallback); dt s. Returns (vx m/s, valid). Never raises on data, never returns NaN
-        as valid."""
-        c = self.config
-        isfinite = math.isfinite
+        (4,) 1 (published) and slip_valid (4,) from `SlipEstimator`; fx, fx_valid, fz (4,) N, the
+        wheel forces (their ratio tells a freely rolling wheel); yaw_rate rad/s (0 if unknown);
+        ay_road m/s^2 (for v_y); cos_front (2,) of the front road-wheel angles; ax_road m/s^2,
+        ax_ok; pitch_std rad; vx_wheels, vx_wheels_ok the wheel-based estimate (the fallback);
+        dt s. Returns (vx m/s, valid). Never raises on data, never returns NaN as valid."""
+        c, isfinite = self.config, math.isfinite
         if not (isfinite(dt) and dt > 0.0):
             dt = 0.01
         if not (ax_ok and isfinite(ax_road)):
@@ -210,10 +194,11 @@ class AidedVelocityEstimator(Standstill):
             self._running = False
             self._pbb = min(self._pbb + self._q_b * dt, c.bias_prior_std ** 2)
             self.std, self.used = math.nan, (False,) * 4
-            self._fallback_rel = c.unknown_slip_std
-            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
+            self.fallback_rel = c.unknown_slip_std     # (no load known: no slip bound needed)
+            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels) and self._peak != 15
         r, y = self._r, self._y
         if self._standstill(omega, wheel_ok, dt):
+            self._peak = 0                       # a standing wheel is at no peak
             at_rest = self._at_rest(ax_road, pitch_std, dt)
             if at_rest is not None:
                 return at_rest
@@ -221,22 +206,22 @@ class AidedVelocityEstimator(Standstill):
         cf = (cos_front[0], cos_front[1], 1.0, 1.0)
         running = self._running
         u, b, v = self._u, self._b, self._v
-        # v_y from body kinematics, v_dot = a_y - u r_z, leaky (gyro bias and road bank drift);
-        # kept also while the filter is not running, to tell when a slide has ended
+        # v_y from v_dot = a_y - u r_z, leaky (gyro bias, bank); also while not running (a slide)
         u_ref = u if running else (vx_wheels if isfinite(vx_wheels) else 0.0)
         ay = ay_road if isfinite(ay_road) else 0.0
         v_new = v + (ay - u_ref * rz - v / c.lateral_leak_s) * dt
         self._v = v_new if isfinite(v_new) else 0.0
-        if abs(self._v) > c.slide_ratio * max(abs(u_ref), 1.0):
-            # a slide: u_dot = a_x + v_y r_z with v_y unknown to better than ~50 %; the wheels
-            # alone (as without a_x) until it ends, then a restart from them
+        if abs(self._v) > c.slide_ratio * max(abs(u_ref), 1.0) + self._v_offset:
+            # a slide: v_y r_z known to ~50 %: the wheels alone until it ends, then a restart
             self._running = False
             self.std, self.used = math.nan, (False,) * 4
-            self._fallback_rel = c.slide_speed_std
-            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
+            self.fallback_rel = c.slide_speed_std
+            # (valid only with a wheel that rolls freely: a driven wheel of a sliding car spins)
+            free = any(ok and f > 0.0 and abs(x) <= c.free_rolling_utilisation * f
+                       for ok, x, f in zip(fx_valid, fx, fz))
+            return vx_wheels, free and _handed_out(vx_wheels, vx_wheels_ok, slip_std, self._peak)
         lim = max(c.std_abs, c.std_rel * abs(u))
-        # a filter whose 1-sigma is beyond its bound no longer tells a rolling wheel from a slipping
-        # one (the innovation gate): it restarts from a wheel that rolls freely (low utilisation)
+        # a filter beyond its bound restarts from the wheels it may believe (config docstring)
         lost = running and self._puu > lim * lim
         puu, pub, pbb = self._puu, self._pub, self._pbb
         if running:
@@ -249,43 +234,63 @@ class AidedVelocityEstimator(Standstill):
                 + 2.0 * c.correlation_s * slow * dt
             pub = pub - dt * pbb
             pbb = pbb + self._q_b * dt
-        # b is physically bounded (grade, static pitch, sensor bias): clipped to 2 prior sigma
-        b_max = 2.0 * c.bias_prior_std
+        b_max = 2.0 * c.bias_prior_std     # b physically bounded (grade, static pitch, bias)
         b = min(max(b, -b_max), b_max)
         a_car = ax_road - b
-        # 2. the wheels: CG speeds and the trust tests (acceleration, slip, innovation). Two sums:
-        # the wheels inside the innovation gate (g*), and the freely rolling ones (f*)
+        # 2. the wheels' CG speeds, the trust tests; sums of those in the gate (g*), believed (f*)
         (max_mis, unknown_s, max_roll, max_corr, free_util, base, gate2, min_speed) = self._k
         w_var, g_var = self._w_var, self._gyro_var
         gn, gz, gy, gs, gteach, gmask = 0, 0.0, 0.0, 0.0, False, 0
         fn, fz_, fy, fs, fmask = 0, 0.0, 0.0, 0.0, 0
         outside = False                          # a freely rolling wheel outside the gate
+        peak, peak_n, peak_mis = self._peak, c.peak_samples, c.peak_accel_mismatch
+        side, agree = 0, False      # believed wheels outside the gate (+1 above, -1 below), inside
+        axle = [0.5 * r * (omega_dot[j] + omega_dot[j + 1]) - a_car   # a yaw cancels in the mean
+                if omega_dot_ok[j] and omega_dot_ok[j + 1] else 0.0 for j in (0, 2)]
         for i in range(4):
             w = omega[i]
             if not (wheel_ok[i] and isfinite(w) and isfinite(cf[i])):
                 continue
+            # |F_x| / F_z <= free_util: rolls freely (not known to with an unknown force, or an
+            # unknown acceleration: at a launch the tyre force lags while it spins up)
+            fi, fzi = fx[i], fz[i]
+            rolls = (fx_valid[i] and omega_dot_ok[i] and isfinite(fi) and isfinite(fzi)
+                     and fzi > 0.0 and abs(fi) <= free_util * fzi)
             if omega_dot_ok[i]:
                 wd = omega_dot[i]
                 if not (isfinite(wd) and abs(wd * r - a_car) <= max_mis):
+                    # spinning up under a driving force, or locking under a braking one, for
+                    # peak_samples in a row: at its road's peak (not an observer's transient)
+                    runs = self._runs
+                    over = (wd * r - a_car) * fi        # > 0: with the force (test 4)
+                    if not rolls and isfinite(wd) and over > max_mis * abs(fi) and (
+                            over > peak_mis * abs(fi) or axle[i >> 1] * fi > max_mis * abs(fi)):
+                        runs[i] += 1
+                        if runs[i] >= peak_n:
+                            peak |= 1 << i
+                    else:
+                        runs[i] = 0
                     continue
+                self._runs[i] = 0
+            if rolls:
+                peak &= ~(1 << i)
+            elif peak >> i & 1 or not isfinite(slip_std[i]):
+                continue      # seen at its peak and not rolling freely since; or no slip bound
             lam, s_lam = 0.0, unknown_s
             if slip_valid[i]:
                 li = slip[i]
                 if isfinite(li):
                     if abs(li) > max_roll:
                         continue
-                    if abs(li) <= max_corr and isfinite(slip_std[i]):
+                    if abs(li) <= max_corr:
                         lam, s_lam = li, slip_std[i]
             yi = y[i]
             z = w * r * cf[i] / (1.0 + lam) + rz * yi
             s2 = base + s_lam * s_lam
-            # utilisation |F_x| / F_z <= free_util: freely rolling; unknown force: not known to
-            fi, fzi = fx[i], fz[i]
-            # (a wheel whose acceleration is unknown is not known to roll freely: at a launch its
-            # tyre force lags while it spins up)
-            rolls = (fx_valid[i] and omega_dot_ok[i] and isfinite(fi) and isfinite(fzi)
-                     and fzi > 0.0 and abs(fi) <= free_util * fzi)
-            if rolls:
+            # a restart takes the wheels that roll freely, or whose slip the slip filter bounds
+            # (valid, at speed, never seen at its peak since it last rolled freely: test 4)
+            believed = rolls or (slip_valid[i] and abs(z) >= min_speed)
+            if believed:
                 fn, fz_, fy, fs, fmask = fn + 1, fz_ + z, fy + yi, fs + s2, fmask | (1 << i)
             # a loaded wheel's slip speed at walking pace is unbounded (the slip filter holds
             # lambda = 0 there): it is no measurement of a running filter's u
@@ -295,14 +300,24 @@ class AidedVelocityEstimator(Standstill):
                 nu = z - u
                 if nu * nu > gate2 * (puu + w_var + g_var * yi * yi + u * u * s2):
                     outside = outside or rolls
+                    if believed:
+                        side += 1 if nu > 0.0 else -1
                     continue
+                agree = agree or believed
             # a loaded wheel teaches b only where its slip ratio means something (steady slip
             # biases b by lambda a_x at most)
             gn, gz, gy, gs, gmask = gn + 1, gz + z, gy + yi, gs + s2, gmask | (1 << i)
             gteach = gteach or rolls or abs(z) >= min_speed
-        # a freely rolling wheel outranks the integrated speed: when one contradicts the filter,
-        # or the filter has lost its bound, restart from the freely rolling wheels
-        # (a lost filter and no freely rolling wheel: no update, it integrates on)
+        # a freely rolling wheel outside the gate, or a lost filter: restart from the believed
+        # wheels (none: no update, it integrates on)
+        self._peak = peak
+        # every believed wheel (two or more) outside the gate on the same side for
+        # disagree_s: it is b that is wrong (config docstring, test 3): restart, b reopened
+        together = running and fn >= 2 and not agree and abs(side) == fn
+        self._disagree_s = self._disagree_s + dt if together else 0.0
+        if self._disagree_s >= c.disagree_s:
+            outside, self._disagree_s = True, 0.0
+            pbb, pub = max(pbb, c.bias_prior_std ** 2), 0.0
         restart = (outside or lost) and fn > 0
         if restart:
             pick, mask = (fn, fz_, fy, fs, True), fmask
@@ -314,17 +329,19 @@ class AidedVelocityEstimator(Standstill):
         n = pick[0]
         if n:
             z = pick[1] / n
+            self.wheel_speed = abs(z)    # the radius's error the state now carries: e |z|
             ybar = pick[2] / n
             ref = abs(u) if running and not restart else abs(z)
-            rm = w_var / n + g_var * ybar * ybar + ref * ref * pick[3] / n
+            white = w_var / n + g_var * ybar * ybar
+            slip_var = ref * ref * pick[3] / n
             if not running or restart:
                 # 0. (re)start from the wheels; b and P_bb carry on (the same sensor)
-                u, puu, pub, running = z, rm, 0.0, True
+                u, puu, pub, running = z, white + slip_var, 0.0, True
             else:
                 # 3. update with H = [1, 0]: S = P_uu + R, K = P H' / S, P = (I - K H) P.
                 # Without a wheel that teaches b, b is only considered (Schmidt, K_b = 0: then
                 # P_ub = (1 - K_u) P_ub and P_bb unchanged, as below)
-                s = puu + rm
+                s = puu + white + slip_var
                 k_u, k_b = puu / s, (pub / s if pick[4] else 0.0)
                 nu = z - u
                 b_new = b + k_b * nu
@@ -338,8 +355,8 @@ class AidedVelocityEstimator(Standstill):
                     puu, pub, pbb = puu - k_u * puu, pub - k_u * pub, pbb - k_b * pub
         if not running:
             self.std = math.nan
-            self._fallback_rel = c.unknown_slip_std
-            return vx_wheels, bool(vx_wheels_ok) and isfinite(vx_wheels)
+            self.fallback_rel = c.unknown_slip_std
+            return vx_wheels, _handed_out(vx_wheels, vx_wheels_ok, slip_std, peak)
         # 4. health: a non-finite or non-positive-definite state restarts from the data
         if not (isfinite(u) and isfinite(b) and isfinite(puu) and isfinite(pub) and isfinite(pbb)
                 and puu > 0.0 and pbb > 0.0 and pub * pub <= puu * pbb * (1.0 + 1e-9)):
@@ -356,17 +373,6 @@ class AidedVelocityEstimator(Standstill):
         if math.isfinite(accel_var) and accel_var > 0.0:
             self._accel_var = float(accel_var)
 
-    def published_std(self, vx: float) -> float:
-        """m/s, the 1-sigma of the ``vx`` the last step returned: the filter's own while it runs,
-        else the wheel-based estimate's (``std_abs`` and a slip of ``unknown_slip_std``, or
-        ``slide_speed_std`` of the speed in a slide), with the rolling radius's tolerance: every
-        wheel reads (1 + e) u for a radius e off its spec, and the filter follows the wheels."""
-        u = abs(vx) if math.isfinite(vx) else 0.0
-        own = self.std
-        if not math.isfinite(own):
-            own = math.hypot(self.config.std_abs, self._fallback_rel * u)
-        return math.hypot(own, self.radius_tolerance * u)
-
     def reset(self) -> None:
         """Forget the state (and the bias): the next sample with a wheel restarts the filter."""
         c = self.config
@@ -374,10 +380,18 @@ class AidedVelocityEstimator(Standstill):
         self._u = self._v = self._puu = self._pub = 0.0
         self._b, self._pbb = 0.0, c.bias_prior_std ** 2
         self._rest_ax.clear()
+        self._peak = 0
         self.std = math.nan
         self.used = (False,) * 4
         self.resets += 1
 
+
+def _handed_out(vx: float, ok: bool, slip_std: tuple, peak: int) -> bool:
+    """The validity of the wheel-based speed ``vx`` handed out without the filter: its own, and a
+    wheel whose slip has a bound (its force below the lowest road's peak) and that has not been
+    seen at its peak (bit i of ``peak``)."""
+    return bool(ok) and math.isfinite(vx) and any(
+        math.isfinite(s) and not peak >> i & 1 for i, s in enumerate(slip_std))
 
 
 #: the (4,) flags of the wheels used, by bit mask (bit i: wheel i)

@@ -10,7 +10,11 @@ four wheels locked at speed (the filter's predicted u must be within 3 of its si
 that sigma within its bound: a filter that has lost track restarts from a freely rolling wheel
 as ever), and the body still rocking on its springs after a stop (g theta on a_x: after motion the
 wheels must have been at rest for ``standstill_settle_s``, 0.5 s, two pitch periods, before b is
-measured; until then a standstill holds u at 0 and teaches nothing). And a wheel-speed sensor
+measured; until then a standstill holds u at 0 and teaches nothing). At power-on there is no
+such wait: a car first seen with its wheels at 0 stands (a known limit: one that is already
+rolling at power-on, a plant released at t = 0 on a 5 % grade without brakes, teaches b that
+sample's 0.5 m/s^2 of acceleration; waiting instead costs the paper's manoeuvres, which launch at
+t = 0, their dead-reckoned V_x: 2.30 % NRMS against the paper's 2.12). And a wheel-speed sensor
 reads 0 below its minimum speed, or holds its last frame (a car bus at 50 Hz, km/h): a launch
 looks like rest for its first ticks while a_x is already the launch's. So b is measured from the
 a_x of ``standstill_delay_s`` before (0.01 s, one wheel-speed period of vehcan's bus; a car bus
@@ -18,6 +22,20 @@ at 50 Hz km/h is covered by it, measured: a launch at t = 0 through `config/exam
 dead-reckons 26 % low without it), and only once the wheels have stood that long on both sides
 of it: a launch clears the samples it may have spoiled instead of teaching them. Wheel-speed
 sensors with a minimum speed (ABS sensors reading 0 below ~0.3 m/s) want it at their latency.
+
+Observability of b (the learnt quantity, `style.md` rule 13): b is seen through the difference of
+the integrated a_x,road and the wheel speeds, whenever a wheel is used. A wheel speed of 1-sigma
+sigma_z at 100 Hz pins a constant b to sqrt(12 sigma_z^2 dt / T^3) after T seconds of rolling
+(sigma_z = 0.1 m/s: 0.04 m/s^2 after 1 s, 0.01 after 2 s; correlated slip errors make it slower),
+from the prior ``bias_prior_std`` (0.5 m/s^2: 5 % of grade, 2 deg of static pitch, the sensor's
+0.1 m/s^2), then it follows its random walk. A loaded wheel at steady slip lambda biases b by at
+most lambda a_x, but at walking pace (|z| < ``slip_min_speed``, 3 m/s, where the slip filter holds
+lambda = 0) a loaded wheel's slip speed is unbounded: there only freely rolling wheels correct a
+running filter (a launch from rest dead-reckons on the b its standstill measured; a loaded wheel
+still starts a filter that has nothing else, then updating u alone: a Schmidt update, K_b = 0). A wrong rolling radius makes
+the wheels read (1 + e) u, which b absorbs as -e a_x while the car accelerates: b is only as good
+as the radius. Published: ``bias``, ``bias_std`` (the prior until a wheel has taught it);
+without the accelerometer b is held and its P_bb grows back towards the prior.
 """
 from __future__ import annotations
 
@@ -81,6 +99,7 @@ class Standstill:
                 buf.popleft()
             self._pbb = min(self._pbb + self._q_b * dt, c.bias_prior_std ** 2)
         self._u, self._puu, self._pub, self._v = 0.0, self._w_var, 0.0, 0.0
+        self.wheel_speed = 0.0
         self._running = True
         self.std, self.used = math.sqrt(self._w_var), (True,) * 4
         return 0.0, True

@@ -171,14 +171,15 @@ class Service:
             self.save_state()
 
     def status_text(self, now: float) -> str:
-        """One line for systemd's STATUS=: input health and the loop's counters."""
+        """One line for systemd's STATUS=: input health, the loop's counters and the samples whose
+        forces contradicted the body (`vehcan.estimators.supervisor`)."""
         inputs = self.ingest.inputs_ok(now)
         lost = [name for name, ok in inputs.items() if not ok]
         head = ("inputs ok" if not lost else
                 f"inputs {len(inputs) - len(lost)}/{len(inputs)} ok, lost: {', '.join(lost)}")
         return (f"{head}; samples {self.strategy.steps}, skipped {self.samples_skipped}; late ticks "
                 f"{self.rate.late_ticks}; rx errors {self.rx_errors}; send failures "
-                f"{self.send_failures}")
+                f"{self.send_failures}; force disagreements {self.strategy.supervisor.disagreements}")
 
     def stop(self) -> None:
         self._stop = True

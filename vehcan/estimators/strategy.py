@@ -29,6 +29,7 @@ from .publication import Publication
 from .roll_pitch import BodyPlanes
 from .sensor_noise import SensorNoise
 from .slip import SlipEstimator
+from .supervisor import PhysicsSupervisor
 from .tuning import TUNING_SECTIONS
 from .types import Estimates, SensorSample
 from .values import (NAN4, NOTHING_ROW, VALUE_FIELDS, ChainStep, LateralInputs, complete,
@@ -74,12 +75,11 @@ class Strategy(LearnedState):
                                               radius_tolerance=tol.rolling_radius)
         self.fz, self.slip = VerticalForceEstimator(v), SlipEstimator.for_vehicle(v, s, tuning("slip"))
         self.velocity = VelocityEstimator.for_vehicle(v, s, tuning("velocity"))
-        # 7b. the published V_x: a_x integrated, corrected by the wheels that roll
-        self.velocity_aided = AidedVelocityEstimator.for_vehicle(
+        self.velocity_aided = AidedVelocityEstimator.for_vehicle(   # 7b. the published V_x
             v, s, tuning("velocity_aided"), radius_tolerance=tol.rolling_radius)
         self.lateral = LateralForceEstimator.for_vehicle(v, s, tuning("lateral_force"))
-        # what goes out: every estimate's 1-sigma and validity bit (`publication`)
-        self.out = Publication(v, s, tol, fx_cfg, self.mass, self.velocity_aided, self.slip)
+        self.out = Publication(v, s, tol, fx_cfg, self.mass, self.velocity_aided, self.slip)  # sigmas
+        self.supervisor = PhysicsSupervisor(0.5 * AIR_DENSITY * v.drag_area, tuning("supervisor"))  # forces/body
         self.friction = FrictionEstimator.for_vehicle(v, tuning("friction"), gyro_var=s.gyro_var)  # mu
         # the IMU's noise variances, learnt (`sensor_noise`); what the filters were last given
         self.noise = SensorNoise(accel_var=s.accel_var, gyro_var=s.gyro_var, period=PERIOD_S,
@@ -95,8 +95,7 @@ class Strategy(LearnedState):
         # the slip the mass supervisor gates on (an axle motor's pair against each other)
         self.pair_spin = PairSpin.for_vehicle(v, cfg.drivetrain_config)
         self._fz = self.fz.static_loads(v.mass_nominal)    # until the first estimate
-        self._warm_fy = Warmup()
-        self._warm_fx, self._warm_slip = [Warmup() for _ in range(4)], [Warmup() for _ in range(4)]
+        self._warm_fy, self._warm_fx, self._warm_slip = Warmup(), [Warmup() for _ in range(4)], [Warmup() for _ in range(4)]
 
     def step(self, sample: SensorSample, dt: float) -> Estimates:
         """One sensor sample; ``dt`` s since the previous one. A gap over ``GAP_S`` (a silent bus)
@@ -176,8 +175,9 @@ class Strategy(LearnedState):
         self.bias.step(raw_gyro, gyro_ok, body.roll, body.pitch, body.az_road, imu_ok, omega,
                        omega_ok, fx, fx_valid, fz_prev, body.ay_road, self._vx, dt)
 
-        # 5. mass (uses module 1 and the pitch angle; the supervisor uses the last velocity).
-        # Any input missing: the estimate is held (and stays valid: it is learned, not measured).
+        # 5. mass (module 1, the pitch, the last V_x; an input missing: held), on agreeing forces
+        agree = self.supervisor.forces_agree(fx_used, fx_valid, (c_fl, c_fr), self.mass.mass,
+                                             self.mass.std, body.ax_road, body.ay_road, self._vx, imu_ok and angles_ok)
         mass = self.mass.step(ax=body.ax_road,
                               moments=tuple(m * c if ok else 0.0 for m, c, ok in
                                             zip(moment, (c_fl, c_fr, 1.0, 1.0), fx_valid)),
@@ -188,10 +188,10 @@ class Strategy(LearnedState):
                                   self._vx),
                               valid=imu_ok and angles_ok and steer_ok and all_fx_valid and speeds_ok
                               and not (self.brakes and self.brakes.braking(brake))
-                              and not self.velocity_aided.peak)   # no tyre at its limit
+                              and agree and not self.velocity_aided.peak)   # no tyre at its limit
         if self.brakes:
             self.brakes.learn(fx, (c_fl, c_fr), brake, self.mass, body, self._vx,
-                              imu_ok and angles_ok and all_fx_valid and speeds_ok)
+                              imu_ok and angles_ok and all_fx_valid and speeds_ok and agree)
 
         # 3. vertical forces
         fz = self.fz.step_values(mass=mass, ax_road=body.ax_road, ay_road=body.ay_road,
@@ -201,7 +201,7 @@ class Strategy(LearnedState):
             self._fz = fz
         # the published 1-sigmas: the modules' own and what the spec sheet may get wrong
         loads = self.out.loads(mass, body, fz, fz_ok, self._noise_used[0])
-        fx_std, fx_out = self.out.fx(fx, tuple(w(ok) for w, ok in zip(self._warm_fx, fx_valid)),
+        fx_std, fx_out = self.out.fx(fx, tuple(w(ok and agree) for w, ok in zip(self._warm_fx, fx_valid)),
                                      mass, torque=torque, omega_dot=omega_dot, fz=fz_prev,
                                      brake=brake, brakes=self.brakes, dt=dt)
 

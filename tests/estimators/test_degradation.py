@@ -20,7 +20,7 @@ LOST = (700, 760)          # samples: 7.0-7.6 s, in the middle of the lane chang
 def _as_valid_as(flags: dict, reference: dict) -> bool:
     """Every output but the slips valid that is valid in ``reference`` (the nominal run's
     sample). A slip goes out invalid on an unknown road wherever its force could be past ice's
-    peak (issue 24): in this lane change its force hovers about that line, and its flag with it,
+    peak: in this lane change its force hovers about that line, and its flag with it,
     in the nominal run as in any other; its honesty is `test_slip`'s and the campaign's."""
     return all(flags[o] or not reference[o] for o in flags if not o.startswith("Slip"))
 

@@ -64,7 +64,7 @@ def test_clean_data_costs_nothing(dlc):
 
 
 def test_torque_on_standing_wheels_is_no_valid_force_and_teaches_the_mass_nothing(dlc):
-    """Issue 24: 1000 N m on every wheel with the wheels at 0 (frames with a valid CRC and
+    """1000 N m on every wheel with the wheels at 0 (frames with a valid CRC and
     counter) gave Fx valid in 1200 of 1200 wheel-ticks, 1-8.5 kN off, and moved the mass."""
     strategy = Strategy()
     samples = list(sensor_samples(dlc))

@@ -191,7 +191,7 @@ def test_config_rejects_nonsense():
 
 
 def test_wheels_seen_spinning_up_stay_out_until_they_roll_freely():
-    """Traction control on ice (issue 24): every wheel spins up, then is held 25 % fast while
+    """Traction control on ice: every wheel spins up, then is held 25 % fast while
     it carries 8 % of its load, the force of a tyre rolling on a dry road. The spin-up latches
     each wheel as at its road's peak: when the dead-reckoned speed loses its bound, the filter
     does not restart from those wheels (it did from any wheel under 10 % utilisation: V_x 25 %

@@ -1,4 +1,4 @@
-"""The physics supervisor (issue 24 item 3): the tyre forces against the body they push.
+"""The physics supervisor: the tyre forces against the body they push.
 
 A box beside the modules of Figure 1. The longitudinal-force observers read each wheel's force
 from its torque and its own dynamics, the accelerometer reads the car's specific force: two

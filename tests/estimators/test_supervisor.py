@@ -42,6 +42,8 @@ def test_nothing_is_checked_without_all_forces_or_the_accelerometer():
                             0.0, 20.0, True)
     assert sup.forces_agree((-2150.0,) * 4, (True,) * 4, (1.0, 1.0), M, 30.0, 0.7, 0.0, 20.0, False)
     assert sup.forces_agree((math.nan,) * 4, (True,) * 4, (1.0, 1.0), M, 30.0, 0.7, 0.0, 20.0, True)
+    assert sup.forces_agree((-2150.0,) * 4, (True,) * 4, (math.nan, 1.0), M, 30.0, 0.7, 0.0, 20.0,
+                            True)
     assert sup.disagreements == 0
 
 

@@ -69,7 +69,8 @@ class PhysicsSupervisor:
         checked) agree with the body: ``mass`` kg (``mass_std``), ``ax_road`` / ``ay_road``
         m/s^2, ``speed`` m/s, ``cos_front`` (2,) of the front road-wheel angles; ``ok``: the
         accelerometer and the angles are usable. True where nothing can be checked."""
-        if not (ok and all(valid) and math.isfinite(mass) and math.isfinite(ax_road)):
+        if not (ok and all(valid) and math.isfinite(mass) and math.isfinite(ax_road)
+                and math.isfinite(cos_front[0]) and math.isfinite(cos_front[1])):
             return True
         c = self.config
         cf = (cos_front[0], cos_front[1], 1.0, 1.0)

@@ -250,7 +250,7 @@ def test_a_force_the_lowest_road_cannot_carry_leaves_the_slip_unknown():
 
 def test_what_goes_out_allows_ice_while_the_road_is_unknown():
     """On a road of 0.19 a force of 0.135 of the load read as a slip of 0.007 +- 0.002,
-    published valid, where the tyre was at 0.02 or more. What goes out (``any_road``) allows the
+    published valid, where the front-left tyre was at 0.02. What goes out (``any_road``) allows the
     lowest road nothing rules out, ice (``lowest_road_mu`` 0.1), while mu-hat is not valid: no
     slip carries that force there. The aided V_x's bound (the wet road) is unchanged."""
     est = make()

@@ -282,7 +282,7 @@ def test_every_believed_wheel_outside_the_gate_together_reopens_the_bias():
 
 def test_dead_reckoning_from_the_wheels_carries_their_radius_error_at_their_speed():
     """Every wheel reads (1 + e) u on tyres e off the spec radius; a stop dead-reckoned from the
-    wheels' last speed U keeps the e U it took over (22 m/s on tyres 3.7 % large ended 1.0 m/s
+    wheels' last speed U keeps the e U it took over (22 m/s on tyres 3.7 % small ended 1.0 m/s
     off at 4 m/s, where the published e u was 0.16): the radius's share of the 1-sigma is e U."""
     from vehcan.estimators.publication import _vx_std
 

@@ -109,7 +109,7 @@ def _vx_std(aided, vx: float) -> float:
     ``unknown_slip_std``, or ``slide_speed_std`` of the speed in a slide), with the rolling
     radius's tolerance: every wheel reads (1 + e) u for a radius e off its spec, and the filter
     follows the wheels; dead-reckoning on from the wheels' last speed U it carries e U (a stop
-    from 22 m/s on tyres 3.7 % large ended 1.0 m/s off at 4 m/s, where e u was 0.16)."""
+    from 22 m/s on tyres 3.7 % small ended 1.0 m/s off at 4 m/s, where e u was 0.16)."""
     u = abs(vx) if math.isfinite(vx) else 0.0
     own = aided.std
     if not math.isfinite(own):

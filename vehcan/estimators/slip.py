@@ -213,7 +213,7 @@ class SlipEstimator:
         (mu_lo of the step's ``road``, from a valid friction estimate, else ``peak_friction_low``:
         the wet road the filter is designed for; with ``any_road``, what goes out, else
         ``lowest_road_mu``: ice, for nothing rules it out, and on a road of 0.19 a force of 0.135
-        read as a slip of 0.007 +- 0.002 was 0.02 or more), less its slip on the step's curve; a
+        read as a slip of 0.007 +- 0.002 was 0.02 on the front left), less its slip on the step's curve; a
         force at that road's peak has no slip bound at all. A wheel whose update was skipped near
         the friction peak, or whose 1-sigma so widened exceeds ``max_valid_std``, is not published
         valid. The aided V_x takes the wet road's bound (a wheel without one is no measurement of

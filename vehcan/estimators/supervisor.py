@@ -29,9 +29,9 @@ brake gain). One sample is enough: the forces' 1-sigma already holds their lag.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from ..errors import VehcanError
+from ..errors import require_positive_fields
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,11 +45,7 @@ class SupervisorConfig:
     k_sigma: float = 4.0        # sigma, the disagreement threshold
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value <= 0.0):
-                raise VehcanError(f"SupervisorConfig.{f.name} = {value!r} must be a positive number")
+        require_positive_fields(self)
 
 
 class PhysicsSupervisor:

@@ -23,7 +23,7 @@ Trust tests per wheel (a wheel that fails one is not a measurement this sample):
    samples in a row (spinning up under a driving force, locking under a braking one, which last
    0.1-0.3 s; a few samples are an observer's transient, as at a launch from rest or on a car
    bus whose held 50 Hz km/h frames swing w_dot for three, the wrong direction is not a tyre's, and a yawing car's wheel centre leaves the CG's a_x by the yaw acceleration times the
-   half-track, up to ~1.6 m/s^2 in a dry lane change) has found the friction limit, and
+   half-track, which latched single wheels in a dry lane change at 1.5) has found the friction limit, and
    whatever slip it holds next (traction control keeps all four at 0.15-0.3 on ice while their
    forces, mu F_z, look like a rolling tyre's on a dry road) no curve bounds; it stays out until
    it rolls freely again (or the car stands). And a wheel whose published slip has no bound
@@ -41,15 +41,14 @@ In a slide (|v| > ``slide_ratio`` |u| + ``lateral_bias_std`` ``lateral_leak_s``:
 sideslip as the leaky v sees it, beyond what an a_y offset of 0.25 m/s^2, a sensor bias or a
 laden car's static roll, holds the leaky integral at) u_dot hangs on a v r_z this kinematics
 knows only roughly: the output is the wheel-based estimate handed in, as without a_x (valid only
-while a wheel rolls freely: the driven wheels of a car sliding under power spin, and read 25 %
-fast at mu 0.55), and the filter restarts from the wheels when the slide has ended.
+while a wheel rolls freely: the driven wheels of a car sliding under power spin, and read up to
+22 % fast at mu 0.55), and the filter restarts from the wheels when the slide has ended.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from ..errors import VehcanError
+from ..errors import VehcanError, require_positive_fields
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -69,7 +68,7 @@ class AidedVelocityConfig:
     unknown_slip_std: float = 0.015      # 1, slip 1-sigma of a wheel without a slip estimate
     max_accel_mismatch: float = 1.5      # m/s^2, |w_dot r - (a_x - b)| of a rolling wheel
     peak_samples: int = 4                # samples in a row of test 1 failing with the force: at peak
-    peak_accel_mismatch: float = 3.0     # m/s^2, ... by this much (a yawing wheel's w_dot: <= 1.6)
+    peak_accel_mismatch: float = 3.0     # m/s^2, ... by this much (beyond a yawing wheel's w_dot)
     max_rolling_slip: float = 0.05       # 1, |slip estimate| of a rolling wheel
     max_slip_correction: float = 0.3     # 1, a slip estimate beyond this is not used to correct
     disagree_s: float = 0.3              # s, every believed wheel outside the gate together
@@ -86,10 +85,6 @@ class AidedVelocityConfig:
                                          # 1-sigma of the wheel-based estimate handed out then)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value <= 0.0):
-                raise VehcanError(f"AidedVelocityConfig.{f.name} = {value!r} must be a positive number")
+        require_positive_fields(self)
         if self.max_slip_correction >= 1.0 or self.max_rolling_slip >= 1.0:
             raise VehcanError("AidedVelocityConfig: slip bounds must be below 1")

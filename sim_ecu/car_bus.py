@@ -247,9 +247,10 @@ def car_schedule_check(faults, signal_map) -> None:
     for f in faults:
         if f.kind in BUS_KINDS:
             continue
-        if f.kind == "range":
-            raise FaultSpecError(f"fault {f.name!r}: range has no form on a car's bus; use drop, "
-                                 "crc, stuck, dlc, junk or silence")
+        if f.kind == "range" or f.lies:
+            raise FaultSpecError(f"fault {f.name!r}: {f.kind} has no form on a car's bus (its lies are "
+                                 "written for vehcan's own DBC); use drop, crc, stuck, dlc, junk or "
+                                 "silence")
         m = by_name.get(f.target)
         if m is None:
             raise FaultSpecError(f"fault {f.name!r}: {f.target} is not a mapped message of this car; "

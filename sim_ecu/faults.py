@@ -5,15 +5,21 @@ sensor frames (the truth frames on the debug IDs are never faulted, so a test be
 score). Grammar of ``--faults SPEC``::
 
     SPEC   := 'standard' | fault (',' fault)*
-    fault  := KIND [':' TARGET] '@' START_S '+' DURATION_S
-    KIND   := drop | crc | stuck | dlc | junk | range | silence
+    fault  := KIND [':' TARGET] ['=' VALUE] '@' START_S '+' DURATION_S
+    KIND   := drop | crc | stuck | dlc | junk | range | silence      (the bus checks see these)
+            | random | freeze | zero | ones | step | scale | set      (E2E-valid lies, `lies`)
     TARGET := a sensor message of the DBC (WheelSpeedsFront, WheelSpeedsRear, MotorTorques,
-              ImuAccel, ImuRates, Steering) for drop/crc/stuck/dlc/range, or with --car a mapped
-              message of the car's DBC (`sim_ecu.car_bus`: crc and stuck only on a protected
-              one, no range); 'bus' (the default, may be left out) for junk and silence
+              ImuAccel, ImuRates, Steering) for every kind but junk and silence, or with --car a
+              mapped message of the car's DBC (`sim_ecu.car_bus`: crc and stuck only on a
+              protected one, no range, no lie); 'bus' (the default, may be left out) for junk
+              and silence
+    VALUE  := a number, for step (added, the signal's unit), scale (a factor) and set (the
+              signal's unit) only
 
-e.g. ``drop:ImuAccel@3.0+0.5,junk@7+0.2``. Times are seconds of manoeuvre time (sample k is at
-k * 10 ms); a fault covers the samples with START_S <= t < START_S + DURATION_S.
+e.g. ``drop:ImuAccel@3.0+0.5,junk@7+0.2`` or ``set:MotorTorques=1000@6+2,set:WheelSpeedsFront=0@6+2``.
+Times are seconds of manoeuvre time (sample k is at k * 10 ms); a fault covers the samples with
+START_S <= t < START_S + DURATION_S. Faults may not overlap, except lies on different messages
+(a forged drive lies on several at once).
 
 What each kind puts on the bus for the target's frames:
 
@@ -30,6 +36,8 @@ junk       in addition to the normal frames, 20 frames per 10 ms (2000 frames/s)
            11-bit IDs that are not in the DBC and random payloads, plus one error frame every
            100 ms (transports that cannot carry error frames drop them)
 silence    no sensor frame at all
+random ..  E2E-valid frames carrying in-range nonsense: `sim_ecu.lies` (random, freeze, zero,
+           ones, step=V, scale=F, set=V)
 =========  ==================================================================================
 """
 from __future__ import annotations
@@ -45,10 +53,12 @@ import numpy as np
 from vehcan.can.e2e import protect
 
 from .errors import SimEcuError
+from .lies import LIE_KINDS, VALUED_KINDS, Liar
 
 PERIOD_S = 0.01
-KINDS = ("drop", "crc", "stuck", "dlc", "junk", "range", "silence")
-MESSAGE_KINDS = ("drop", "crc", "stuck", "dlc", "range")   # need a sensor message as target
+SEEN_KINDS = ("drop", "crc", "stuck", "dlc", "junk", "range", "silence")   # the bus checks see these
+KINDS = SEEN_KINDS + LIE_KINDS
+MESSAGE_KINDS = ("drop", "crc", "stuck", "dlc", "range") + LIE_KINDS  # a sensor message as target
 BUS_KINDS = ("junk", "silence")                              # target 'bus'
 SENSOR_MESSAGES = ("WheelSpeedsFront", "WheelSpeedsRear", "MotorTorques", "ImuAccel", "ImuRates",
                    "Steering")
@@ -63,7 +73,10 @@ HELP = ("fault schedule: 'standard' (every kind once on a 15 s paper manoeuvre, 
         "'drop:ImuAccel@3.0+0.5,junk@7+0.2'. KIND: drop (frame not sent), crc (CRC byte corrupted), "
         "stuck (alive counter frozen, data repeated), dlc (frame truncated), range (every signal at "
         "its largest raw code: out of range), junk (2000 frames/s of unknown IDs + error frames), "
-        "silence (no sensor frame). "
+        "silence (no sensor frame); E2E-valid lies: random (in-range random values), freeze (data "
+        "frozen, counter alive), zero / ones (every payload bit 0 / 1), step=V, scale=F, set=V (every "
+        "signal plus V, times F, at V), e.g. 'set:MotorTorques=1000@6+2'; lies on different messages "
+        "may overlap. "
         "TARGET: WheelSpeedsFront, WheelSpeedsRear, MotorTorques, ImuAccel, ImuRates or Steering "
         "(with --car: a mapped message of the car, e.g. ESP_02; crc and stuck only where the car "
         "protects it, no range; 'standard' puts the same kinds on the car's messages); "
@@ -81,6 +94,7 @@ class Fault:
     target: str        # a sensor message name, or 'bus' for junk / silence
     start_s: float     # manoeuvre time of the first affected sample, s
     duration_s: float  # s, > 0
+    value: float | None = None   # step / scale / set: the number after '='
 
     @property
     def end_s(self) -> float:
@@ -89,7 +103,13 @@ class Fault:
 
     @property
     def name(self) -> str:
-        return f"{self.kind}:{self.target}@{self.start_s:g}+{self.duration_s:g}"
+        value = "" if self.value is None else f"={self.value:g}"
+        return f"{self.kind}:{self.target}{value}@{self.start_s:g}+{self.duration_s:g}"
+
+    @property
+    def lies(self) -> bool:
+        """An E2E-valid lie (`sim_ecu.lies`): only physics can see it."""
+        return self.kind in LIE_KINDS
 
     @property
     def first_sample(self) -> int:
@@ -126,8 +146,9 @@ STANDARD: tuple[Fault, ...] = (
 )
 
 _NUMBER = r"[0-9]+(?:\.[0-9]*)?|\.[0-9]+"
-_TOKEN = re.compile(rf"(?P<kind>[a-z]+)(?::(?P<target>[A-Za-z][A-Za-z0-9_]*))?@(?P<start>{_NUMBER})"
-                    rf"\+(?P<dur>{_NUMBER})")
+_VALUE = rf"[-+]?(?:{_NUMBER})(?:[eE][-+]?[0-9]+)?"
+_TOKEN = re.compile(rf"(?P<kind>[a-z]+)(?::(?P<target>[A-Za-z][A-Za-z0-9_]*))?(?:=(?P<value>{_VALUE}))?"
+                    rf"@(?P<start>{_NUMBER})\+(?P<dur>{_NUMBER})")
 
 
 def parse_spec(spec: str, messages: tuple[str, ...] | None = SENSOR_MESSAGES) -> tuple[Fault, ...]:
@@ -143,14 +164,15 @@ def parse_spec(spec: str, messages: tuple[str, ...] | None = SENSOR_MESSAGES) ->
         raise FaultSpecError("empty fault spec; give 'standard' or kind[:target]@start_s+duration_s, ...")
     faults = [_parse_token(tok.strip(), messages) for tok in text.split(",")]
     faults.sort(key=lambda f: f.start_s)
-    for a, b in itertools.pairwise(faults):
-        if b.start_s < a.end_s:
-            raise FaultSpecError(f"faults {a.name!r} and {b.name!r} overlap; give each its own interval")
+    for a, b in itertools.combinations(faults, 2):
+        if b.start_s < a.end_s and not (a.lies and b.lies and a.target != b.target):
+            raise FaultSpecError(f"faults {a.name!r} and {b.name!r} overlap; give each its own interval "
+                                 "(only lies on different messages may overlap)")
     return tuple(faults)
 
 
 def _parse_token(tok: str, messages: tuple[str, ...] | None = SENSOR_MESSAGES) -> Fault:
-    grammar = "kind[:target]@start_s+duration_s, e.g. drop:ImuAccel@3.0+0.5"
+    grammar = "kind[:target][=value]@start_s+duration_s, e.g. drop:ImuAccel@3.0+0.5"
     if not tok:
         raise FaultSpecError(f"empty fault in the list; each fault is {grammar}")
     m = _TOKEN.fullmatch(tok)
@@ -168,10 +190,14 @@ def _parse_token(tok: str, messages: tuple[str, ...] | None = SENSOR_MESSAGES) -
         what = "needs a target" if target is None else f"has unknown target {target!r}"
         allowed = ", ".join(messages) if messages is not None else "a message of the bus"
         raise FaultSpecError(f"fault {tok!r}: {kind} {what}; allowed: {allowed}")
+    value = None if m["value"] is None else float(m["value"])
+    if (value is None) == (kind in VALUED_KINDS):
+        raise FaultSpecError(f"fault {tok!r}: " + (f"{kind} needs a value ({kind}=V@...)" if value is None
+                             else f"{kind} takes no value; only {', '.join(VALUED_KINDS)} do"))
     start, duration = float(m["start"]), float(m["dur"])
     if duration <= 0:
         raise FaultSpecError(f"fault {tok!r}: the duration must be > 0 s")
-    return Fault(kind=kind, target=target, start_s=start, duration_s=duration)
+    return Fault(kind=kind, target=target, start_s=start, duration_s=duration, value=value)
 
 
 class BusFrame(NamedTuple):
@@ -186,10 +212,11 @@ class FaultInjector:
     per message for ``stuck``). ``seed`` makes the junk reproducible."""
 
     def __init__(self, faults: tuple[Fault, ...], frame_ids: dict[str, int], data_ids: dict[str, int],
-                 layouts: dict[str, tuple], *, seed: int = 0) -> None:
+                 layouts: dict[str, tuple], *, seed: int = 0, codec=None) -> None:
         """``frame_ids`` / ``data_ids``: message name -> CAN ID / E2E data ID, for every message of
         the DBC (the junk IDs avoid all of them); ``layouts``: message name -> its payload signals
-        as (name, start bit, length, signed, ...) tuples, little-endian (``MessageSpec.layout``)."""
+        as (name, start bit, length, signed, ...) tuples, little-endian (``MessageSpec.layout``);
+        ``codec``: the DBC's `Codec`, needed by the lies (`from_codec` gives it)."""
         self.faults = tuple(faults)
         self._name_of = {fid: name for name, fid in frame_ids.items()}
         self._data_id = dict(data_ids)
@@ -197,6 +224,9 @@ class FaultInjector:
         known = set(frame_ids.values())
         self._junk_ids = np.array([i for i in range(0x800) if i not in known], dtype=np.int64)
         self._rng = np.random.default_rng(seed)
+        if codec is None and any(f.lies for f in self.faults):
+            raise FaultSpecError("an E2E-valid lie needs the DBC's codec: build the injector with from_codec")
+        self._liar = Liar(codec, np.random.default_rng([seed, 1])) if codec is not None else None
         self._last_sent: dict[int, bytes] = {}
         self._frozen: dict[tuple[Fault, int], bytes | None] = {}
         self._junk_periods = 0
@@ -206,7 +236,7 @@ class FaultInjector:
     def from_codec(cls, faults: tuple[Fault, ...], codec, *, seed: int = 0) -> FaultInjector:
         return cls(faults, {n: s.frame_id for n, s in codec.by_name.items()},
                    {n: s.data_id for n, s in codec.by_name.items()},
-                   {n: s.layout for n, s in codec.by_name.items()}, seed=seed)
+                   {n: s.layout for n, s in codec.by_name.items()}, seed=seed, codec=codec)
 
     def apply(self, k: int, frames: list[tuple[int, bytes]]) -> list[BusFrame]:
         """Sample ``k``'s frames (id, 8 bytes) -> what goes on the bus for it. Frames that are not
@@ -235,6 +265,11 @@ class FaultInjector:
         """The faulted frame's bytes, or None when nothing is sent."""
         if fault.kind in ("drop", "silence"):
             return None
+        if fault.lies:
+            key = (fault, frame_id)
+            if key not in self._frozen:
+                self._frozen[key] = self._last_sent.get(frame_id)
+            return self._liar.lie(fault.kind, fault.value, name, data, self._frozen[key])
         if fault.kind == "crc":
             return bytes([data[0] ^ 0xFF]) + data[1:]
         if fault.kind == "dlc":
@@ -277,7 +312,8 @@ def spec_text(faults: tuple[Fault, ...]) -> str:
     """The SPEC that parses back to ``faults`` exactly (to hand a schedule to a subprocess)."""
     if tuple(faults) == STANDARD:
         return "standard"
-    return ",".join(f"{f.kind}:{f.target}@{f.start_s!r}+{f.duration_s!r}" for f in faults)
+    return ",".join(f"{f.kind}:{f.target}{'' if f.value is None else '=' + repr(f.value)}"
+                    f"@{f.start_s!r}+{f.duration_s!r}" for f in faults)
 
 
 def check_fits(faults: tuple[Fault, ...], duration_s: float, manoeuvre: str) -> None:

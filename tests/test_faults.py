@@ -12,6 +12,7 @@ from sim_ecu.ecu import SENSOR_FRAMES, TRUTH_FRAMES, sample_frames
 from sim_ecu.faults import (
     JUNK_FRAMES_PER_PERIOD,
     KINDS,
+    SEEN_KINDS,
     STANDARD,
     Fault,
     FaultInjector,
@@ -32,7 +33,7 @@ ID = {name: CODEC.by_name[name].frame_id for name in SENSOR_FRAMES + TRUTH_FRAME
 # -- parser ---------------------------------------------------------------------------------------
 
 def test_standard_covers_every_kind_once_after_the_mass_converged_with_room_to_recover():
-    assert sorted(f.kind for f in STANDARD) == sorted(KINDS)
+    assert sorted(f.kind for f in STANDARD) == sorted(SEEN_KINDS)   # (lies: adversarial.toml)
     assert STANDARD[0].start_s >= 5.0
     for a, b in itertools.pairwise(STANDARD):
         assert b.start_s - a.end_s >= 1.2 - 1e-9
@@ -65,7 +66,7 @@ def test_spec_text_round_trips(spec):
     ("drop@1+1", "drop needs a target; allowed: WheelSpeedsFront"),
     ("crc:Gps@1+1", "crc has unknown target 'Gps'"),
     ("junk:ImuAccel@1+1", "its target is 'bus'"),
-    ("drop:ImuAccel@1", "'drop:ImuAccel@1' is not kind[:target]@start_s+duration_s"),
+    ("drop:ImuAccel@1", "'drop:ImuAccel@1' is not kind[:target][=value]@start_s+duration_s"),
     ("drop:ImuAccel@-1+1", "'drop:ImuAccel@-1+1' is not"),
     ("drop:ImuAccel@1+0", "duration must be > 0"),
     ("standard,junk@1+1", "'standard' alone"),

@@ -22,6 +22,8 @@ file and the key; the CLI exits 2 on it (a usage error).
     ranges = { mu = [0.3, 1.0], noise_var_scale = { lo = 0.3, hi = 10, scale = "log" } }
     levels = { mu = [0.3, 0.6, 1.0] }    # a full grid instead of `ranges` (no `cases`)
     fixed = { speed_kmh = 55 }           # every other parameter takes the family's default
+    faults = "random:ImuAccel@6+2"       # a `sim_ecu.faults` schedule on the bus (lost, corrupted
+                                         # or lying frames); the family runs on the bus
 
 A family gives cases x len(seeds) runs; a family without ranges or levels is one parameter point.
 """
@@ -39,7 +41,7 @@ from .errors import SpecError
 
 _TOP_KEYS = ("name", "sample_seed", "seeds", "bus", "config", "common", "family")
 _COMMON_KEYS = ("ranges", "fixed")
-_FAMILY_KEYS = ("name", "label", "cases", "seeds", "ranges", "levels", "fixed")
+_FAMILY_KEYS = ("name", "label", "cases", "seeds", "ranges", "levels", "fixed", "faults")
 _RANGE_KEYS = ("lo", "hi", "scale")
 MAX_RUNS = 100_000
 
@@ -60,6 +62,7 @@ class FamilySpec:
     ranges: tuple[tuple[str, Range], ...] = ()          # Latin hypercube
     levels: tuple[tuple[str, tuple[float | str, ...]], ...] = ()   # grid
     fixed: tuple[tuple[str, float | str], ...] = ()
+    faults: str = ""                                    # `sim_ecu.faults` schedule, canonical text
 
     @property
     def runs(self) -> int:
@@ -238,7 +241,21 @@ def _family(where: str, raw: Any, default_seeds: tuple[int, ...],
         raise SpecError(f"{where}: the family rejects these values: {exc}") from None
     return FamilySpec(family=name, label=label, cases=cases, seeds=seeds,
                       ranges=tuple(ranges.items()), levels=tuple(levels.items()),
-                      fixed=tuple(fixed.items()))
+                      fixed=tuple(fixed.items()), faults=_faults(f"{where}.faults", raw.get("faults", "")))
+
+
+def _faults(where: str, value: Any) -> str:
+    """A family's fault schedule, checked and in its canonical text ("" = none)."""
+    from ..faults import FaultSpecError, parse_spec, spec_text
+
+    if not isinstance(value, str):
+        raise SpecError(f"{where}: expected a fault schedule string, not {value!r}")
+    if not value.strip():
+        return ""
+    try:
+        return spec_text(parse_spec(value))
+    except FaultSpecError as exc:
+        raise SpecError(f"{where}: {exc}") from None
 
 
 def parse_spec(path: Path | str) -> CampaignSpec:

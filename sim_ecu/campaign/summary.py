@@ -27,7 +27,7 @@ import numpy as np
 
 from ..params import WHEELS
 from ..validate import PAPER_TABLES
-from . import honesty
+from . import adversarial, honesty
 from .acceptance import acceptance_lines
 
 #: a campaign family that is one of the paper's manoeuvres, as run by `sim-ecu validate`
@@ -259,6 +259,7 @@ def markdown(df, meta: dict) -> str:
                          f"{_param_text(row, params)} | {_flag_text(row)} |")
         lines.append("")
         lines += honesty.section(good)
+        lines += adversarial.section(df)
         lines += acceptance_lines(good, PAPER_WORST)
     if len(failed):
         lines += ["## Failed cases", "", "| case | label | seed | error |", "|---|---|---|---|"]

@@ -49,6 +49,8 @@ def _spec(tmp_path, text: str) -> Path:
     ('config = "nope.toml"\n' + GOOD_FAMILY, ["config", "no such file"]),
     ('[[family]]\nname = "slalom"\n[[family]]\nname = "slalom"\n', ["label 'slalom'", "two families"]),
     ('[[family]\nname = "slalom"\n', ["not valid TOML"]),
+    ('[[family]]\nname = "slalom"\nfaults = "random:Gps@6+2"\n', ["family[0] (slalom).faults", "'Gps'"]),
+    ('[[family]]\nname = "slalom"\nfaults = 3\n', ["faults", "fault schedule string"]),
 ])
 def test_a_bad_spec_is_one_line_naming_the_key(tmp_path, text, names):
     with pytest.raises(SpecError) as info:
@@ -124,3 +126,17 @@ def test_the_production_sensor_campaign_and_its_baseline_differ_only_in_the_conf
     assert body[-len(full):] == full                  # the same file but the header and one line
     assert [line for line in lines if line.startswith("absent = ")] == [
         'absent = ["accel_z", "roll_rate", "pitch_rate"]   # the production sensor set']
+
+
+def test_the_adversarial_campaign_lies_in_every_family_but_its_truthful_reference():
+    from sim_ecu.campaign.case import make_cases
+    from sim_ecu.faults import parse_spec as parse_faults
+
+    spec = parse_spec(REPO / "campaigns" / "adversarial.toml")
+    lying = [f for f in spec.families if f.faults]
+    assert [f.label for f in spec.families if not f.faults] == ["truthful"]
+    kinds = {fault.kind for f in lying for fault in parse_faults(f.faults)}
+    assert {"random", "freeze", "zero", "ones", "step", "scale", "set"} <= kinds
+    cases = make_cases(spec)
+    assert all(c.bus for c in cases if c.faults), "a fault schedule is frames: on the bus"
+    assert len({c.case_id for c in cases}) == len(cases), "the schedule is part of a case's id"

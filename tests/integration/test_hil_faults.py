@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from sim_ecu.faults import JUNK_FRAMES_PER_PERIOD, KINDS, STANDARD
+from sim_ecu.faults import JUNK_FRAMES_PER_PERIOD, SEEN_KINDS, STANDARD
 from vehcan.can.bus import read_log, socketcan_available
 from vehcan.can.codec import Codec
 
@@ -44,7 +44,7 @@ def test_every_fault_is_on_the_bus_and_detected_and_the_daemon_survives(hil_run)
     assert doc["daemon_alive"] is True
     assert doc["nonfinite_outputs"] == 0
     faults = doc["faults"]
-    assert sorted(f["kind"] for f in faults) == sorted(KINDS)
+    assert sorted(f["kind"] for f in faults) == sorted(SEEN_KINDS)
     assert [f["name"] for f in faults] == [f.name for f in STANDARD]
     late = [_describe(f) for f in faults if f["detected_ms"] is None or f["detected_ms"] > 110]
     assert not late, "\n".join(late)

@@ -191,3 +191,56 @@ def test_a_standing_car_feels_gravity_only_so_power_on_frames_are_implausible():
         _step(chk)                                            # 15 m/s
     for _ in range(50):
         assert _step(chk, omega=(0.0,) * 4, accel=(-8.0, 0.0, 9.81))[2]
+
+
+def test_one_plausible_wheel_is_checked_as_four_are():
+    """Random in-range wheel speeds: one of them now and then passes the wheel-dynamics check;
+    alone, it used to go unchecked against a_x and became V_x (valid at -45 m/s)."""
+    chk = _checker()
+    for _ in range(100):
+        assert _step(chk)[4]                                   # 15 m/s, a_x 0
+    wheels, _, _, _, agree = _step(chk, omega=(500.0, 500.0, 500.0, 20.0))
+    assert wheels == (False, False, False, True) and not agree
+
+
+def test_wheels_that_contradict_a_vanishing_accelerometer_stay_unbelieved():
+    """Every sensor frame zeroed at once (E2E-valid): the wheels read 0 at 15 m/s and a_z fails
+    its gravity check a few samples later; the reference used to take the wheels' 0 from then."""
+    chk = _checker(speed_resync_s=2.0)
+    for _ in range(100):
+        _step(chk)
+    flags = []
+    for _ in range(150):                                   # 1.5 s: wheels 0, a_z 0 (gravity fails)
+        wheels, _, accel_ok, _, agree = _step(chk, omega=(0.0,) * 4, accel=(0.0, 0.0, 0.0))
+        flags.append(agree)
+    assert not accel_ok and not any(flags)
+    flags = [_step(chk, omega=(0.0,) * 4, accel=(0.0, 0.0, 0.0))[4] for _ in range(100)]
+    assert flags[-1], "after the resync time the wheels are all there is"
+
+
+def test_a_frozen_imu_on_a_moving_car_is_implausible_but_a_steady_drive_is_not():
+    chk = _checker()
+    for _ in range(100):
+        _step(chk)
+    # a slalom's yaw rate moves u r by 6 m/s^2 while the accelerometer repeats one frame
+    flags = []
+    for k in range(60):
+        r = 0.4 * math.sin(2 * math.pi * 0.5 * k * 0.01)
+        flags.append(_step(chk, accel=(0.1, 1.0, 9.8), gyro=(0.0, 0.0, r))[2])
+    assert all(flags[:15]) and not any(flags[25:]), "frozen within 0.2 s of the witness moving"
+    assert _step(chk, accel=(0.1, 1.01, 9.8), gyro=(0.0, 0.0, 0.1))[2], "readings that change: back"
+    # a straight steady drive on a coarse bus: the same codes for 5 s, nothing moves to tell
+    chk = _checker()
+    flags = [_step(chk, accel=(0.0, 0.0, 9.81), gyro=(0.0, 0.0, 0.0))[2:4] for _ in range(500)]
+    assert all(a and g for a, g in flags)
+
+
+def test_a_steering_wheel_turns_no_faster_than_a_robot_can_turn_it():
+    """Random in-range angles (E2E-valid) jump by radians between frames; the fastest step steer
+    of the vocabulary turns the wheel at 22 rad/s, which passes."""
+    chk = _checker()
+    _step(chk, steer=0.0)
+    flags = [_step(chk, steer=0.22 * (k + 1))[1] for k in range(20)]          # 22 rad/s
+    assert all(flags)
+    assert not _step(chk, steer=-3.0)[1]                                       # 7.4 rad in 10 ms
+    assert _step(chk, steer=4.4)[1], "the last plausible angle is the reference, not the lie"

@@ -214,6 +214,34 @@ def test_wheels_seen_spinning_up_stay_out_until_they_roll_freely():
     assert ok and abs(vx - d.u) < 0.1 and not f.peak
 
 
+def test_a_spin_up_shorter_than_peak_samples_is_latched_by_what_the_wheel_gained():
+    """A laden traction-control launch at mu 0.24: all four wheels spin up within three samples
+    (below `peak_samples`) and then follow a_x at slip 0.25; V_x was valid 23-35 % high. The
+    speed a wheel gains on the car in such a run (0.15 m/s) latches it as well."""
+    d = Drive(2.0)
+    for _ in range(300):
+        d.step(0.5, util=(0.02,) * 4)
+    f, a = d.aided, 0.5
+    assert f.config.peak_samples > 3
+
+    def step(ratio, ratio_rate):
+        d.u += a * DT
+        w = (ratio * d.u / R,) * 4
+        wd = ((ratio * a + ratio_rate * d.u) / R,) * 4
+        return f.step(w, wd, (True,) * 4, (True,) * 4, (0.01,) * 4, (0.003,) * 4, (True,) * 4,
+                      tuple(0.15 * z for z in FZ), (True,) * 4, FZ, 0.0, 0.0, (1.0, 1.0), a, True,
+                      0.002, ratio * d.u, True, DT)
+
+    for k in range(3):                                   # 8 % a sample: 0.5 m/s in 30 ms
+        step(1.0 + 0.08 * (k + 1), 0.08 / DT)
+    assert f.at_peak == (True,) * 4, "latched within the three samples"
+    wrong_valid = 0
+    for _ in range(300):                                 # then following a_x at slip 0.24
+        vx, ok = step(1.24, 0.0)
+        wrong_valid += ok and abs(vx - d.u) > 3.0 * f.std
+    assert wrong_valid == 0
+
+
 def test_one_sample_of_a_transient_against_the_force_is_no_peak():
     """The force observer's w_dot at a launch from rest swings for a sample or two; a wheel is
     latched only after `peak_samples` in a row, in the direction of its force."""
@@ -292,3 +320,15 @@ def test_dead_reckoning_from_the_wheels_carries_their_radius_error_at_their_spee
     f.std = math.nan                             # the wheels' own speed: e of that speed
     assert _vx_std(f, 4.0) == pytest.approx(math.hypot(
         math.hypot(f.config.std_abs, f.fallback_rel * 4.0), 0.03 * 4.0))
+
+
+def test_a_standing_car_is_known_to_the_wheels_threshold_not_to_their_noise():
+    """Wheels below `standstill_speed` say only that: a held car creeps on its tyres on a grade
+    (1 cm/s in the plant), which a 1-sigma of the wheel-speed noise (3 mm/s) called 3 sigma off."""
+    f = _aided()
+    for _ in range(200):
+        vx, ok = f.step((0.0,) * 4, (0.0,) * 4, (True,) * 4, (True,) * 4, (0.0,) * 4, (0.003,) * 4,
+                        (True,) * 4, (0.0,) * 4, (True,) * 4, FZ, 0.0, 0.0, (1.0, 1.0), 0.0, True,
+                        0.002, 0.0, True, DT)
+    assert ok and vx == 0.0
+    assert f.std >= f.config.standstill_speed > math.sqrt(S.wheel_speed_var) * R

@@ -50,8 +50,14 @@ lateral force F = F_yf + F_yr (observed by a_y) and the tyre yaw moment M = a F_
 through the integral of r). Each is a random walk whose per-sample step is its largest rate of change
 times dt, taken as 1-sigma: Q_F = (dF/dt_max dt)^2, Q_M = (dM/dt_max dt)^2, mapped to the axles by
 F_yf = (b F + M)/L, F_yr = (a F - M)/L (so Q_axles = T Q_FM T'). Defaults: dF/dt_max = 40 kN/s
-(1720 kg x 7 m/s^2 x 2 pi 0.5 Hz in a near-limit 0.5 Hz slalom), dM/dt_max = 40 kN m/s (I_z r''
-in the same slalom, ~36 kN m/s); at 100 Hz that is a 400 N and a 400 N m step. Unmodelled yaw
+(1720 kg x 7 m/s^2 x 2 pi 0.5 Hz in a near-limit 0.5 Hz slalom), dM/dt_max = 60 kN m/s (the
+tyres' yaw moment a F_yf - b F_yr changes at up to 55 kN m/s in the paper's wet slalom and 68 in
+its dry one, measured on the plant: twice what a sinusoidal I_z r'' of ~36 kN m/s suggests, as
+the moment reverses faster than the steering does; with the old 40 the moment lagged the truth by
+~0.1 s at the dry slalom's reversals and the axle split was up to 1.8 kN off, 3-4 of its sigmas:
+F_y beyond 3 sigma in 1.1 % of the valid samples of such drives. 60 is the wet slalom's rate:
+80, the dry one's with margin, cost accuracy, the robustness campaign's median F_y NRMS 17.1 ->
+21.2 %, where 60 costs 18.5, for little more honesty); at 100 Hz that is a 400 N and a 600 N m step. Unmodelled yaw
 moment (Fx estimate errors, aligning moments) enters r as Q_r = (M_u dt / I_z)^2, M_u = 300 N m.
 The F -> r cross terms of continuous noise (~dt^3) are below 1e-7 (rad/s)^2 and left out.
 Stiffness states: 1-sigma at start 1e5 N/rad, the order of a car axle's small-slip cornering
@@ -110,7 +116,7 @@ class LateralForceConfig:
     """Tuning of the lateral-force UKF: force rates and model-error levels, no manoeuvre fitting."""
 
     lateral_force_rate_max: float = 4.0e4  # N/s, fastest change of the total lateral force (m * jerk)
-    yaw_moment_rate_max: float = 4.0e4     # N m/s, fastest change of the tyres' yaw moment (I_z * r'')
+    yaw_moment_rate_max: float = 6.0e4     # N m/s, fastest change of the tyres' yaw moment (I_z * r'')
     yaw_moment_noise: float = 300.0        # N m, 1-sigma unmodelled yaw moment (Fx errors, aligning)
     initial_force_std: float = 3000.0      # N, 1-sigma of each axle force at (re)start
     max_force_std: float = 1.0e4           # N, health limit: an axle-force 1-sigma above ~m g says nothing

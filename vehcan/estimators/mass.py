@@ -63,10 +63,11 @@ from ..errors import VehcanError
 from ..filters.iir import FohSecondOrder, SosFilter
 from ..filters.rls import ColouredNoiseSum, ScalarRLS
 from . import mass_state
+from .mass_check import MassCheck, MassCheckConfig, snapshot_of
 from .mass_config import MassConfig
 
 
-class MassEstimator:
+class MassEstimator(mass_state.MassPersistence):
     """Mass from the longitudinal force balance; usable as soon as constructed.
 
     Parameters: ``unloaded_radius`` m and ``tyre_vertical_stiffness`` N/m give the loaded radii;
@@ -76,7 +77,8 @@ class MassEstimator:
 
     @classmethod
     def for_vehicle(cls, vehicle, sensors, *, fs: float, force_observer, air_density: float,
-                    gravity: float, config: MassConfig, radius_tolerance: float) -> MassEstimator:
+                    gravity: float, config: MassConfig, radius_tolerance: float,
+                    check: MassCheckConfig = MassCheckConfig()) -> MassEstimator:
         """The estimator of a `VehicleConfig` whose forces come from an observer configured by
         ``force_observer`` (`ForceObserverConfig`), at ``fs`` Hz; ``radius_tolerance`` 1, 1-sigma."""
         return cls(mass_nominal=vehicle.mass_nominal, fs=fs, radius_tolerance=radius_tolerance,
@@ -85,13 +87,13 @@ class MassEstimator:
                    unloaded_radius=vehicle.tyre_unloaded_radius,
                    tyre_vertical_stiffness=vehicle.tyre_vertical_stiffness,
                    drag_area=vehicle.drag_area, air_density=air_density, gravity=gravity,
-                   config=config)
+                   config=config, check=check)
 
     def __init__(self, *, mass_nominal: float, fs: float, force_bandwidth_hz: float,
                  force_damping: float, accel_var: float, unloaded_radius: float,
                  tyre_vertical_stiffness: float, drag_area: float = 0.0, air_density: float = 1.2,
                  gravity: float = 9.81, radius_tolerance: float = 0.029,
-                 config: MassConfig = MassConfig()) -> None:
+                 config: MassConfig = MassConfig(), check: MassCheckConfig = MassCheckConfig()) -> None:
         if not (mass_nominal > 0 and fs > 0 and unloaded_radius > 0 and tyre_vertical_stiffness > 0
                 and accel_var > 0 and drag_area >= 0 and air_density > 0 and radius_tolerance >= 0):
             raise VehcanError("mass estimator needs positive mass_nominal, fs, accel_var, radius, "
@@ -118,6 +120,7 @@ class MassEstimator:
         self._accel_var = float(accel_var)
         self._forgetting = 1.0 if math.isinf(c.memory_s) else 1.0 - 1.0 / (fs * c.memory_s)
         self._noise = ColouredNoiseSum(self._f_acc)
+        self.check = MassCheck(fs, accel_var, check)   # the journey against its recent data
         self._gate_alpha = 1.0 - math.exp(-2.0 * math.pi * c.gate_filter_hz / fs)
         # The gate filters' time constant, s: a gap in the lateral inputs up to this long is held
         # over (the filtered value has barely moved); after a longer one the filters restart from
@@ -141,7 +144,7 @@ class MassEstimator:
         configured value: the estimate does not move with it, only its stated confidence."""
         if not (math.isfinite(accel_var) and accel_var > 0.0):
             raise VehcanError(f"accel_var = {accel_var!r} must be a positive variance")
-        self._accel_var = float(accel_var)
+        self._accel_var = self.check.accel_var = float(accel_var)
         self._std_key = None
 
     # ---- the mass <-> k = m R_bar(m) map ------------------------------------------------------
@@ -202,6 +205,7 @@ class MassEstimator:
         self._straight_s = 0.0
         self._base_n, self._base_acc, self._base_moment = 0, 0.0, 0.0
         self._noise.clear()
+        self.check.reset()
         self._mass_key = math.nan
         self._mass_value = self._prior
         self._std_key: tuple[float, float, float] | None = None
@@ -361,11 +365,13 @@ class MassEstimator:
             self._armed = True
         da = self._f_acc.step(accel)
         df = self._f_force.step(moment)
-        if (speed > c.min_speed and self._gate_missing_s == 0.0
-                and self._gate_settled_s >= self._gate_settle_s
-                and abs(self._ay_lp) < c.max_lateral_accel
-                and abs(self._yaw_lp) < c.max_yaw_rate and max_abs_slip < c.max_slip
-                and abs(da) > c.min_excitation):
+        informative = (speed > c.min_speed and self._gate_missing_s == 0.0
+                       and self._gate_settled_s >= self._gate_settle_s
+                       and abs(self._ay_lp) < c.max_lateral_accel
+                       and abs(self._yaw_lp) < c.max_yaw_rate and max_abs_slip < c.max_slip
+                       and abs(da) > c.min_excitation)
+        if self.check.step(self, da if informative else None, df, self._rls.theta,
+                           self.learnt()[0] / self.mass):
             self.enabled = True
             self._rls.update(df, da)
             self._noise.step(da)
@@ -374,27 +380,9 @@ class MassEstimator:
             self._noise.step(0.0)
         return self.mass
 
-    # ---- persistence (the saved form and its checks: `vehcan.estimators.mass_state`) -----------
-    def state(self) -> dict[str, float]:
-        """The learned state as plain floats (e.g. to survive a daemon restart), keyed by
-        `mass_state.STATE_KEYS`."""
-        return {"prior_kg": self._prior, "theta": self._rls.theta, "p": self._rls.P,
-                "updates": float(self.updates), "noise_quadratic": self._noise.quadratic}
+    def snapshot(self) -> tuple:
+        """The regression's state, for `MassCheck` to roll back to (`rollback`)."""
+        return snapshot_of(self._rls, self._noise, self.updates)
 
-    def implied_mass(self, state: dict[str, float]) -> float:
-        """The mass, kg, that ``state()``'s output stands for (what this estimator published when
-        it was saved); VehcanError if the state is unusable (missing, non-numeric, non-finite or
-        out-of-range values). Changes nothing."""
-        return mass_state.implied_mass(state, nominal=self.nominal, fs=self._fs, config=self.config,
-                                       mass_of=self._mass_of)
-
-    def restore(self, state: dict[str, float], *, new_journey: bool = False,
-                mass_kg: float | None = None, std_kg: float = 0.0) -> None:
-        """Start from ``state()``'s output: a fresh estimation whose prior is the saved estimate,
-        with the 1-sigma `mass_state.restored_prior_std` gives (the saved ``std_kg``, at least
-        ``restore_std``, within a journey; ``prior_std`` after a long gap, ``new_journey``).
-        ``mass_kg``: the mass the saved file names; a state that implies another is refused.
-        VehcanError, and nothing changed, if the state is unusable."""
-        mass = self.implied_mass(state)
-        self._new_journey(mass, mass_state.restored_prior_std(
-            mass, new_journey=new_journey, mass_kg=mass_kg, std_kg=std_kg, config=self.config))
+    def rollback(self, snap: tuple) -> None:
+        self._rls, self._noise, self.updates = snapshot_of(*snap)

@@ -55,3 +55,32 @@ def restored_prior_std(mass: float, *, new_journey: bool, mass_kg: float | None,
         raise VehcanError(f"saved 1-sigma {std_kg!r} kg is not a finite non-negative number")
     c = config
     return c.prior_std if new_journey else max(std_kg, c.restore_std)
+
+
+class MassPersistence:
+    """`MassEstimator`'s saved form: what it writes, what a saved state stands for, and the
+    restart from one (mixed into the estimator; uses its regression and journey start)."""
+
+    def state(self) -> dict[str, float]:
+        """The learned state as plain floats (e.g. to survive a daemon restart), keyed by
+        `STATE_KEYS`."""
+        return {"prior_kg": self._prior, "theta": self._rls.theta, "p": self._rls.P,
+                "updates": float(self.updates), "noise_quadratic": self._noise.quadratic}
+
+    def implied_mass(self, state: dict[str, float]) -> float:
+        """The mass, kg, that ``state()``'s output stands for (what this estimator published when
+        it was saved); VehcanError if the state is unusable (missing, non-numeric, non-finite or
+        out-of-range values). Changes nothing."""
+        return implied_mass(state, nominal=self.nominal, fs=self._fs, config=self.config,
+                                       mass_of=self._mass_of)
+
+    def restore(self, state: dict[str, float], *, new_journey: bool = False,
+                mass_kg: float | None = None, std_kg: float = 0.0) -> None:
+        """Start from ``state()``'s output: a fresh estimation whose prior is the saved estimate,
+        with the 1-sigma `restored_prior_std` gives (the saved ``std_kg``, at least
+        ``restore_std``, within a journey; ``prior_std`` after a long gap, ``new_journey``).
+        ``mass_kg``: the mass the saved file names; a state that implies another is refused.
+        VehcanError, and nothing changed, if the state is unusable."""
+        mass = self.implied_mass(state)
+        self._new_journey(mass, restored_prior_std(
+            mass, new_journey=new_journey, mass_kg=mass_kg, std_kg=std_kg, config=self.config))

@@ -15,6 +15,10 @@ sheet only (no tyre or road data), with bounds wide enough that no real driving 
 * **Gravity on a_z**: the vertical specific force, low-passed over ``gravity_tau_s``, is g times
   the cosine of grade and roll, i.e. within [``gravity_low``, ``gravity_high``] g on any road; an
   accelerometer with a wrong sign or axis fails it within a few samples.
+* **Steering rate**: a steering wheel turns at most ``max_steer_rate`` (a steering robot's
+  2300 deg/s; the vocabulary's fastest step steer: 22 rad/s); a reading further from the last
+  plausible one than that allows is implausible until it is reachable again (random in-range
+  angles, E2E-valid: V_x and F_y were valid off by 2-3 sigma in 2.3-2.6 % of their samples).
 * **Wheel dynamics**: a wheel's speed can change only as fast as its torque and the road let it:
   I |dw/dt| <= |T| + mu_max F_z,max r, with mu_max = 1.5 and the heaviest car's axle load on one
   wheel. A jump beyond that (a forged or corrupted speed) makes that wheel implausible until its
@@ -30,10 +34,26 @@ sheet only (no tyre or road data), with bounds wide enough that no real driving 
   the two is wrong). A disagreement ends only after ``speed_agree_s`` (10 samples) of agreement:
   a single agreeing sample inside it neither resets the resync timer nor the widened tolerance
   (before, wheels and a_x that agreed one sample in a few kept the wheels flagged for the rest of
-  a drive). While fewer than two wheel speeds arrive the reference dead-reckons on a_x, so the
+  a drive). A single plausible wheel is checked as four are (before, one was not checked at
+  all, and one random in-range wheel speed that passed the wheel-dynamics check became V_x,
+  valid, at -45 m/s). While no wheel speed arrives the reference dead-reckons on a_x, so the
   wheels come back to the speed the car has by then (before, a 2-3 s loss while accelerating
   left the reference behind and the wheels flagged). Without a plausible accelerometer there is
-  nothing to check the wheels against: the reference follows them and this check passes.
+  nothing to check the wheels against: the reference follows them and this check passes; but
+  wheels that contradicted it when it went (every sensor frame zeroed at once, E2E-valid: the
+  wheels at 0 at 15 m/s, a_z at 0) stay unbelieved until it returns and agrees, or for
+  ``speed_resync_s`` (before, the reference took the wheels' 0 as soon as a_z failed its
+  gravity check, and V_x went out valid at 0).
+* **A frozen IMU** (E2E-valid frames whose payload no longer changes): on a car faster than
+  ``frozen_speed``, a_y and the yaw rate bind each other (a_y = u r + the side-slip rate), so an
+  accelerometer whose three axes read bit-identical values for ``frozen_s`` while u r moved by
+  more than ``frozen_witness`` (or a gyro whose three read so while a_y moved by as much) has
+  stopped measuring: a 1.5 m/s^2 change of u r is one of 150 LSB of a_y on vehcan's bus, 15 on
+  a coarse one, and no real sensor's noise stays that still. The group is implausible until its
+  readings change. The witness is what keeps the check off a steady drive: a straight highway
+  holds a coarse yaw rate (a 1 deg/s LSB) at one code for seconds, and so it may. (Where both
+  freeze at once nothing moves to tell it; a slalom with the accelerometer frozen at 6 s:
+  Fz beyond 3 sigma in 13.8 % of its valid samples before, 1.9 % with a 0.5 s window.)
 * **A standing car** (every wheel and the reference speed slower than ``rest_speed``): gravity is
   all its accelerometer feels, so |a_x| and |a_y| are g times the sine of the road's slope and
   bank (``rest_max_horizontal_accel``, 4 m/s^2, 24 deg, steeper than a car parks on), and its yaw
@@ -69,6 +89,9 @@ class PlausibilityConfig:
     max_roll_pitch_rate: float = 3.0     # rad/s
     max_yaw_rate: float = 4.0            # rad/s
     max_road_wheel_angle: float = 0.75   # rad (43 deg): steering wheel within ratio * this
+    max_steer_rate: float = 40.0         # rad/s (2300 deg/s) of the steering wheel: above a
+                                         # steering robot's (the fastest test: ~22 rad/s)
+    steer_tolerance: float = 0.05        # rad, noise and quantisation in that check
     max_speed: float = 75.0              # m/s (270 km/h): above a passenger car's top speed
     max_friction: float = 1.5            # 1, road friction bound in the wheel-dynamics check
     wheel_speed_tolerance: float = 0.05  # rad/s, noise and quantisation in that check
@@ -84,6 +107,9 @@ class PlausibilityConfig:
     rest_max_yaw_rate: float = 0.3       # rad/s, |r| low-passed over gravity_tau_s of a standing
                                          # car: a gyro offset (<= 0.05) and 4 sigma of the
                                          # paper's gyro noise x 20 (sigma 0.45 raw, 0.07 low-passed)
+    frozen_s: float = 0.2                # s of bit-identical IMU readings on a moving car ...
+    frozen_witness: float = 1.5          # m/s^2 ... while the other sensor's witness moved by more
+    frozen_speed: float = 5.0            # m/s, the reference speed above which that is checked
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -151,10 +177,13 @@ class InputPlausibility:
         self._az_lp: float | None = None        # None: restart from the next reading
         self._omega = [math.nan] * 4            # last plausible wheel speed, rad/s
         self._omega_age = [0.0] * 4             # s since then
+        self._steer_last, self._steer_age = math.nan, 0.0   # last plausible steering angle, rad
         self._v_ref: float | None = None        # reference speed, m/s (None: not started)
         self._disagree_s = 0.0
         self._agree_s = 0.0                     # s of agreement inside a disagreement
         self._r_lp: float | None = None         # low-passed yaw rate, rad/s (None: restart)
+        # per IMU group: the reading, s it has not changed, its witness's least and largest value
+        self._same = {"accel": [None, 0.0, 0.0, 0.0], "gyro": [None, 0.0, 0.0, 0.0]}
         self.implausible = {"accel": 0, "gyro": 0, "steer": 0, "wheels": 0, "speeds": 0}
 
     def screen(self, torque, omega, steer: float, accel, gyro, torque_valid, omega_valid,
@@ -222,9 +251,16 @@ class InputPlausibility:
                 imp["gyro"] += 1
         else:
             self._r_lp = None
-        if steer_ok and not abs(steer) <= self._max_steer:
-            steer_ok = False
-            imp["steer"] += 1
+        self._steer_age += dt
+        if steer_ok:
+            last = self._steer_last
+            steer_ok = abs(steer) <= self._max_steer and (
+                not math.isfinite(last)
+                or abs(steer - last) <= c.max_steer_rate * self._steer_age + c.steer_tolerance)
+            if steer_ok:
+                self._steer_last, self._steer_age = steer, 0.0
+            else:
+                imp["steer"] += 1
         wheels = [False, False, False, False]
         for i in range(4):
             self._omega_age[i] += dt
@@ -253,7 +289,27 @@ class InputPlausibility:
         speeds_ok = self._speeds_agree(omega, wheels, accel[0] if accel_ok else math.nan, dt)
         if not speeds_ok:
             imp["speeds"] += 1
+        u = self._v_ref if self._v_ref is not None and abs(self._v_ref) > c.frozen_speed else math.nan
+        frozen_accel = accel_ok and gyro_ok and self._frozen("accel", accel, u * gyro[2], dt)
+        if gyro_ok and accel_ok and self._frozen("gyro", gyro, accel[1], dt):
+            gyro_ok = False
+            imp["gyro"] += 1
+        if frozen_accel:
+            accel_ok = False
+            imp["accel"] += 1
         return (wheels[0], wheels[1], wheels[2], wheels[3]), steer_ok, accel_ok, gyro_ok, speeds_ok
+
+    def _frozen(self, group: str, reading, witness: float, dt: float) -> bool:
+        """Whether ``reading`` (a tuple) has been bit-identical for ``frozen_s`` while its
+        ``witness`` (m/s^2; NaN: the car is not moving) moved by more than ``frozen_witness``."""
+        same = self._same[group]
+        if reading != same[0] or not math.isfinite(witness):
+            same[:] = reading, 0.0, witness, witness
+            return False
+        same[1] += dt
+        same[2], same[3] = min(same[2], witness), max(same[3], witness)
+        c = self.config
+        return same[1] >= c.frozen_s - 1e-9 and same[3] - same[2] > c.frozen_witness
 
     def _standing(self, omega, wheels: list) -> bool:
         """Every wheel plausible and at rest, and the reference speed too (module docstring)."""
@@ -266,13 +322,20 @@ class InputPlausibility:
         c = self.config
         speeds = sorted(omega[i] * self._r for i in range(4) if wheels[i])
         n = len(speeds)
-        if n < 2:
-            # too few wheels to say what the car does: not checked, the reference dead-reckons
-            # on a_x so that the wheels, when they return, meet the speed the car has by then
+        if n == 0:
+            # no wheel to say what the car does: the reference dead-reckons on a_x so that the
+            # wheels, when they return, meet the speed the car has by then
             if self._v_ref is not None and math.isfinite(ax):
                 self._v_ref += ax * dt
-            return True
+            return self._disagree_s == 0.0
         v_w = speeds[n // 2] if n % 2 else 0.5 * (speeds[n // 2 - 1] + speeds[n // 2])
+        if self._v_ref is not None and not math.isfinite(ax) and self._disagree_s > 0.0:
+            # the accelerometer lost while the wheels contradict it: they stay unbelieved (the
+            # reference holds) until it returns and agrees, or the resync time has passed
+            self._disagree_s += dt
+            self._agree_s = 0.0
+            if self._disagree_s <= c.speed_resync_s:
+                return False
         if self._v_ref is None or not math.isfinite(ax):
             self._v_ref = v_w           # nothing to check against: follow the wheels
             self._disagree_s = 0.0

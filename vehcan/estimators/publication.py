@@ -10,9 +10,12 @@ clips); this box can only clear a bit, never set one.
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import NamedTuple
 
 from .tolerances import ToleranceConfig
+
+MASS_STEP_SIGMAS = 3.0     # the most a valid mass may move in a second, in its 1-sigmas
 from .uncertainty import (MASS_LIMIT_SHARE, CgSpread, LateralBudget, Uncertainty, fy_std,
                           slip_agrees, vx_limit)
 
@@ -35,15 +38,21 @@ class Publication:
     `ToleranceConfig`, the force observer's tuning) and of its estimators whose 1-sigma it
     publishes: the ``mass`` (`MassEstimator`), the aided V_x (`AidedVelocityEstimator`) and the
     slip (`SlipEstimator`). The mass is valid while its 1-sigma is within the larger of
-    `MASS_LIMIT_SHARE` of the nominal mass and the prior it starts from (a small car's 400 kg)."""
+    `MASS_LIMIT_SHARE` of the nominal mass and the prior it starts from (a small car's 400 kg),
+    and while it has moved by at most `MASS_STEP_SIGMAS` of its 1-sigma (the larger of then and
+    now) over the last second: a car's mass does not change while it drives, so an estimate that
+    steps faster than its own uncertainty allows is being pulled by data that lie (the mass's
+    own check, `mass_check`, then undoes it) or has not settled, and goes out invalid meanwhile
+    (the loads with it). ``sample_rate_hz``: the steps per second."""
 
     def __init__(self, vehicle, sensors, tolerances: ToleranceConfig, force_observer, mass,
-                 aided, slip) -> None:
+                 aided, slip, sample_rate_hz: float = 100.0) -> None:
         self.budget = Uncertainty.for_vehicle(
             vehicle, sensors, tolerances, force_bandwidth_hz=force_observer.natural_frequency_hz,
             force_damping=force_observer.damping_ratio)
         self._mass, self._aided, self._slip = mass, aided, slip
         self.mass_limit = max(MASS_LIMIT_SHARE * vehicle.mass_nominal, mass.std)   # kg
+        self._mass_past: deque = deque(maxlen=max(1, round(sample_rate_hz)))   # (kg, kg) 1 s back
         self._a, self._b = vehicle.cg_to_front_axle, vehicle.cg_to_rear_axle
         self._radius = vehicle.wheel_radius_dynamic
         self._half_tracks = (0.5 * vehicle.track_front, -0.5 * vehicle.track_front,
@@ -55,6 +64,11 @@ class Publication:
         budget, estimator = self.budget, self._mass
         mass_std, converged = estimator.std_converged()
         mass_ok = estimator.healthy and not estimator.saturated and mass_std <= self.mass_limit
+        past = self._mass_past
+        if len(past) == past.maxlen:
+            then, then_std = past[0]
+            mass_ok = mass_ok and abs(mass - then) <= MASS_STEP_SIGMAS * max(then_std, mass_std)
+        past.append((mass, mass_std))
         cg = budget.cg(mass, mass_std)
         roll_std = budget.roll_std(body.roll_sigma, body.roll, mass, cg)
         std, transfer_std = budget.fz(

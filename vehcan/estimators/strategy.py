@@ -64,21 +64,20 @@ class Strategy(LearnedState):
             absent=self.absent)
         #: the input groups found implausible in the last sample (`implausible_groups`)
         self.implausible: frozenset[str] = frozenset()
-        self.fx = LongitudinalForceObserver.for_vehicle(v, s, fx_cfg)
-        self.tyre = TyreForceAtLoad.for_vehicle(v)
+        self.fx, self.tyre = LongitudinalForceObserver.for_vehicle(v, s, fx_cfg), TyreForceAtLoad.for_vehicle(v)
         self.body = BodyPlanes(v, accel_var=s.accel_var, gyro_var=s.gyro_var, torque_var=s.torque_var,
                                config=tuning("roll_pitch"), absent=self.absent, gravity=G)
         self.roll, self.pitch = self.body.roll, self.body.pitch
         tol = cfg.tolerance_config
         self.mass = MassEstimator.for_vehicle(v, s, fs=sample_rate_hz, force_observer=fx_cfg,
                                               air_density=AIR_DENSITY, gravity=G, config=mass_cfg,
-                                              radius_tolerance=tol.rolling_radius)
+                                              radius_tolerance=tol.rolling_radius, check=tuning("mass_check"))
         self.fz, self.slip = VerticalForceEstimator(v), SlipEstimator.for_vehicle(v, s, tuning("slip"))
         self.velocity = VelocityEstimator.for_vehicle(v, s, tuning("velocity"))
         self.velocity_aided = AidedVelocityEstimator.for_vehicle(   # 7b. the published V_x
             v, s, tuning("velocity_aided"), radius_tolerance=tol.rolling_radius)
         self.lateral = LateralForceEstimator.for_vehicle(v, s, tuning("lateral_force"))
-        self.out = Publication(v, s, tol, fx_cfg, self.mass, self.velocity_aided, self.slip)  # sigmas
+        self.out = Publication(v, s, tol, fx_cfg, self.mass, self.velocity_aided, self.slip, sample_rate_hz)
         self.supervisor = PhysicsSupervisor(0.5 * AIR_DENSITY * v.drag_area, tuning("supervisor"))  # forces/body
         self.friction = FrictionEstimator.for_vehicle(v, tuning("friction"), gyro_var=s.gyro_var)  # mu
         # the IMU's noise variances, learnt (`sensor_noise`); what the filters were last given
@@ -176,8 +175,9 @@ class Strategy(LearnedState):
                        omega_ok, fx, fx_valid, fz_prev, body.ay_road, self._vx, dt)
 
         # 5. mass (module 1, the pitch, the last V_x; an input missing: held), on agreeing forces
-        agree = self.supervisor.forces_agree(fx_used, fx_valid, (c_fl, c_fr), self.mass.mass,
-                                             self.mass.std, body.ax_road, body.ay_road, self._vx, imu_ok and angles_ok)
+        agree = speeds_ok and not self.mass.check.disagreeing and self.supervisor.forces_agree(
+            fx_used, fx_valid, (c_fl, c_fr), self.mass.mass, self.mass.std, body.ax_road, body.ay_road, self._vx,
+            imu_ok and angles_ok)
         mass = self.mass.step(ax=body.ax_road,
                               moments=tuple(m * c if ok else 0.0 for m, c, ok in
                                             zip(moment, (c_fl, c_fr, 1.0, 1.0), fx_valid)),

@@ -19,7 +19,7 @@ with what the two paths may honestly disagree by, each bound a 1-sigma of ``Supe
 - the drag: ``drag_rel`` (30 %) of 1/2 rho CdA u^2 (a spec's Cd A, wind);
 - the front lateral forces: F_y sin(delta) is not in the sum; bounded by m |a_y| |sin delta|.
 
-Beyond ``k_sigma`` (4) of that the two paths contradict each other: a frame that passes its
+Beyond ``k_sigma`` (3) of that the two paths contradict each other: a frame that passes its
 E2E check and carries nonsense (one brake-pressure frame giving -8.6 kN while a_x = +0.7 m/s^2
 on a real drive; 1000 N m on four wheels standing still), or a sensor gone wrong. Then the
 forces go out invalid (which wheel lies is not known), the disagreement is counted
@@ -42,7 +42,7 @@ class SupervisorConfig:
     force_abs: float = 150.0    # N, per wheel
     accel_std: float = 0.3      # m/s^2, of a_x,road
     drag_rel: float = 0.3       # 1, of the drag
-    k_sigma: float = 4.0        # sigma, the disagreement threshold
+    k_sigma: float = 3.0        # sigma, the disagreement threshold
 
     def __post_init__(self) -> None:
         require_positive_fields(self)

@@ -11,6 +11,7 @@ from .plausibility import PlausibilityConfig
 from .roll_pitch import AngleObserverConfig
 from .sensor_noise import SensorNoiseConfig
 from .slip import SlipConfig
+from .mass_check import MassCheckConfig
 from .supervisor import SupervisorConfig
 from .velocity import VelocityConfig
 from .velocity_aided import AidedVelocityConfig
@@ -21,4 +22,4 @@ TUNING_SECTIONS = {"longitudinal_force": ForceObserverConfig, "roll_pitch": Angl
                    "lateral_force": LateralForceConfig, "plausibility": PlausibilityConfig,
                    "sensor_noise": SensorNoiseConfig, "imu_bias": ImuBiasConfig,
                    "brake_gain": BrakeGainConfig, "friction": FrictionConfig,
-                   "supervisor": SupervisorConfig}
+                   "supervisor": SupervisorConfig, "mass_check": MassCheckConfig}

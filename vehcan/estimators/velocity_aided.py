@@ -136,16 +136,13 @@ class AidedVelocityEstimator(Standstill):
         self._k = (c.max_accel_mismatch, c.unknown_slip_std, c.max_rolling_slip,
                    c.max_slip_correction, c.free_rolling_utilisation, c.slip_residual ** 2,
                    c.gate ** 2, c.slip_min_speed)
-        self._b = 0.0
-        self._pbb = c.bias_prior_std ** 2
-        self._running = False
+        self._b, self._pbb, self._running = 0.0, c.bias_prior_std ** 2, False
         self._u = self._v = self._puu = self._pub = 0.0
-        self.std = math.nan
-        self.used = (False,) * 4
-        self.resets = 0
+        self.std, self.used, self.resets = math.nan, (False,) * 4, 0
         self.implausible = 0      # updates refused: the wheels would need b beyond its bound
         self._peak = 0            # bit i: wheel i seen at its road's peak (trust test 4)
         self._runs = [0, 0, 0, 0]  # samples in a row each wheel has spun up / locked
+        self._gain = [0.0] * 4     # m/s it has gained on the car (in its force's sense) in them
         self._disagree_s = 0.0     # s every believed wheel has been outside the gate together
         self.wheel_speed = 0.0     # m/s, |speed| of the wheels last updated from
         self._moved = False       # a wheel has turned since start: a stop must settle first
@@ -266,12 +263,13 @@ class AidedVelocityEstimator(Standstill):
                     if not rolls and isfinite(wd) and over > max_mis * abs(fi) and (
                             over > peak_mis * abs(fi) or axle[i >> 1] * fi > max_mis * abs(fi)):
                         runs[i] += 1
-                        if runs[i] >= peak_n:
+                        self._gain[i] += abs(wd * r - a_car) * dt
+                        if runs[i] >= peak_n or self._gain[i] >= c.peak_speed_gain:
                             peak |= 1 << i
                     else:
-                        runs[i] = 0
+                        runs[i], self._gain[i] = 0, 0.0
                     continue
-                self._runs[i] = 0
+                self._runs[i], self._gain[i] = 0, 0.0
             if rolls:
                 peak &= ~(1 << i)
             elif peak >> i & 1 or not isfinite(slip_std[i]):

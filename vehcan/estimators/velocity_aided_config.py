@@ -23,7 +23,11 @@ Trust tests per wheel (a wheel that fails one is not a measurement this sample):
    samples in a row (spinning up under a driving force, locking under a braking one, which last
    0.1-0.3 s; a few samples are an observer's transient, as at a launch from rest or on a car
    bus whose held 50 Hz km/h frames swing w_dot for three, the wrong direction is not a tyre's, and a yawing car's wheel centre leaves the CG's a_x by the yaw acceleration times the
-   half-track, which latched single wheels in a dry lane change at 1.5) has found the friction limit, and
+   half-track, which latched single wheels in a dry lane change at 1.5), or sooner once it has
+   gained ``peak_speed_gain`` (0.15 m/s) on the car in such a run (a laden traction-control launch
+   at mu 0.24 spins all four up within three samples, and they then follow a_x at a slip of 0.25:
+   V_x was valid 23-35 % high; a held frame's swing of w_dot gains a few cm/s), has found the
+   friction limit, and
    whatever slip it holds next (traction control keeps all four at 0.15-0.3 on ice while their
    forces, mu F_z, look like a rolling tyre's on a dry road) no curve bounds; it stays out until
    it rolls freely again (or the car stands). And a wheel whose published slip has no bound
@@ -69,6 +73,7 @@ class AidedVelocityConfig:
     max_accel_mismatch: float = 1.5      # m/s^2, |w_dot r - (a_x - b)| of a rolling wheel
     peak_samples: int = 4                # samples in a row of test 1 failing with the force: at peak
     peak_accel_mismatch: float = 3.0     # m/s^2, ... by this much (beyond a yawing wheel's w_dot)
+    peak_speed_gain: float = 0.15        # m/s a wheel gained on the car in such a run: at peak too
     max_rolling_slip: float = 0.05       # 1, |slip estimate| of a rolling wheel
     max_slip_correction: float = 0.3     # 1, a slip estimate beyond this is not used to correct
     disagree_s: float = 0.3              # s, every believed wheel outside the gate together

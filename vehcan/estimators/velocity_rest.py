@@ -101,5 +101,7 @@ class Standstill:
         self._u, self._puu, self._pub, self._v = 0.0, self._w_var, 0.0, 0.0
         self.wheel_speed = 0.0
         self._running = True
-        self.std, self.used = math.sqrt(self._w_var), (True,) * 4
+        # published: the wheels say only that the car is slower than standstill_speed (a held car
+        # creeps on its tyres' compliance on a grade: 1 cm/s in the plant, 3 sigma of the noise)
+        self.std, self.used = max(math.sqrt(self._w_var), c.standstill_speed), (True,) * 4
         return 0.0, True

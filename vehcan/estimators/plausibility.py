@@ -28,8 +28,8 @@ sheet only (no tyre or road data), with bounds wide enough that no real driving 
   constant ``speed_tau_s`` (so an accelerometer bias of b m/s^2 leaves an offset of only b tau);
   when the two differ by more than ``speed_tolerance`` + ``speed_tolerance_rel`` |v|, the wheel
   speeds do not describe the car's motion (forged speeds, or every wheel spinning or locked at
-  once): the speed-derived outputs (V_x, slip, lateral force, mass learning) go invalid until they
-  agree again. The tolerance widens by ``speed_drift`` per second of disagreement, and after
+  once): the speed-derived outputs (V_x, slip, lateral force, mass learning, and the longitudinal
+  forces, which rest on the wheels' w_dot) go invalid until they agree again. The tolerance widens by ``speed_drift`` per second of disagreement, and after
   ``speed_resync_s`` the reference restarts from the wheels (then nothing is left to tell which of
   the two is wrong). A disagreement ends only after ``speed_agree_s`` (10 samples) of agreement:
   a single agreeing sample inside it neither resets the resync timer nor the widened tolerance

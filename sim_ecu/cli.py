@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from vehcan.cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_MULTICAST_HELP,
-                               UsageError, atomic_path, check_output_dir, check_output_file,
+                               Interrupted, UsageError, atomic_path, check_output_dir, check_output_file,
                                hold_interrupts_if_quiet_child, interrupt_in,
                                interrupts_raise_once, report_interrupt, staged_dir,
                                write_text_atomic)
@@ -235,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="play a manoeuvre onto a CAN bus in real time (100 Hz)",
                          description="Play the plant onto the bus in real time: E2E-protected sensor "
-                         "frames plus truth frames on debug IDs. SIGINT / SIGTERM stop it.")
+                         "frames plus truth frames on debug IDs. Ctrl-C stops it (exit 130), SIGTERM too (exit 0).")
     run.add_argument("--manoeuvre", "-m", required=True, metavar="NAME", type=_manoeuvre)
     run.add_argument("--seed", type=_seed, default=0)
     run.add_argument("--interface", "-i", default="socketcan", type=interface_type,
@@ -476,8 +476,18 @@ def _cmd_run(args) -> None:
         raise SimEcuError(str(exc)) from None
     player = Player(bus, result, loop=args.loop, truth=not args.no_truth,
                     faults=args.faults if car_bus is None else (), seed=args.seed, car_bus=car_bus)
-    signal.signal(signal.SIGINT, lambda *_: player.stop())
-    signal.signal(signal.SIGTERM, lambda *_: player.stop())
+    stopped_by: list[int] = []
+
+    def _stop(signum, frame):
+        stopped_by.append(signum)
+        player.stop()
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    sys.stderr.write(f"sim-ecu: playing {args.manoeuvre} ({result.n} samples"
+                     + (", looped" if args.loop else "") + f") on {args.interface} {args.channel} "
+                     "at 100 Hz; Ctrl-C stops\n")
+    sys.stderr.flush()
     try:
         player.run()
     finally:
@@ -485,6 +495,8 @@ def _cmd_run(args) -> None:
     sys.stderr.write(f"sim-ecu: played {player.samples_played} samples, {player.sent} frames, "
                      f"{player.send_failures} send failures"
                      + (f", {player.faulted} frames faulted" if args.faults else "") + "\n")
+    if stopped_by and stopped_by[0] == signal.SIGINT:
+        raise Interrupted(signal.SIGINT)   # stopped cleanly all the same: one line, exit 130
 
 
 _progress_open = False      # a validate progress line is on stderr without its newline
@@ -595,7 +607,7 @@ def _usage(command: str, message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Exit status as `vehcan.cli_common` says (documented in --help): 0, 1 runtime failure,
     2 usage error, 130 / 143 interrupted, each with one line on stderr. ``run`` stops cleanly
-    on SIGINT / SIGTERM once it plays (exit 0)."""
+    on SIGINT / SIGTERM once it plays, then exits 130 after Ctrl-C, 0 after SIGTERM."""
     with interrupts_raise_once("sim-ecu", signal.SIGINT, signal.SIGTERM):
         return _main(argv)
 

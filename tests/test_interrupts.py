@@ -330,3 +330,26 @@ def test_main_leaves_the_signal_handlers_as_it_found_them(tmp_path):
     assert vehcan_main(["replay", str(tmp_path / "empty.log"), "--out", str(tmp_path / "x.csv")]) == 1
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
     assert "VEHCAN_PARENT_REPORTS_INTERRUPT" not in os.environ
+
+
+@pytest.mark.parametrize("command, prog, started", [
+    (["vehcan.cli", "run", "--interface", "virtual", "--channel", "ctrl-c", "--state-dir", "none"],
+     "vehcan", b"vehcan running"),
+    (["sim_ecu", "run", "--manoeuvre", "dlc-dry", "--loop", "--interface", "virtual",
+      "--channel", "ctrl-c"], "sim-ecu", b"sim-ecu: playing"),
+])
+def test_ctrl_c_stops_a_run_cleanly_with_exit_130_and_sigterm_with_0(tmp_path, command, prog, started):
+    """The service and the plant stop cleanly on both; Ctrl-C is still an interrupt to the shell
+    (130, one line: they used to exit 0), SIGTERM is systemd's stop (0)."""
+    for stop, expected in ((signal.SIGINT, 130), (signal.SIGTERM, 0)):
+        run = Running(command, tmp_path)
+        try:
+            run.wait_for("it to run", lambda: started in run.err)
+            run.proc.send_signal(stop)
+            rc, _, err = run.finish()
+        finally:
+            run.kill()
+        if expected == 130:
+            assert_one_interrupted_line(rc, err, prog)
+        else:
+            assert rc == 0 and "Traceback" not in err, err[-2000:]

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from . import __version__
 from .cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_MULTICAST_HELP,
-                         UsageError, argparse_type, atomic_file, check_output_dir,
+                         Interrupted, UsageError, argparse_type, atomic_file, check_output_dir,
                          check_output_file, hold_interrupts_if_quiet_child, interrupt_in,
                          interrupts_raise_once, quiet_children, report_interrupt)
 from .can.interfaces import INTERFACE_HELP, add_bus_arguments, interface_type
@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "of driving)")
     run = sub.add_parser("run", help="the 100 Hz estimator service on a CAN bus",
                          description="Run the estimator service: decode the sensor frames, estimate, "
-                         "publish estimates and status every 10 ms. SIGINT / SIGTERM stop it cleanly.")
+                         "publish estimates and status every 10 ms. Ctrl-C stops it cleanly (the learned mass "
+                         "saved; exit 130), SIGTERM too (systemd's stop: exit 0).")
     run.add_argument("--interface", "-i", type=interface_type,
                      help=INTERFACE_HELP + " (default: the config's [service], socketcan). "
                      + UDP_MULTICAST_HELP)
@@ -227,7 +228,10 @@ def _cmd_run(args) -> None:
     service = Service(bus, strategy=plan.strategy, codec=plan.codec, state_store=store,
                       reopen=_open, ingest=ingest)
 
+    stopped_by: list[int] = []
+
     def _stop(signum, frame):
+        stopped_by.append(signum)
         service.stop()
 
     signal.signal(signal.SIGINT, _stop)
@@ -237,12 +241,15 @@ def _cmd_run(args) -> None:
         service.run(max_ticks=max_ticks)
     finally:
         service.bus.shutdown()          # the bus in use (the loop may have reopened it)
+    if stopped_by and stopped_by[0] == signal.SIGINT:
+        raise Interrupted(signal.SIGINT)   # stopped cleanly all the same: one line, exit 130
 
 
 def main(argv: list[str] | None = None) -> int:
     """Exit status: 0, or `EXIT_FAILURE` / `EXIT_USAGE` with one line on stderr, or 130 / 143
     with one line on Ctrl-C / SIGTERM (`vehcan.cli_common`). ``run`` handles SIGINT and SIGTERM
-    itself once it is up: a clean stop, exit 0."""
+    itself once it is up: a clean stop (the learned mass saved), then exit 130 with one line
+    after Ctrl-C, 0 after SIGTERM (systemd's stop, which is no failure)."""
     with interrupts_raise_once("vehcan", signal.SIGINT, signal.SIGTERM):
         return _main(argv)
 

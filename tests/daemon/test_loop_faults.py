@@ -144,3 +144,24 @@ def _sent_now(service, name):
     service.tick()
     bus.send = orig
     return captured[CODEC.by_name[name].frame_id]
+
+
+def test_no_silence_is_reported_before_the_bus_could_have_spoken(refusing, caplog):
+    """A service starts before its plant or car: its first ticks used to warn "no complete
+    sensor sample for 9 periods" at every start; a silence now counts from the start."""
+    import logging
+
+    bus = refusing
+    bus.refuse = False
+    clock = [0.0]
+    service = Service(bus, clock=lambda: clock[0])
+    with caplog.at_level(logging.WARNING, logger="vehcan"):
+        for _ in range(9):
+            clock[0] += 0.01
+            service.tick()
+        assert "no complete sensor sample" not in caplog.text
+        assert not service.latest.fx_valid.any()
+        for _ in range(3):
+            clock[0] += 0.01
+            service.tick()
+        assert "no complete sensor sample" in caplog.text, "a real silence still warns"

@@ -88,7 +88,7 @@ class Service:
         self.latest = Estimates()
         self.latest_counter = 0
         self.latest_seq = 0
-        self._last_sample_clock = -math.inf
+        self._last_sample_clock = clock()   # a silence counts from the start (a plant starting later)
         self._last_t = None
         self.send_failures = 0
         self.internal_errors = 0

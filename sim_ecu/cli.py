@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from vehcan.cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_MULTICAST_HELP,
-                               Interrupted, UsageError, atomic_path, check_output_dir, check_output_file,
+                               CleanStop, UsageError, atomic_path, check_output_dir, check_output_file,
                                hold_interrupts_if_quiet_child, interrupt_in,
                                interrupts_raise_once, report_interrupt, staged_dir,
                                write_text_atomic)
@@ -453,8 +453,6 @@ def _cmd_vehicle() -> None:
 
 
 def _cmd_run(args) -> None:
-    import signal
-
     from vehcan.can.bus import open_bus
 
     from .player import Player
@@ -476,14 +474,7 @@ def _cmd_run(args) -> None:
         raise SimEcuError(str(exc)) from None
     player = Player(bus, result, loop=args.loop, truth=not args.no_truth,
                     faults=args.faults if car_bus is None else (), seed=args.seed, car_bus=car_bus)
-    stopped_by: list[int] = []
-
-    def _stop(signum, frame):
-        stopped_by.append(signum)
-        player.stop()
-
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGTERM, _stop)
+    stopping = CleanStop(player.stop)
     sys.stderr.write(f"sim-ecu: playing {args.manoeuvre} ({result.n} samples"
                      + (", looped" if args.loop else "") + f") on {args.interface} {args.channel} "
                      "at 100 Hz; Ctrl-C stops\n")
@@ -495,8 +486,7 @@ def _cmd_run(args) -> None:
     sys.stderr.write(f"sim-ecu: played {player.samples_played} samples, {player.sent} frames, "
                      f"{player.send_failures} send failures"
                      + (f", {player.faulted} frames faulted" if args.faults else "") + "\n")
-    if stopped_by and stopped_by[0] == signal.SIGINT:
-        raise Interrupted(signal.SIGINT)   # stopped cleanly all the same: one line, exit 130
+    stopping.reraise()
 
 
 _progress_open = False      # a validate progress line is on stderr without its newline

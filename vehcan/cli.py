@@ -22,7 +22,7 @@ from pathlib import Path
 
 from . import __version__
 from .cli_common import (EXIT_FAILURE, EXIT_STATUS_HELP, EXIT_USAGE, UDP_MULTICAST_HELP,
-                         Interrupted, UsageError, argparse_type, atomic_file, check_output_dir,
+                         CleanStop, UsageError, argparse_type, atomic_file, check_output_dir,
                          check_output_file, hold_interrupts_if_quiet_child, interrupt_in,
                          interrupts_raise_once, quiet_children, report_interrupt)
 from .can.interfaces import INTERFACE_HELP, add_bus_arguments, interface_type
@@ -202,7 +202,6 @@ def _cmd_demo(args) -> None:
 
 def _cmd_run(args) -> None:
     import logging
-    import signal
 
     from .can.bus import open_bus
     from .daemon.loop import Service
@@ -228,21 +227,13 @@ def _cmd_run(args) -> None:
     service = Service(bus, strategy=plan.strategy, codec=plan.codec, state_store=store,
                       reopen=_open, ingest=ingest)
 
-    stopped_by: list[int] = []
-
-    def _stop(signum, frame):
-        stopped_by.append(signum)
-        service.stop()
-
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGTERM, _stop)
+    stopping = CleanStop(service.stop)
     try:
         max_ticks = int(args.max_seconds * 100) if args.max_seconds else None
         service.run(max_ticks=max_ticks)
     finally:
         service.bus.shutdown()          # the bus in use (the loop may have reopened it)
-    if stopped_by and stopped_by[0] == signal.SIGINT:
-        raise Interrupted(signal.SIGINT)   # stopped cleanly all the same: one line, exit 130
+    stopping.reraise()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -231,6 +231,27 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+class CleanStop:
+    """SIGINT and SIGTERM stop a long-running loop cleanly (``stop()``: it finishes its round and
+    saves what it keeps); afterwards `reraise` reports a Ctrl-C as the interrupt it was (one line,
+    130), while a SIGTERM, systemd's stop, ends normally (0). Installs its handlers at once."""
+
+    def __init__(self, stop) -> None:
+        self.signum: int | None = None
+
+        def handler(signum, frame):
+            if self.signum is None:
+                self.signum = signum
+            stop()
+
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
+
+    def reraise(self) -> None:
+        if self.signum == signal.SIGINT:
+            raise Interrupted(signal.SIGINT)
+
+
 #: s: after the first interrupt, the clean-up it starts has this long before a further one
 #: ends the process at once (a clean-up that hangs, or an interrupt some library swallowed,
 #: must not leave Ctrl-C dead)

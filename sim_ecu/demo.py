@@ -17,12 +17,22 @@ import time
 from pathlib import Path
 
 from vehcan.cli_common import staged_dir
+from vehcan.daemon.timing import settle_heap
 
 from .errors import SimEcuError
 from .manoeuvres import get_manoeuvre
+from .demo_view import LiveView, bus_trace
 from .recorder import Recorder
 from .simulate import simulate
 from .validate import PAPER_TABLES
+
+
+#: The bus score starts 0.1 s into the manoeuvre. In its first samples the plant steps from free
+#: rolling to drive (Fx 0 -> 1.2 kN in one step; the estimate lags by 500 N for two samples), and
+#: whether the service steps each of them in a tick of its own, and so publishes and the recorder
+#: scores it, depends on how the threads start: one of them more or less moved Fx NRMS by
+#: 0.15-0.35 points between otherwise identical runs. From 0.1 s on, runs repeat within ~0.05.
+SCORED_FROM_S = 0.1
 
 
 def run_demo(manoeuvre: str = "slalom-dry", out: Path = Path("out/demo"), *, seed: int = 0,
@@ -34,7 +44,12 @@ def run_demo(manoeuvre: str = "slalom-dry", out: Path = Path("out/demo"), *, see
         if not 1.0 <= duration_s < math.inf:
             raise SimEcuError(f"demo duration {duration_s:g} s: give at least 1 s")
         m = dataclasses.replace(m, duration=min(duration_s, m.duration))
+    print(f"sim-ecu: simulating {m.name} ({m.duration:g} s; the first run on a machine compiles "
+          "the plant's kernels, up to a minute)", flush=True)
     result = simulate(m, seed=seed)
+    settle_heap()
+    print(f"playing {m.name} in real time ({m.duration:g} s) onto an in-process bus, vehcan "
+          "listening", flush=True)
     with staged_dir(out) as stage:
         row, log_name = _run(m, result, stage, seed=seed, live=live)
     print(f"\nwritten to {out}/: nrms.md, result.json, {log_name} (candump -L), plots/")
@@ -61,21 +76,40 @@ def _run(m, result, out: Path, *, seed: int, live: bool) -> tuple[dict, str]:
     recorder = Recorder(log_writer=writer)
     threads = [threading.Thread(target=player.run, name="sim-ecu", daemon=True),
                threading.Thread(target=service.run, name="vehcan", daemon=True)]
+    view = LiveView(sys.stdout) if live else None
     try:
-        for t in threads:
-            t.start()
+        # The service first, ticking before the plant's first sample, and the samples half a
+        # period after its ticks: each tick then takes one sample, with 5 ms of margin for
+        # jitter either way. A tick that takes two steps both and publishes (so the recorder
+        # scores) only the newer; which samples go unscored would otherwise depend on the
+        # threads' start-up and phase, and the first samples carry the start's transient (500 N
+        # of 2 kN on Fx): one of them more or less moves Fx NRMS by 0.15 points.
+        threads[1].start()
+        ready = time.monotonic() + 5.0
+        while service.ticks < 3 and threads[1].is_alive() and time.monotonic() < ready:
+            time.sleep(0.005)
+        threads[0] = threading.Thread(target=player.run, name="sim-ecu", daemon=True,
+                                      kwargs={"start_at": service.rate.next + 0.025})
+        threads[0].start()
         t0 = time.monotonic()
         next_view = t0
-        while threads[0].is_alive() or time.monotonic() - t0 < m.duration + 0.3:
+        # until the plant has played its last sample, then a few periods for the last estimates
+        # (fewer than the service's silence warning waits for)
+        ended = None
+        while ended is None or time.monotonic() - ended < 0.05:
+            if ended is None and not threads[0].is_alive():
+                ended = time.monotonic()
             msg = bus_probe.recv(timeout=0.05)
             if msg is not None:
                 recorder.on_message(msg)
-            if live and time.monotonic() >= next_view and recorder.rows:
-                next_view += 0.5
-                _view(recorder)
+            if view is not None and time.monotonic() >= next_view and recorder.rows:
+                next_view += view.interval_s
+                view.show(recorder)
             if time.monotonic() - t0 > m.duration + 2.0:
                 break
     finally:
+        if view is not None:
+            view.close()
         player.stop()
         service.stop()
         for t in threads:
@@ -88,9 +122,7 @@ def _run(m, result, out: Path, *, seed: int, live: bool) -> tuple[dict, str]:
         writer.stop()
         for bus in (bus_plant, bus_vehcan, bus_probe):
             bus.shutdown()
-    if live:
-        sys.stdout.write("\n")
-    row = recorder.score()
+    row = recorder.score(from_s=SCORED_FROM_S)
     if not row:
         raise SimEcuError("the demo received no estimates from vehcan")
     row["timing"]["late_ticks"] = service.rate.late_ticks
@@ -101,31 +133,17 @@ def _run(m, result, out: Path, *, seed: int, live: bool) -> tuple[dict, str]:
     print(table)
     try:
         from .plots import plot_run
-        from .validate import run_strategy
 
-        plot_run(result, run_strategy(result), out / "plots")
+        plot_run(result, bus_trace(result, recorder), out / "plots", source="over the bus")
     except SimEcuError as exc:
         print(f"(no plots: {exc})")
     return row, log_path.name
 
 
-def _view(rec: Recorder) -> None:
-    r = rec.rows[-1]
-    truth = rec.truth.get(r.index, {})
-    if not truth or "Fx_FL" not in truth:
-        return
-    v = r.values
-    sys.stdout.write(
-        f"\r t {r.index * 0.01:5.2f} s | Vx {v['Vx']:6.2f} (true {truth['TrueVx']:6.2f}) m/s | "
-        f"mass {v['Mass']:5.0f} (true {truth['TrueMass']:5.0f}) kg | "
-        f"Fy_FL {v['Fy_FL']:6.0f} ({truth['Fy_FL']:6.0f}) N | Fz_FR {v['Fz_FR']:5.0f} ({truth['Fz_FR']:5.0f}) N "
-        f"| age {r.age_s * 1000:4.1f} ms ")
-    sys.stdout.flush()
-
-
 def _table(name: str, row: dict) -> str:
     paper = PAPER_TABLES.get(name, {})
-    lines = [f"## {name} over the bus (NRMS %, paper in parentheses)", "",
+    lines = [f"## {name} over the bus (NRMS %, paper in parentheses; scored from "
+             f"{SCORED_FROM_S:g} s)", "",
              "| | FL | FR | RL | RR |", "|---|---|---|---|---|"]
     for label in ("Fx", "Fy", "Fz"):
         cells = []

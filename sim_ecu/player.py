@@ -62,10 +62,22 @@ class Player:
             return [(fid, data, False) for fid, data in frames]
         return list(self.injector.apply(k, frames))
 
-    def run(self) -> None:
+    def run(self, start_at: float | None = None) -> None:
+        """Play (until the end, or forever with ``loop``). ``start_at``: the time (on the
+        player's clock) of sample 0, e.g. to put the samples half a period after a listener's
+        ticks; default now."""
+        import gc
+
         import can
 
+        # what the simulation (and a first compile) left on the heap out of the collector's
+        # reach: a full collection of it would stall the real-time schedule by 0.2-0.5 s
+        gc.collect()
+        gc.freeze()
         start = self.clock()
+        if start_at is not None and start_at > start:
+            self.sleep(start_at - start)
+            start = start_at
         self.started_at = start
         k_total = 0
         while not self._stop:

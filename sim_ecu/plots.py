@@ -10,13 +10,21 @@ from .params import WHEELS
 
 def _save(plt, fig, title: str, path: Path) -> Path:
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.text(0.99, 0.005, GAPS_NOTE, ha="right", va="bottom", fontsize=7, color="0.35")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def plot_run(result, trace, folder: Path) -> list[Path]:
+#: what a gap in an estimate's line is, said on every figure
+GAPS_NOTE = "gaps in an estimate: published invalid (or no estimate for that sample)"
+
+
+def plot_run(result, trace, folder: Path, *, source: str = "offline") -> list[Path]:
+    """Estimate against the plant's truth, one figure per quantity. ``source`` says where the
+    estimates came from ("offline": the strategy run on the samples; "over the bus": what the
+    service published), in each figure's title."""
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -38,7 +46,7 @@ def plot_run(result, trace, folder: Path) -> list[Path]:
         for ax in axes[1]:
             ax.set_xlabel("t (s)")
         axes[0, 0].legend(loc="best", fontsize=8)
-        written.append(_save(plt, fig, f"{result.manoeuvre}: {label} per wheel, estimate vs actual", folder / f"{result.manoeuvre}_{label}.png"))
+        written.append(_save(plt, fig, f"{result.manoeuvre}: {label} per wheel, estimate ({source}) vs actual", folder / f"{result.manoeuvre}_{label}.png"))
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     a1.plot(t, c["mass"], "k-", label="m actual")
     a1.plot(t, trace.mass, "r--", label="m estimated")
@@ -51,7 +59,7 @@ def plot_run(result, trace, folder: Path) -> list[Path]:
     a2.set_ylabel("error (%)")
     a2.set_xlabel("t (s)")
     a2.grid(alpha=0.3)
-    written.append(_save(plt, fig, f"{result.manoeuvre}: mass estimate", folder / f"{result.manoeuvre}_mass.png"))
+    written.append(_save(plt, fig, f"{result.manoeuvre}: mass estimate ({source})", folder / f"{result.manoeuvre}_mass.png"))
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, c["u"], "k-", label="u actual")
     ax.plot(t, trace.vx_baseline, "b:", label="V_x without slip estimation (baseline)")
@@ -60,5 +68,5 @@ def plot_run(result, trace, folder: Path) -> list[Path]:
     ax.set_ylabel("m/s")
     ax.grid(alpha=0.3)
     ax.legend()
-    written.append(_save(plt, fig, f"{result.manoeuvre}: longitudinal velocity", folder / f"{result.manoeuvre}_Vx.png"))
+    written.append(_save(plt, fig, f"{result.manoeuvre}: longitudinal velocity ({source})", folder / f"{result.manoeuvre}_Vx.png"))
     return written

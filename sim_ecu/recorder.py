@@ -168,9 +168,12 @@ class Recorder:
         idx = self._index_of_seq.get(want)
         return idx
 
-    def score(self) -> dict:
-        """The validate JSON row shape, from the bus; plus timing."""
-        rows = [r for r in self.rows if r.index in self.truth and "Fx_FL" in self.truth[r.index]]
+    def score(self, from_s: float = 0.0) -> dict:
+        """The validate JSON row shape, from the bus; plus timing. ``from_s``: score only the
+        samples from that manoeuvre time on."""
+        first = round(from_s / 0.01)
+        rows = [r for r in self.rows if r.index >= first and r.index in self.truth
+                and "Fx_FL" in self.truth[r.index]]
         if not rows:
             return {}
         truth = self.truth

@@ -46,10 +46,13 @@ class MessageHealth:
         self.missed += 1
         self._good_run = 0
 
-    def accept(self, counter: int, t_s: float, stamp_s: float | None = None) -> bool:
+    def accept(self, counter: int, t_s: float, stamp_s: float | None = None, *,
+               on_time: bool = False) -> bool:
         """A frame that passed DLC and CRC. Returns False for a repeated frame (not to be used).
         ``stamp_s``, the frame's bus timestamp, tells a counter that wrapped over a long gap (16
-        frames lost: a skip) from a repeat (the same value again one period later)."""
+        frames lost: a skip) from a repeat (the same value again one period later). ``on_time``:
+        the caller knows the frame is the counter's step on, whatever the time since the last
+        frame says (a sender's late burst, `vehcan.can.ingest`)."""
         self.frames += 1
         stamp = t_s if stamp_s is None else stamp_s
         last_stamp, self._last_stamp = self._last_stamp, stamp
@@ -59,7 +62,7 @@ class MessageHealth:
             # the step the timestamps say it is, among step, step + wrap, ... (whole wraps lost);
             # time since the last frame received at all, so that a stuck counter stays a repeat
             elapsed = (stamp - last_stamp) / self.period_s
-            if math.isfinite(elapsed) and elapsed > step + wrap // 2:
+            if not on_time and math.isfinite(elapsed) and elapsed > step + wrap // 2:
                 step += wrap * round((elapsed - step) / wrap)
             if step == 0:                       # repeated: stale data, do not use, no timeout reset
                 self.counter_errors += 1

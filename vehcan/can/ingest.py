@@ -7,6 +7,14 @@ times, so a stalled receiver still gives the estimator the true dt. A sample tha
 incomplete (a frame lost or rejected) is released once a frame two periods newer arrives, with the
 missing signal groups flagged invalid.
 
+Across a gap the counter alone is ambiguous (it wraps every 16 periods), and the bus timestamps
+say how long the gap was only if the frames were sent when they were sampled. After a sender
+that stalled (a busy process, a gateway's buffer), the missed samples come late in one burst: the
+first of them is stamped a whole gap after its predecessor although it is the very next sample.
+So the frames that open a gap longer than the counter's step are held until the next sample's
+first frame arrives: within half a period of them (a burst), they are the counter's step on;
+a period later (the bus was silent and is live again), the gap is what the timestamps say.
+
 A frame is checked in this order, each step before any work on its content: error frame, unknown
 ID, DLC and CRC, alive counter, then (after decode) physical plausibility — a value outside its
 DBC range or a 'not available' code (`Codec.decode_checked`). A message whose health is not
@@ -30,6 +38,7 @@ decode_checked = Codec.decode_checked
 
 INPUTS = GROUPS      # the six input messages of vehcan's own bus, one per input group
 PERIOD_S = 0.01
+BURST_S = 0.5 * PERIOD_S     # the next sample within this of a gap's first frame: a late burst
 
 
 #: the signal order each input message must have in the DBC (the sample is built by position):
@@ -73,6 +82,12 @@ class Ingest:
         self.stats = IngestStats()
         self.last_junk_s = -math.inf   # when the last unknown-ID or error frame arrived
         self._released = -1            # index of the newest sample released
+        # the frames that opened an ambiguous gap, held until the next sample says what it was:
+        # (frame key, payload, receive time, bus stamp) in arrival order
+        self._held: list[tuple[int, bytes, float, float]] = []
+        self._held_counter = 0
+        self._forced_step: int | None = None   # the resolved gap, for the first held frame
+        self.late_bursts = 0                   # gaps resolved as a sender's late burst
 
     def _index_of(self, counter: int, stamp_s: float) -> int:
         """Sample index for a counter value. The counter gives the step mod 16; the frame's bus
@@ -86,17 +101,45 @@ class Ingest:
             self._last_stamp = stamp_s
             self._index = 0
             return 0
-        step = (counter - self._last_counter) & 0x0F
-        elapsed = (stamp_s - self._last_stamp) / PERIOD_S
-        if not math.isfinite(elapsed) or elapsed < -8.0:
-            elapsed = 0.0      # no usable timestamps, or the clock stepped back: the counter rules
-        delta = step + 16 * round((elapsed - step) / 16.0)
+        delta = self._delta(counter, stamp_s)
+        if self._forced_step is not None and delta > 0:
+            delta, self._forced_step = self._forced_step, None
         if delta <= 0:
             return self._index + delta      # this sample or an older one
         self._last_counter = counter
         self._last_stamp = stamp_s
         self._index += delta
         return self._index
+
+    def _delta(self, counter: int, stamp_s: float) -> int:
+        """Periods from the newest sample to a frame's: the counter's step plus the whole wraps
+        the time elapsed since the newest sample began says were lost."""
+        step = (counter - self._last_counter) & 0x0F
+        elapsed = (stamp_s - self._last_stamp) / PERIOD_S
+        if not math.isfinite(elapsed) or elapsed < -8.0:
+            elapsed = 0.0      # no usable timestamps, or the clock stepped back: the counter rules
+        return step + 16 * round((elapsed - step) / 16.0)
+
+    def _opens_gap(self, counter: int, stamp_s: float) -> bool:
+        """A frame of a new sample whose timestamp says whole counter wraps were lost."""
+        if self._last_counter is None:
+            return False
+        delta = self._delta(counter, stamp_s)
+        return delta > 0 and delta != (counter - self._last_counter) & 0x0F
+
+    def _resolve(self, stamp_s: float) -> list[SensorSample]:
+        """The held frames, numbered now that a frame of the next sample came at ``stamp_s``."""
+        held, self._held = self._held, []
+        first = held[0]
+        burst = stamp_s - first[3] < BURST_S
+        if burst:
+            self.late_bursts += 1
+            self._forced_step = (self._held_counter - self._last_counter) & 0x0F
+        out: list[SensorSample] = []
+        for frame_id, data, t_s, stamp in held:
+            out += self._accept(frame_id, data, t_s, stamp, on_time=burst)
+        self._forced_step = None
+        return out
 
     def feed(self, frame_id: int, data: bytes, t_s: float, *, is_error: bool = False,
              stamp_s: float | None = None) -> list[SensorSample]:
@@ -125,7 +168,25 @@ class Ingest:
             return []
         counter = data[1] & 0x0F
         stamp = t_s if stamp_s is None else stamp_s
-        if not health.accept(counter, t_s, stamp):
+        if self._held:
+            newer = 0 < (counter - self._held_counter) & 0x0F < 8
+            if not newer:
+                self._held.append((frame_id, data, t_s, stamp))
+                return []
+            return self._resolve(stamp) + self._accept(frame_id, data, t_s, stamp)
+        if self._opens_gap(counter, stamp):
+            self._held, self._held_counter = [(frame_id, data, t_s, stamp)], counter
+            return []
+        return self._accept(frame_id, data, t_s, stamp)
+
+    def _accept(self, frame_id: int, data: bytes, t_s: float, stamp: float, *,
+                on_time: bool = False) -> list[SensorSample]:
+        """A frame that passed its DLC and CRC checks, into its sample. ``on_time``: the frame is
+        its counter's step on from the newest sample, whatever the timestamps say (a late burst)."""
+        stats = self.stats
+        name, spec, health = self._inputs[frame_id]
+        counter = data[1] & 0x0F
+        if not health.accept(counter, t_s, stamp, on_time=on_time):
             stats.repeated += 1
             return []
         values = decode_checked(spec, data)

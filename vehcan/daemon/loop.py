@@ -41,7 +41,7 @@ from .state import MassState, StateStore
 # the period, the per-tick budgets and the rate keeping (re-exported, as before the split)
 from .timing import (MAX_BACKOFF_TICKS, MAX_FRAMES_PER_TICK, MAX_REOPEN_BACKOFF_S,
                      MAX_RX_ERRORS_PER_TICK, MAX_SAMPLES_PER_TICK, PERIOD_S, REOPEN_AFTER_S,
-                     SAVE_INTERVAL_S, RateKeeper, RateLimitedLog, TickBudget)
+                     SAVE_INTERVAL_S, RateKeeper, RateLimitedLog, TickBudget, settle_heap)
 from .watchdog import Watchdog
 
 log = logging.getLogger("vehcan")
@@ -374,6 +374,7 @@ class Service:
             return False
 
     def run(self, max_ticks: int | None = None) -> None:
+        settle_heap()
         log.info("vehcan running: %d input messages expected", len(INPUTS))
         self.notifier.notify("READY=1")
         self.watchdog.restart()

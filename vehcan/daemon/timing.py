@@ -14,6 +14,18 @@ import time
 
 log = logging.getLogger("vehcan")
 
+
+def settle_heap() -> None:
+    """Collect once and move every object made so far (modules, DBC, numba's compiled kernels) out
+    of the garbage collector's reach, before the loop goes real time. After a first compile the
+    heap holds ~200 000 objects and one full collection of them takes 0.2-0.5 s: a stall of the
+    loop, and of every thread beside it (the demo's plant), at an unforeseeable moment. Frozen,
+    a collection sees only what the loop itself allocates."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
 PERIOD_S = 0.01
 # Per tick, at most: s of work that receiving plans for, receiving and stepping together (checked
 # every 16 frames, so it may release ~3 samples more; stepping may go on to the end of the period;

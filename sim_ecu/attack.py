@@ -1,4 +1,5 @@
-"""Attack bench: the vehcan daemon on a live virtual bus, hit by what took it down before (issue 11).
+"""Attack bench: the vehcan daemon on a live virtual bus, hit by what took it down before
+(a malformed datagram, an unbuildable frame, a flood of valid frames).
 
 In a private network namespace (as `sim_ecu.hil`: udp_multicast on loopback, nothing leaves it),
 this starts the vehcan daemon and the sim-ECU playing a manoeuvre in a loop, records every status
@@ -35,7 +36,7 @@ EVENTS = (("datagram", 3.0), ("frame_0x800", 4.0), ("burst", 5.0))
 BURST_FRAMES = 50_000
 ALIVE_WINDOW_S = 1.0         # after each event (the burst: after its last frame)
 ALIVE_MIN_STATUS = 50        # status frames in that window (half the 100 Hz rate)
-GAP_BAR_MS = 100.0           # the issue's bar for the largest status gap during the burst
+GAP_BAR_MS = 100.0           # the bar for the largest status gap during the burst
 
 
 class _StatusRecorder(threading.Thread):

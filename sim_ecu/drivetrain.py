@@ -1,4 +1,4 @@
-"""The plant's drivetrains as a car's sensors see them (issue 14 item 5).
+"""The plant's drivetrains as a car's sensors see them.
 
 The plant applies a torque at each wheel: the driver's demand per axle, equal left and right,
 after each wheel's slip limiter (`sim_ecu.model.integrate.driver`). That is what every layout

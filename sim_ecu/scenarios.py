@@ -12,7 +12,7 @@ Example::
     result = run_scenario(sc, seed=0)          # result.columns: the simulate() names + new ones
     row = sc.describe()                        # every parameter, flattened
 
-See README.md, "Scenario vocabulary".
+See docs/plant.md, "Scenario vocabulary".
 """
 from .families import COMMON, FAMILIES, Family, Param, linear_car, steer_for
 from .params import Payload

@@ -1,4 +1,4 @@
-"""Issue 13 item 9: the strategy's glue stays short and no module grows past ~400 lines (the
+"""The strategy's glue stays short and no module grows past ~400 lines (the
 modules are the boxes of Figure 1; a file that outgrows this wants splitting, not unrolling)."""
 from pathlib import Path
 

@@ -95,7 +95,7 @@ BUS_CONDITIONS = {
 
 
 def markdown() -> str:
-    """The table for the README / a closing note."""
+    """The table for docs/faults.md / a closing note."""
     lines = ["| input lost | outputs invalid | what keeps working |", "|---|---|---|"]
     for name, d in TABLE.items():
         lines.append(f"| {name} | {', '.join(_short(d.invalid))} | {d.fallback} |")

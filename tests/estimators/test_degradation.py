@@ -106,13 +106,13 @@ def test_the_table_names_only_published_outputs():
         assert set(row.invalid) <= set(OUTPUTS) and row.fallback
 
 
-def test_the_readme_shows_the_table_as_it_is():
+def test_the_docs_show_the_table_as_it_is():
     from pathlib import Path
 
     from vehcan.degradation import markdown
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    assert markdown() in readme, "README's degradation table is stale: paste vehcan.degradation.markdown()"
+    page = (Path(__file__).resolve().parents[2] / "docs" / "faults.md").read_text()
+    assert markdown() in page, "docs/faults.md's degradation table is stale: paste vehcan.degradation.markdown()"
 
 
 def test_a_silent_gap_restarts_every_module_cleanly(dlc, nominal):

@@ -1,4 +1,4 @@
-"""Which CAN interfaces vehcan opens, and how a bus is described (issue 14, item 1).
+"""Which CAN interfaces vehcan opens, and how a bus is described.
 
 vehcan's own four (`NATIVE`) keep their special handling in `vehcan.can.bus`: socketcan (the
 production path), udp_multicast bound to the loopback, udp_multicast_lan (python-can's as it is)

@@ -1,5 +1,5 @@
 """One module per box of the paper's Figure 1. Pure numerics: no CAN, no clock, no files.
 
-Landed so far: the longitudinal-force observer and the roll / pitch angle observers. The vertical,
-lateral, mass, slip and velocity modules and the strategy that wires them are still to come (issue 3).
+Beside them: the learnt quantities (road friction, IMU offsets and noise, brake gain), the checks
+(plausibility, supervisor, mass against the journey) and the strategy that wires them all.
 """

@@ -1,4 +1,4 @@
-"""The friction brakes' gain, learnt online (issue 14 item 5): a box beside those of Figure 1.
+"""The friction brakes' gain, learnt online: a box beside those of Figure 1.
 
 A car whose brakes are known only as a pressure gives the wheel torque through a spec brake
 gain k (N m/bar, `vehcan.estimators.drivetrain`) that pad friction moves by 10-20 % with

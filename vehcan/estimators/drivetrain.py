@@ -1,4 +1,4 @@
-"""The drivetrain: a car's torque signals as the torque at each wheel (issue 14 item 5).
+"""The drivetrain: a car's torque signals as the torque at each wheel.
 
 The paper's car has a motor in every wheel, whose measured torque is the wheel's drive torque.
 A production car has one motor per driven axle through an open differential and friction

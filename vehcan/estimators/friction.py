@@ -1,4 +1,4 @@
-"""Road friction mu per axle and for the vehicle (issue 13 item 1): a box beside those of Figure 1.
+"""Road friction mu per axle and for the vehicle: a box beside those of Figure 1.
 
 What is estimated: the peak of the normalised force-slip curve, mu = max |F| / F_z of a tyre on
 this road (the road's friction as the tyre feels it; a Magic Formula plant's D / F_z).
@@ -53,7 +53,7 @@ axles' precision-weighted mean with the smaller variance and their spread) and e
 pair filter while it is the better, else the mean of its two wheels with the larger variance and
 half their difference; one wheel learnt alone — a split road — leaves the axle unknown), each
 with its 1-sigma and a flag: valid only while the 1-sigma is at most ``max_valid_std`` (so that 2
-sigma is the issue's 0.1) and something was learnt since the last restart; otherwise the value is
+sigma is the required 0.1) and something was learnt since the last restart; otherwise the value is
 held (or the prior) with a wide 1-sigma.
 A lost input takes no sample (held, invalid as its 1-sigma grows). While valid the vehicle's mu
 sets the slip filter's curve and gate (`road`) and the lateral split's limit (`known`).

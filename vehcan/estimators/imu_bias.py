@@ -1,4 +1,4 @@
-"""The IMU's offsets, learnt where the driving makes them observable (issue 13 item 5). A box beside
+"""The IMU's offsets, learnt where the driving makes them observable. A box beside
 those of Figure 1: the strategy subtracts what it has learnt from the gyro's three rates and from
 a_z before any module sees them.
 

@@ -1,4 +1,4 @@
-"""How an axle's lateral force divides between its two wheels (issue 13, item 6): a box beside the
+"""How an axle's lateral force divides between its two wheels: a box beside the
 lateral-force module, which estimates one force per axle and asks this one for the shares.
 
 Both wheels of an axle run at nearly the same slip angle (they share the axle's lateral velocity;

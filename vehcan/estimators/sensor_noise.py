@@ -1,4 +1,4 @@
-"""The IMU's noise level, learnt from its own readings (issue 13: learn what the spec sheet does not
+"""The IMU's noise level, learnt from its own readings (what the spec sheet does not
 say). A box beside those of Figure 1: it feeds the measurement and process noises of the roll and
 pitch observers and of the lateral-force UKF, and the mass estimator's published 1-sigma.
 

@@ -1,4 +1,4 @@
-"""Accelerometer-aided longitudinal velocity of the CG: V_x through all-wheel slip (issue 13, item 2).
+"""Accelerometer-aided longitudinal velocity of the CG: V_x through all-wheel slip.
 
 The wheel-based estimates of `velocity` need at least one wheel that rolls: when every wheel
 spins (all-wheel drive on ice, traction control holding slip) or locks (ABS at low mu, split-mu),

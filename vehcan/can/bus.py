@@ -158,13 +158,15 @@ def _enlarge_receive_buffer(bus) -> None:
                 pass
 
 
-def send_frame(bus, frame_id: int, data: bytes) -> None:
-    """Send one standard-ID data frame without blocking; raises ``SendError`` when the bus refuses
-    it (ENOBUFS, bus-off, queue full), which the loop counts and survives."""
+def send_frame(bus, frame_id: int, data: bytes, *, extended: bool = False) -> None:
+    """Send one data frame (a standard ID; ``extended``: a 29-bit one) without blocking; raises
+    ``SendError`` when the bus refuses it (ENOBUFS, bus-off, queue full), which the loop counts
+    and survives. More than 8 bytes go out as a CAN FD frame."""
     import can
 
     try:
-        bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False), timeout=0.0)
+        bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=extended,
+                             is_fd=len(data) > 8), timeout=0.0)
     except (can.CanError, OSError) as exc:
         raise SendError(str(exc)) from None
 

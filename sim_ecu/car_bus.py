@@ -1,4 +1,4 @@
-"""The sim-ECU on a car's own bus (issue 14 item 8, first part): the plant's sensor readings
+"""The sim-ECU on a car's own bus: the plant's sensor readings
 encoded in the car's DBC through a vehcan signal map (`vehcan.can.signal_map`, the bus contract
 both sides share), each message at its own cycle time, with its protection.
 
@@ -356,4 +356,16 @@ def check_frames(frames, signal_map) -> dict:
                          "restarts")}
     return {"messages": per, **total, "other_frames": other,
             "ok": total["frames"] > 0 and not (total["decode_errors"] or total["checksum_failures"]
-                                               or total["counter_jumps"])}
+                                               or total["counter_jumps"]),
+            "hint": wrong_bus_hint(total)}
+
+
+def wrong_bus_hint(total: dict) -> str:
+    """A hint when most of the car's frames fail its checks: '' otherwise. A log of another bus
+    (vehcan's own sensor bus reuses some of a car's identifiers) fails them nearly all, a real
+    fault a few."""
+    failed = total["decode_errors"] + total["checksum_failures"]
+    if total["frames"] == 0 or failed <= 0.5 * total["frames"]:
+        return ""
+    return ("most frames fail the car's checksums: is this the car's own bus? vehcan's own "
+            "sensor bus needs no --car")

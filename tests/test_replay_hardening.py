@@ -185,7 +185,7 @@ def test_the_summary_says_how_much_of_each_estimate_was_valid(tmp_path, drive_li
     line = next(line for line in out.splitlines() if line.startswith("valid (% of samples): "))
     shown = dict(item.rsplit(" ", 1) for item in line.split(": ", 1)[1].split(", "))
     assert list(shown) == ["Fx", "Fy", "Fz", "slip", "mass", "Vx", "roll", "pitch"]
-    rows = list(csv.DictReader(open(tmp_path / "x.csv")))
+    rows = list(csv.DictReader(open(tmp_path / "x.csv")))[1:]          # [0]: the units
     for name, cols in replay_module.VALID_GROUPS.items():
         expected = 100.0 * sum(int(r[c]) for r in rows for c in cols) / (len(cols) * len(rows))
         assert float(shown[name]) == pytest.approx(expected, abs=0.05), name
@@ -276,7 +276,7 @@ def test_each_restart_replays_as_a_fresh_estimator_would(tmp_path, drive_lines, 
     log.write_text(text)
     r = run_replay(log, tmp_path / "all.csv", jobs=jobs)
     assert r.restarts == 4
-    rows = list(csv.reader(open(tmp_path / "all.csv")))[1:]
+    rows = list(csv.reader(open(tmp_path / "all.csv")))[2:]            # after names and units
     lines = text.splitlines(keepends=True)
     per = len(drive_lines) // 5
     expected = []
@@ -284,7 +284,7 @@ def test_each_restart_replays_as_a_fresh_estimator_would(tmp_path, drive_lines, 
         alone = tmp_path / f"d{k}.log"
         alone.write_text("".join(lines[k * per:(k + 1) * per]))
         replay(alone, tmp_path / f"d{k}.csv", jobs=1)
-        expected += list(csv.reader(open(tmp_path / f"d{k}.csv")))[1:]
+        expected += list(csv.reader(open(tmp_path / f"d{k}.csv")))[2:]
     assert len(rows) == len(expected) == r.samples
     assert [row[1:] for row in rows] == [row[1:] for row in expected]
     t0 = [float(row[0]) for row in rows]

@@ -33,7 +33,9 @@ Figures (all measured in this process or in child processes started here, none e
   imports included), best of ``repeats``.
 - ``rss_mb``: peak resident memory (the child's own VmHWM) of a child process that runs the
   daemon's `Service` on a virtual bus over the whole log, one sample per tick, i.e. the running
-  daemon with the same imports, kernels, state and traffic (without sleeping between ticks).
+  daemon with the same imports (asammdf kept out, as `vehcan run` keeps it), kernels, state and
+  traffic (without sleeping between ticks); ``rss``: whether asammdf is installed and was
+  loaded, and the same child's peak with python-can's optional asammdf let in (where installed).
 - ``compiled``: the tick and its split again with the strategy on compiled kernels
   (`vehcan.filters.jit`), as replay runs it; the daemon runs the interpreted ones (memory).
 
@@ -45,6 +47,7 @@ percentiles, the per-module summary) and the table are `vehcan.bench_report`'s.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import math
 import os
 import resource
@@ -261,14 +264,24 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def daemon_rss_mb(log: Path) -> float:
-    """Peak RSS (MB) of a child process running the Service over the log (`_rss_child`): its own
-    VmHWM (``ru_maxrss`` would include this larger parent's image from before the exec)."""
-    proc = subprocess.run([sys.executable, "-m", "vehcan.bench", "--rss-child", str(log)],
+#: the RSS child: the daemon's imports as `vehcan run` makes them (asammdf kept out first,
+#: `vehcan.outputs_mf4.keep_asammdf_out`), unless asked to let python-can load it (`{keep}` False)
+_RSS_CHILD = ("import sys\nif {keep}:\n    from vehcan.outputs_mf4 import keep_asammdf_out\n"
+              "    keep_asammdf_out()\nfrom vehcan.bench import _rss_child\n"
+              "_rss_child(sys.argv[1])")
+
+
+def daemon_rss_mb(log: Path, *, as_run: bool = True) -> tuple[float, bool]:
+    """(peak RSS MB, whether asammdf was loaded) of a child process running the Service over the
+    log (`_rss_child`): its own VmHWM (``ru_maxrss`` would include this larger parent's image
+    from before the exec). ``as_run``: with the imports of `vehcan run` (asammdf kept out);
+    False: with python-can's optional asammdf loaded where it is installed (for comparison)."""
+    proc = subprocess.run([sys.executable, "-c", _RSS_CHILD.format(keep=as_run), str(log)],
                           capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise VehcanError(f"the daemon child failed: {proc.stderr.strip()[-500:]}")
-    return int(proc.stdout.split()[-1]) / 1024.0          # kB
+    kb, loaded = proc.stdout.split()[-2:]
+    return int(kb) / 1024.0, loaded == "1"
 
 
 def _peak_rss_kb() -> int:
@@ -280,10 +293,10 @@ def _peak_rss_kb() -> int:
     raise VehcanError("/proc/self/status has no VmHWM (not Linux?)")
 
 
-def _rss_child(log: Path) -> None:
+def _rss_child(log: Path | str) -> None:
     codec = Codec()
-    run_ticks(sample_groups(log, codec), codec, channel=f"vehcan-rss-{os.getpid()}")
-    print(_peak_rss_kb())
+    run_ticks(sample_groups(Path(log), codec), codec, channel=f"vehcan-rss-{os.getpid()}")
+    print(_peak_rss_kb(), int(sys.modules.get("asammdf") is not None))
 
 
 def generate_log(path: Path, seconds: float) -> None:
@@ -326,7 +339,9 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
         say("replay ...")
         replay = replay_speed(log, repeats, workdir)
         say("daemon memory ...")
-        rss = daemon_rss_mb(log)
+        rss, loaded = daemon_rss_mb(log)
+        installed = importlib.util.find_spec("asammdf") is not None
+        rss_with = daemon_rss_mb(log, as_run=False)[0] if installed else None
     steady, ref_steady = ticks[warmup:], ref_ticks[warmup:]
     tick = Percentiles.of(steady)
     ref = Percentiles.of(ref_steady)
@@ -354,6 +369,8 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
         "load_average": [round(v, 2) for v in os.getloadavg()],
         "replay": {k: round(v, 3) for k, v in replay.items()},
         "rss_mb": round(rss, 1),
+        "rss": {"asammdf_installed": installed, "asammdf_loaded": loaded,
+                "with_asammdf_mb": None if rss_with is None else round(rss_with, 1)},
         "log": {"samples": len(groups), "seconds": round(len(groups) * PERIOD_S, 2)},
         "acceptance": {"tick_cpu_us.p99 <= 1500": tick.p99 <= 1500,
                        "replay_x_realtime >= 100": replay["default_x_realtime"] >= 100,
@@ -362,7 +379,4 @@ def run(log: Path | None = None, *, seconds: float = 60.0, repeats: int = 3, war
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "--rss-child":
-        _rss_child(Path(sys.argv[2]))
-    else:
-        sys.exit("usage: python -m vehcan.bench --rss-child LOG (internal); see 'vehcan bench'")
+    sys.exit("vehcan.bench is run as 'vehcan bench' (see 'vehcan bench --help')")

@@ -49,7 +49,7 @@ def _summary(timers: dict[str, list[float]], warmup: int) -> dict[str, dict[str,
     if "stage/strategy" in out:
         glue = out["stage/strategy"]["mean"] - sum(out[k]["mean"] for k in modules)
         out["module/strategy glue (strategy.py outside the modules)"] = {
-            "mean": round(glue, 2), "p99": math.nan}
+            "mean": round(glue, 2), "p99": None}     # a difference of means has no p99
     return out
 
 
@@ -64,11 +64,13 @@ def table(doc: dict) -> str:
                                f"   x{doc['reference']['ratio_p50']} at p50"),
                               ("compiled kernels (as replay runs them)", f, "")):
         lines.append(f"  {label:44} {row['p50']:8.1f} {row['p99']:8.1f} {row['max']:8.1f}{extra}")
-    lines.append(f"per tick, us (instrumented)   {'daemon mean':>30} {'p99':>8} {'compiled mean':>14}")
     fast = doc["compiled"]["modules_us"]
+    width = max([44] + [len(label) for label in doc["modules_us"]])     # no label cut short
+    lines.append(f"{'per tick, us (instrumented)':{width + 2}} {'daemon mean':>11} {'p99':>8} "
+                 f"{'compiled mean':>13}")
     for label, v in doc["modules_us"].items():
-        c = fast.get(label, {}).get("mean", math.nan)
-        lines.append(f"  {label[:52]:52} {v['mean']:8.2f} {v['p99']:8.2f} {c:10.2f}")
+        c = fast.get(label, {}).get("mean")
+        lines.append(f"  {label:{width}} {_us(v['mean']):>11} {_us(v['p99']):>8} {_us(c):>13}")
     replay = (f"replay ({doc['log']['seconds']:.0f} s log): {doc['replay_x_realtime']:.0f}x real "
               f"time in-process, {doc['replay_jobs']} process(es) "
               f"({doc['replay_x_realtime_cpu']:.0f}x per CPU second); kernels compiled "
@@ -77,9 +79,28 @@ def table(doc: dict) -> str:
               f"{doc['replay_one_process_x_realtime']:.0f}x (compiled "
               f"{doc['replay_one_process_compiled_x_realtime']:.0f}x); "
               f"{doc['replay_process_x_realtime']:.0f}x as a whole CLI process")
-    lines += [replay, f"daemon peak RSS: {doc['rss_mb']:.1f} MB",
+    lines += [replay, _rss_line(doc),
               f"(load average during the run: {doc['load_average']}; 2 cores shared)"]
     return "\n".join(lines)
+
+
+def _us(value) -> str:
+    """A per-tick figure, or '-' where there is none (the glue's p99: a difference of means)."""
+    return f"{value:.2f}" if value is not None and math.isfinite(value) else "-"
+
+
+def _rss_line(doc: dict) -> str:
+    """The daemon's peak RSS, and whether python-can's optional asammdf was in it."""
+    rss = doc.get("rss", {})
+    line = f"daemon peak RSS: {doc['rss_mb']:.1f} MB"
+    if not rss:
+        return line
+    if rss["asammdf_loaded"]:
+        return line + " (asammdf loaded)"
+    if not rss["asammdf_installed"]:
+        return line + " (asammdf not installed)"
+    return (line + f" (as 'vehcan run' runs: asammdf kept out; {rss['with_asammdf_mb']:.1f} MB "
+            "with python-can's optional asammdf loaded)")
 
 
 def write_json(doc: dict, path: Path) -> None:

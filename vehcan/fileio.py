@@ -1,10 +1,13 @@
 """Reading a small file that a user or the daemon itself gave, without letting it hang or bloat
-the process: the configuration, the DBC, the learned-state file."""
+the process: the configuration, the DBC, the learned-state file; and the checks of a bus log's
+path that a command makes before its imports (`check_log_path`, `log_span_s`)."""
 from __future__ import annotations
 
 import os
 import stat
 from pathlib import Path
+
+from .errors import VehcanError
 
 
 class FileRefused(Exception):
@@ -56,3 +59,71 @@ def read_regular_file(path: Path | str, *, limit: int, what: str,
 def _too_large(limit: int, what: str) -> str:
     size = f"{limit // 1024} KiB" if limit >= 1024 else f"{limit} bytes"
     return f"larger than {size}; that is not a {what}"
+
+
+# -- a bus log given to a command, checked before the command loads anything heavy ---------------
+
+#: the suffixes of the logs vehcan reads: candump -L (.log) directly, the others through
+#: python-can's readers (`vehcan.can.logs.read_log`)
+LOG_SUFFIXES = (".log", ".asc", ".blf", ".csv", ".trc", ".db", ".mf4")
+LOG_KINDS = "candump -L .log, .asc, .blf, .csv, .trc, ..."
+
+
+class LogPathError(VehcanError):
+    """A log path that names no readable log file of a format vehcan reads."""
+
+
+def check_log_path(path: Path | str) -> int:
+    """The size of ``path`` if it is a readable regular file whose suffix names a log format
+    vehcan reads (`LOG_SUFFIXES`); `LogPathError` otherwise. Only the file's metadata: a command
+    calls it before its imports (~1-5 s on a loaded machine), so that a mistyped name is an
+    error at once."""
+    from .cli_common import file_kind
+
+    path = Path(path)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise LogPathError(f"{path}: no such log file") from None
+    except OSError as exc:
+        raise LogPathError(f"cannot read {path}: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise LogPathError(f"{path} is not a regular file ({file_kind(st.st_mode)})")
+    if not os.access(path, os.R_OK):
+        raise LogPathError(f"cannot read {path}: permission denied")
+    if path.suffix.lower() not in LOG_SUFFIXES:
+        raise LogPathError(f"{path}: not a CAN log vehcan reads ({LOG_KINDS})")
+    return st.st_size
+
+
+_EDGE = 65536          # bytes read at each end of a log for its time span
+
+
+def log_span_s(path: Path | str) -> float | None:
+    """s from the first to the last frame of a candump -L log, from its first and last lines
+    (for a progress bar; 2 x 64 kB read); None for another format or when it cannot tell."""
+    path = Path(path)
+    if path.suffix.lower() != ".log":
+        return None
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(_EDGE)
+            fh.seek(max(0, os.fstat(fh.fileno()).st_size - _EDGE))
+            tail = fh.read(_EDGE)
+    except OSError:
+        return None
+    first, last = _stamp(head.splitlines()), _stamp(reversed(tail.splitlines()))
+    if first is None or last is None or not last > first:
+        return None
+    return last - first
+
+
+def _stamp(lines) -> float | None:
+    """The timestamp of the first candump line among ``lines`` (bytes), or None."""
+    for line in lines:
+        if line.startswith(b"(") and b")" in line:
+            try:
+                return float(line[1:line.index(b")")])
+            except ValueError:
+                continue
+    return None

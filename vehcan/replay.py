@@ -1,5 +1,7 @@
 """Run the strategy over a recorded bus log (candump -L .log, or .asc / .blf via python-can) as
-fast as the CPU allows, one CSV row per sensor sample.
+fast as the CPU allows, one row per sensor sample: CSV, Parquet or MDF 4 by the output's suffix
+(`vehcan.outputs`: the columns, their units, the sinks; docs/outputs.md), with a progress bar on
+a terminal (`vehcan.progress`).
 
 Two processes where the machine lets this one use two CPUs and the log is over 1 MB (`plan`;
 the two-process path is `vehcan.replay_pipeline`): the strategy's hierarchy has one leaf, the
@@ -19,8 +21,8 @@ arrays.
 
 Any file may be given: `vehcan.can.logs.read_log` turns what is not a readable log into one-line
 `LogError`s and reads lines with a length cap; a log with nothing usable in it is a
-`ReplayError` saying what it holds (`_check_usable`). The CSV appears complete or not at all
-(`vehcan.cli_common.atomic_file`). The DBC and the configuration are loaded once: a restart
+`ReplayError` saying what it holds (`_check_usable`). The output appears complete or not at all
+(`vehcan.outputs.open_sink`). The DBC and the configuration are loaded once: a restart
 (`RESTART_GAP_S`) costs a fresh `Ingest` and `Strategy`, ~2-3 ms measured, where a DBC parse
 per restart cost ~30 ms."""
 from __future__ import annotations
@@ -32,22 +34,18 @@ from pathlib import Path
 from .can.codec import Codec
 from .can.ingest import Ingest, IngestStats
 from .can.logs import LogInfo, check_log_file, read_log
-from .cli_common import atomic_file
+from . import progress
 from .config import EstimatorConfig, load_config
 from .errors import VehcanError
 from .estimators.values import VALUE_FIELDS
+from .fileio import log_span_s
 # the two-process path. BATCH and MAX_AHEAD are re-exported for reading only: `_pipelined`
 # looks them up in vehcan.replay_pipeline, so that is where to set them.
 from .replay_pipeline import BATCH, MAX_AHEAD  # noqa: F401 - re-exported
 from .replay_pipeline import _RESTART, _pipelined, _strategy
 
-WHEELS = ("FL", "FR", "RL", "RR")
-COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
-           + ["mass", "Vx", "Vx_baseline", "roll", "pitch"]
-           + [f"{q}_{w}_valid" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
-           + ["mass_valid", "Vx_valid", "Vx_baseline_valid", "roll_valid", "pitch_valid", "sample_counter"]
-           + [f"{q}_{w}_std" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEELS]
-           + ["mass_std", "Vx_std", "roll_std", "pitch_std", "mu", "mu_valid", "mu_std"])
+# the columns, their units and the formats (CSV, Parquet, MDF 4): vehcan.outputs
+from .outputs import COLUMNS, WHEELS, open_sink  # noqa: F401 - COLUMNS, WHEELS re-exported
 
 
 #: Logs larger than this replay on compiled kernels, in one process and pipelined. A sample is 6
@@ -56,26 +54,13 @@ COLUMNS = (["t"] + [f"{q}_{w}" for q in ("Fx", "Fy", "Fz", "slip") for w in WHEE
 #: module docstring.
 COMPILE_ABOVE_BYTES = {1: 10_000_000, 2: 30_000_000}
 
-_ROW_FORMAT = ",".join(["%.2f"] + ["%.6g"] * 21 + ["%d"] * 22 + ["%.4g"] * 20
-                       + ["%.4g", "%d", "%.4g"]) + "\n"
-#: the CSV's columns up to the sample counter are the first values of `Strategy.step_values`
-#: (`VALUE_FIELDS`, the same names in lower case; tested); after it come the 1-sigma of each
-#: value (`X_std` beside `X` and `X_valid`, the same units) and the road friction mu-hat
+#: a row's values up to the sample counter are the first values of `Strategy.step_values`
+#: (`VALUE_FIELDS`, the same names in lower case; tested); after the counter and the sample's
+#: inputs come the 1-sigma of each value (`X_std` beside `X` and `X_valid`, the same units), the
+#: mass's converged flag and the road friction mu-hat
 _N_COLUMNS = COLUMNS.index("sample_counter")
-_STD = slice(VALUE_FIELDS.index("fx_FL_std"), VALUE_FIELDS.index("pitch_std") + 1)
+_STD = slice(VALUE_FIELDS.index("fx_FL_std"), VALUE_FIELDS.index("mass_converged") + 1)
 _MU = tuple(VALUE_FIELDS.index(f) for f in ("mu", "mu_valid", "mu_std"))
-
-
-def row_of(e, counter: int) -> str:
-    """One CSV line (NaN is written as nan). A single %-format over Python scalars (``tolist``:
-    iterating an array gives numpy scalars, slower to format): the CSV is a large share of replay."""
-    return _ROW_FORMAT % (e.t, *e.fx.tolist(), *e.fy.tolist(), *e.fz.tolist(), *e.slip.tolist(),
-                          e.mass, e.vx, e.vx_baseline, e.roll, e.pitch, *e.fx_valid.tolist(),
-                          *e.fy_valid.tolist(), *e.fz_valid.tolist(), *e.slip_valid.tolist(),
-                          e.mass_valid, e.vx_valid, e.vx_baseline_valid, e.roll_valid,
-                          e.pitch_valid, counter, *e.fx_std.tolist(), *e.fy_std.tolist(),
-                          *e.fz_std.tolist(), *e.slip_std.tolist(), e.mass_std, e.vx_std,
-                          e.roll_std, e.pitch_std, e.mu, e.mu_valid, e.mu_std)
 
 
 #: s: a gap in the sensor frames longer than this is a restart of the bus and of the daemon with
@@ -102,6 +87,7 @@ VALID_GROUPS = {"Fx": [f"Fx_{w}_valid" for w in WHEELS], "Fy": [f"Fy_{w}_valid" 
                 "mass": ["mass_valid"], "Vx": ["Vx_valid"], "roll": ["roll_valid"],
                 "pitch": ["pitch_valid"]}
 _FLAGS = slice(COLUMNS.index("Fx_FL_valid"), _N_COLUMNS)     # the validity flags of a row
+_SHOW_EVERY = 500                  # rows (5 s of driving) between updates of the progress bar
 
 
 @dataclass
@@ -133,7 +119,7 @@ def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
 def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
                compiled: bool | None = None, restart_gap_s: float = RESTART_GAP_S,
                jobs: int | None = None, channel: str | None = None) -> ReplayResult:
-    """Replay ``log`` into the CSV ``out``. ``compiled``: the strategy on compiled kernels
+    """Replay ``log`` into ``out`` (.csv, .parquet or .mf4: `vehcan.outputs.open_sink`). ``compiled``: the strategy on compiled kernels
     (True) or the daemon's interpreted ones (False: the same results); None (default) decides by
     the log's size and ``jobs`` (`COMPILE_ABOVE_BYTES`). ``restart_gap_s``: see `RESTART_GAP_S`
     (inf: one estimator for the whole log). ``jobs``: 1 runs everything in this process; 2
@@ -143,7 +129,7 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
     interface column, python-can's ``msg.channel``); without it, sensor frames on more than
     one channel are an error (`vehcan.can.logs.MixedChannelsError`).
 
-    ``out`` appears complete or not at all: the CSV is written to a temporary file beside it
+    ``out`` appears complete or not at all: it is written to a temporary file beside it
     and renamed at the end; an error or an interrupt (KeyboardInterrupt) removes it. A log with
     nothing usable — no sensor frames, none accepted (another car's frames with our IDs fail
     the E2E check), or no estimate ever valid — is a `ReplayError` that says what was found; a
@@ -159,9 +145,10 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
     signal_map = config.signal_map()       # [inputs]: a car's own bus, samples made on ticks
     codec = Codec()
     reading = _Reading(LogInfo())
-    with atomic_file(out, "w", newline="") as fh:
-        fh.write(",".join(COLUMNS) + "\n")
-        writer = _Writer(fh)
+    meta = {"log": Path(log).name}
+    with open_sink(out, meta=meta) as sink, \
+            progress.bar(_whole(log_span_s(log)), "replay", unit="s") as shown:
+        writer = _Writer(sink, config.vehicle.wheel_radius_dynamic, shown)
         if signal_map is None:
             stream = _sample_stream(log, restart_gap_s, codec, channel, reading)
         else:
@@ -222,25 +209,39 @@ class _Reading:
 
 
 class _Writer:
-    """The CSV rows, counted, with the validity flags tallied (per distinct combination: a
-    dict increment a row, not 21 additions)."""
+    """The output's rows (`vehcan.outputs.COLUMNS`, to a sink of `open_sink`), counted, with
+    the validity flags tallied (per distinct combination: a dict increment a row, not 21
+    additions) and the progress shown every `_SHOW_EVERY` rows. ``radius``: m, the dynamic wheel
+    radius that makes the wheel speeds circumferential speeds."""
 
-    def __init__(self, fh) -> None:
-        self.fh = fh
+    def __init__(self, sink, radius: float, shown=None) -> None:
+        self._write = sink.write
+        self.radius = radius
         self.n = 0
         self._flags: dict[tuple, int] = {}
+        self._shown, self._shown_s = shown, 0
 
-    def write(self, values: tuple, t: float, offset: float) -> None:
-        """One CSV row from a `Strategy.step_values` tuple: its first `_N_COLUMNS`, the sample
-        counter, its 1-sigmas and mu-hat."""
+    def write(self, values: tuple, sample, offset: float) -> None:
+        """One row from a `Strategy.step_values` tuple and the ``sample`` it stepped on: the
+        values' first `_N_COLUMNS`, the sample counter, the sample's inputs, the 1-sigmas, the
+        mass's converged flag and mu-hat."""
+        t = sample.t
         mu = tuple(values[i] for i in _MU)
-        std = values[_STD]
         if offset:
-            values = (offset + t,) + values[1:_N_COLUMNS]
-        self.fh.write(_ROW_FORMAT % (*values[:_N_COLUMNS], round(t / 0.01) & 0x0F, *std, *mu))
+            values = (offset + t,) + values[1:]
+        r = self.radius
+        w = sample.omega.tolist()
+        self._write((*values[:_N_COLUMNS], round(t / 0.01) & 0x0F,
+                     w[0] * r, w[1] * r, w[2] * r, w[3] * r, *sample.torque_valid.tolist(),
+                     *sample.omega_valid.tolist(), sample.steer_valid, sample.accel_valid,
+                     sample.gyro_valid, *values[_STD], *mu))
         flags = values[_FLAGS]
         self._flags[flags] = self._flags.get(flags, 0) + 1
         self.n += 1
+        if self._shown is not None and not self.n % _SHOW_EVERY:
+            now = int(offset + t)          # whole seconds of driving: the bar counts them
+            self._shown.update(now - self._shown_s)
+            self._shown_s = now
 
     def valid_percent(self) -> dict[str, float]:
         sums = [0] * (_FLAGS.stop - _FLAGS.start)
@@ -333,6 +334,11 @@ def _mapped_stream(log: Path, restart_gap_s: float, signal_map, channel: str | N
         ingest.feed(frame_id, data, t, is_error=is_error)
 
 
+def _whole(seconds: float | None) -> int | None:
+    """The progress bar's total: whole seconds of driving (None: unknown, a counter)."""
+    return None if seconds is None else max(1, round(seconds))
+
+
 def _at(sample, t: float):
     """``sample`` with its time set to ``t``."""
     import dataclasses
@@ -348,4 +354,4 @@ def _sequential(stream, writer: _Writer, config: EstimatorConfig, compiled: bool
             strategy = _strategy(config, compiled)
             continue
         sample, dt, offset = item
-        write(strategy.step_values(sample, dt), sample.t, offset)
+        write(strategy.step_values(sample, dt), sample, offset)

@@ -80,7 +80,7 @@ def _pipelined(stream, writer: _Writer, config: EstimatorConfig, compiled: bool)
     except BaseException:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         raise
-    ahead: deque[list | None] = deque()   # per message sent: (t, offset) per sample, or None
+    ahead: deque[list | None] = deque()   # per message sent: (sample, offset) each, or None
     write = writer.write
 
     def complete_one() -> None:
@@ -89,10 +89,10 @@ def _pipelined(stream, writer: _Writer, config: EstimatorConfig, compiled: bool)
         if meta is None:                  # a restart: nothing comes back for it
             leaf = _strategy(config, compiled)
             return
-        for (t, offset), partials in zip(meta, _receive(from_worker, worker)):
+        for (sample, offset), partials in zip(meta, _receive(from_worker, worker)):
             for partial in partials:
                 values = leaf.leaf_values(partial)
-            write(values, t, offset)
+            write(values, sample, offset)
 
     def send(message) -> None:
         try:
@@ -119,7 +119,7 @@ def _pipelined(stream, writer: _Writer, config: EstimatorConfig, compiled: bool)
                 continue
             sample, dt, offset = item
             batch.add(sample, dt)
-            meta.append((sample.t, offset))
+            meta.append((sample, offset))   # the writer takes the sample's inputs
             if len(meta) >= BATCH:
                 send_batch(batch, meta)
                 batch, meta = _Batch(), []

@@ -176,7 +176,7 @@ def test_replay_of_a_recorded_log_matches_the_offline_run(dlc, tmp_path):
     assert write_log(dlc, log) == dlc.n * 10
     assert replay(log, out) == dlc.n
     with open(out) as fh:
-        rows = list(csv.DictReader(fh))
+        rows = list(csv.DictReader(fh))[1:]          # after the row of units
     assert len(rows) == dlc.n
     c = dlc.columns
     offline = run_strategy(dlc)
@@ -196,7 +196,7 @@ def test_replay_writes_a_1_sigma_beside_each_estimate_that_covers_the_truth(dlc,
     write_log(dlc, log)
     replay(log, out)
     with open(out) as fh:
-        rows = list(csv.DictReader(fh))
+        rows = list(csv.DictReader(fh))[1:]          # after the row of units
     c = dlc.columns
     names = [f"{q}_{w}" for q in ("Fx", "Fy", "Fz") for w in ("FL", "FR", "RL", "RR")] + ["Vx"]
     for name in names + ["mass", "slip_FL", "roll", "pitch"]:
@@ -241,14 +241,14 @@ def test_replay_starts_a_fresh_estimator_after_a_long_gap(dlc, tmp_path, shifted
         fh.writelines(lines + shifted(lines, shift))
     assert replay(one, out1) == dlc.n
     assert replay(two, out2) == 2 * dlc.n
-    first = list(csv.DictReader(open(out1)))
-    both = list(csv.DictReader(open(out2)))
+    first = list(csv.DictReader(open(out1)))[1:]     # after the row of units
+    both = list(csv.DictReader(open(out2)))[1:]
     for a, b in zip(first, both[dlc.n:]):
         assert float(b["t"]) == pytest.approx(float(a["t"]) + round(shift, 2), abs=1e-6)
         assert {k: v for k, v in a.items() if k != "t"} == {k: v for k, v in b.items() if k != "t"}
     # without the restart the second drive starts from the first one's learned state
     replay(two, out2, restart_gap_s=math.inf)
-    carried = list(csv.DictReader(open(out2)))[dlc.n:]
+    carried = list(csv.DictReader(open(out2)))[1:][dlc.n:]
     assert any(a["mass"] != b["mass"] for a, b in zip(first, carried))
 
 

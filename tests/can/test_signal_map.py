@@ -309,7 +309,7 @@ def test_a_candump_log_of_the_car_bus_replays_through_the_map(run_manoeuvre, tmp
     out = tmp_path / "e.csv"
     r = run_replay(log, out, CONFIG, jobs=1)
     assert r.restarts == 0 and abs(r.samples - result.n) <= 2
-    rows = list(csv.DictReader(out.open()))
+    rows = list(csv.DictReader(out.open()))[1:]      # after the row of units
     native = score(result, run_strategy(result))
     n = min(len(rows), result.n)
     c = result.columns

@@ -140,7 +140,7 @@ def test_hil_end_to_end_one_paper_manoeuvre(tmp_path):
     # replaying the log reproduces what the daemon published, within one DBC resolution step
     csv_out = tmp_path / "e.csv"
     assert replay(log, csv_out) == 1501
-    rows = list(csv.DictReader(open(csv_out)))
+    rows = list(csv.DictReader(open(csv_out)))[1:]   # after the row of units
     assert _worst_published_vs_replayed(log, rows) <= 1.0
 
 

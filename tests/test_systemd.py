@@ -20,7 +20,7 @@ def _unit_copy(tmp_path: Path, name: str) -> Path:
     """The unit with ExecStart pointing at this environment's console script (verify checks it)."""
     bindir = Path(sys.executable).parent
     text = (ROOT / "systemd" / name).read_text()
-    text = re.sub(r"ExecStart=/usr/local/bin/(\S+)", lambda m: f"ExecStart={bindir / m.group(1)}", text)
+    text = re.sub(r"ExecStart=/opt/vehcan/bin/(\S+)", lambda m: f"ExecStart={bindir / m.group(1)}", text)
     path = tmp_path / name
     path.write_text(text)
     return path
@@ -78,6 +78,25 @@ def test_unit_has_the_required_settings():
     for name in ("vehcan.service", "sim-ecu.service"):
         families = " ".join(_settings(name)["RestrictAddressFamilies"])
         assert "AF_NETLINK" not in families and "AF_INET" not in families, (name, families)
+
+
+@pytest.mark.parametrize("name, directory", [("vehcan.service", "vehcan"),
+                                             ("sim-ecu.service", "sim-ecu")])
+def test_numba_caches_in_a_directory_the_unit_provides(name, directory):
+    """The venv is read-only to a DynamicUser= unit and it has no home: numba's cache goes to the
+    unit's own CacheDirectory= (each unit its own: their dynamic users differ)."""
+    s = _settings(name)
+    assert s["CacheDirectory"] == [directory]
+    assert f"NUMBA_CACHE_DIR=%C/{directory}/numba" in s["Environment"]
+
+
+def test_units_run_the_prefix_venv_that_systemd_install_makes():
+    """ExecStart= names /opt/vehcan/bin (systemd/install's default prefix, which it replaces with
+    --prefix); vehcan runs on the configuration the install puts in /etc/vehcan."""
+    for name, script in (("vehcan.service", "vehcan"), ("sim-ecu.service", "sim-ecu")):
+        (exec_start,) = _settings(name)["ExecStart"]
+        assert exec_start.split()[0] == f"/opt/vehcan/bin/{script}", exec_start
+    assert "--config /etc/vehcan/vehcan.toml" in _settings("vehcan.service")["ExecStart"][0]
 
 
 def test_memory_max_leaves_room_above_the_daemons_budget_and_still_bounds_it():

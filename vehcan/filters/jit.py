@@ -4,8 +4,9 @@ The estimators' per-sample arithmetic lives in kernels: module-level functions o
 tuples of floats (no arrays, no objects), which is at once the fastest form for CPython (numpy's
 per-call overhead dwarfs the flops of 4- and 5-element arrays) and valid numba nopython code.
 `kernel` gives an estimator, when it is constructed, either the function itself or, in a process
-that has called `use_compiled`, numba's compiled version of it (cached next to the source: the
-first process after an install compiles, a few seconds; later ones load the cache). Helpers that
+that has called `use_compiled`, numba's compiled version of it (cached next to the source, or
+where `vehcan._numba_cache` finds a writable place: the first process after an install compiles, a
+few seconds; later ones load the cache). Helpers that
 kernels call are marked with `helper` and become callable from compiled code in `use_compiled`.
 Both forms run the same operations in the same order under IEEE arithmetic (``fastmath`` off), so
 their results are identical bit for bit (tested); ``error_model="numpy"`` gives inf/NaN where
@@ -21,11 +22,15 @@ code stay Python).
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
+
+from .._numba_cache import prepare
 
 _helpers: list[tuple[Callable, Callable | None]] = []
 _compiled: dict[Callable, Callable] = {}     # kernel -> its numba dispatcher
 _registered: set[Callable] = set()           # helpers callable from compiled code
 _enabled = False
+_cache = False                               # numba's on-disk cache usable (`vehcan._numba_cache`)
 
 
 def helper(func: Callable, compiled: Callable | None = None) -> Callable:
@@ -40,10 +45,11 @@ def use_compiled(enabled: bool = True) -> bool:
     """From now on give estimators constructed in this process numba-compiled kernels (or, with
     ``enabled=False``, the Python ones again). Returns whether compiled kernels are in use: False
     when numba is not installed (the Python kernels give the same results, slower)."""
-    global _enabled
+    global _enabled, _cache
     if not enabled:
         _enabled = False
         return False
+    _cache = prepare(Path(__file__).parent)     # before numba is imported (NUMBA_CACHE_DIR)
     try:
         import numba  # noqa: F401
     except ImportError:            # pragma: no cover - numba is a dependency
@@ -90,6 +96,6 @@ def kernel(func: Callable) -> Callable:
         from numba import njit
 
         _register_helpers()
-        fast = _compiled[func] = njit(cache=True, fastmath=False, error_model="numpy",
+        fast = _compiled[func] = njit(cache=_cache, fastmath=False, error_model="numpy",
                                       nogil=True)(func)
     return fast

@@ -4,12 +4,12 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo validate test bench campaign clean
+.PHONY: setup demo validate test bench campaign docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,plot,bench,campaign,cars]'
+	$(BIN)/pip install --quiet -e '.[test,plot,bench,campaign,cars,mf4]'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -20,7 +20,7 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/vehcan demo --manoeuvre slalom-dry --out out/demo
 
-# The offline closed-loop validation of issue 3: all paper manoeuvres, five noise seeds.
+# The offline closed-loop validation: all paper manoeuvres, five noise seeds.
 validate: $(STAMP)
 	@mkdir -p out
 	$(BIN)/sim-ecu validate --manoeuvre all --seeds 0-4 --json out/validate.json \
@@ -35,10 +35,15 @@ bench: $(STAMP)
 	$(BIN)/vehcan bench --json out/vehcan-bench.json
 	$(BIN)/sim-ecu bench --json out/sim-bench.json
 
-# The robustness campaign of issue 12 on an embedded Dask cluster (one worker per core); re-running
-# goes on from the cases already in out/robustness (--resume). On a cluster: see README.
+# The robustness campaign on an embedded Dask cluster (one worker per core); re-running
+# goes on from the cases already in out/robustness (--resume). On a cluster: docs/campaigns.md.
 campaign: $(STAMP)
 	$(BIN)/sim-ecu campaign campaigns/robustness.toml --out out/robustness --resume
 
+# The documentation site (mkdocs.yml, docs/) into site/; broken links and anchors fail the build.
+docs: $(STAMP)
+	$(BIN)/pip install --quiet -e '.[docs]'
+	$(BIN)/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache site

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._jit import first_call_note
 from .errors import SimEcuError
 from .manoeuvres import Manoeuvre
 from .model.integrate import PHASE_PROFILE, SAMPLE_S, STEP_S, road_env, run
@@ -134,17 +135,28 @@ def run_plant(p: PlantParams, *, name: str, duration: float, speed_table: np.nda
     road_env(0.0, np.zeros(N_STATES), p, mu_table, mu_by_time, slope_table, env, road0)
     mu0 = tuple(float(v) for v in road0[:4])
     x0 = initial_state(p) if all(v == p.mu for v in mu0) else initial_state(p, mu_wheels=mu0)
-    xs, us, outs, xds, road, demand, limited, n_valid = run(
+    # the first call in a process compiles the kernels (or loads numba's cache): say so on a
+    # terminal, it can take a minute on a loaded machine
+    with first_call_note(run, "the plant's kernels"):
+        xs, us, outs, xds, road, demand, limited, n_valid = _run(
+            x0, p, n, steps, path, path_cfg, speed_table, phases, steer_table, mu_table,
+            mu_by_time, slope_table, r_nominal, r_wheel)
+    if n_valid < n or not np.all(np.isfinite(outs)):
+        t_bad = n_valid * SAMPLE_S
+        raise SimEcuError(f"manoeuvre {name}: the plant diverged at t = {t_bad:.2f} s")
+    return PlantRun(xs, us, outs, xds, road, demand, limited)
+
+
+def _run(x0, p, n, steps, path, path_cfg, speed_table, phases, steer_table, mu_table, mu_by_time,
+         slope_table, r_nominal, r_wheel):
+    """The compiled integrator over one run, its arguments in the layouts it was compiled for."""
+    return run(
         x0, p, n, steps, STEP_S, np.ascontiguousarray(speed_table, dtype=float),
         np.ascontiguousarray(phases, dtype=float),
         np.ascontiguousarray(steer_table, dtype=float).reshape(-1, 5),
         np.zeros((0, 2)) if path is None else np.ascontiguousarray(path, dtype=float).reshape(-1, 2),
         np.array(path_cfg, dtype=float), np.ascontiguousarray(mu_table, dtype=float), bool(mu_by_time),
         np.ascontiguousarray(slope_table, dtype=float), r_nominal, r_wheel)
-    if n_valid < n or not np.all(np.isfinite(outs)):
-        t_bad = n_valid * SAMPLE_S
-        raise SimEcuError(f"manoeuvre {name}: the plant diverged at t = {t_bad:.2f} s")
-    return PlantRun(xs, us, outs, xds, road, demand, limited)
 
 
 def manoeuvre_phases(m: Manoeuvre) -> np.ndarray:
@@ -164,7 +176,7 @@ def integrate(m: Manoeuvre, p: PlantParams):
 def result_columns(p: PlantParams, r: PlantRun, *, seed: int,
                    sensors: SensorModel) -> dict[str, np.ndarray]:
     """The named 100 Hz columns of a run: truth, sensor readings (``*_m``) and the run's road and
-    slip-limiter activity. See README ("Scenario vocabulary") for the new ones."""
+    slip-limiter activity. See docs/plant.md ("Scenario vocabulary") for the new ones."""
     xs, us, outs = r.states, r.inputs, r.outputs
     n = xs.shape[0]
     t = np.arange(n) * SAMPLE_S

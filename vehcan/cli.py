@@ -334,6 +334,11 @@ def _exit_status(exc: BaseException) -> int | None:
     if isinstance(exc, VehcanError):
         sys.stderr.write(f"vehcan: error: {exc}\n")
         return EXIT_USAGE if isinstance(exc, UsageError) else EXIT_FAILURE
+    if isinstance(exc, BrokenPipeError):   # `vehcan monitor --plain | head`: the reader left
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # no error at exit
+        return 128 + 13                    # as a shell reports SIGPIPE
     if isinstance(exc, OSError):       # e.g. the disk filled up while writing the CSV
         where = f"{exc.filename}: " if exc.filename else ""
         sys.stderr.write(f"vehcan: error: {where}{exc.strerror or exc}\n")

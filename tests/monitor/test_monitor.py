@@ -149,6 +149,22 @@ def test_ctrl_c_stops_the_monitor_with_one_line_and_130(outputs_log):
     assert err == "vehcan: interrupted\n"
 
 
+def test_a_reader_that_leaves_is_no_error(outputs_log):
+    """`vehcan monitor --plain | head -1`: the pipe closes, the monitor ends without a word."""
+    proc = subprocess.Popen([sys.executable, "-m", "vehcan", "monitor", "--log", str(outputs_log),
+                             "--speed", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert proc.stdout.readline().startswith(b"t ")
+        proc.stdout.close()                          # the reader is gone
+        err = proc.stderr.read()
+        proc.wait(timeout=30)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert err == b"", err
+    assert proc.returncode == 141
+
+
 def test_monitor_rejects_log_and_interface_together(outputs_log, capsys):
     assert cli.main(["monitor", "--log", str(outputs_log), "--interface", "virtual"]) == 2
     assert capsys.readouterr().err.count("\n") == 1

@@ -19,4 +19,10 @@ def load_toml(path: Path) -> dict[str, Any]:
     except FileNotFoundError:
         raise ParameterError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+        raise ParameterError(f"{path}: not valid TOML ({' '.join(str(exc).split())})") from None
+    except RecursionError:        # tomllib parses nested arrays and tables recursively
+        raise ParameterError(f"{path}: not valid TOML (arrays or tables nested too deep)") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{path}: not UTF-8 text ({exc.reason})") from None

@@ -305,7 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="'all' (the paper's three) or one manoeuvre name")
     val.add_argument("--seeds", default="0-4", type=_seeds,
                      help="sensor-noise seeds, e.g. 0-4 or 0,3 (default 0-4)")
-    val.add_argument("--json", type=_out_path, required=True, metavar="FILE", help="results as JSON")
+    val.add_argument("--json", type=_out_path, metavar="FILE",
+                     help="also write the results as JSON (the table goes to stdout in any case)")
     val.add_argument("--markdown", type=_out_path, metavar="FILE",
                      help="also write the paper's tables with our values beside them")
     val.add_argument("--plots", type=_out_dir, metavar="DIR",
@@ -495,28 +496,25 @@ _progress_open = False      # a validate progress line is on stderr without its 
 def _cmd_validate(args) -> None:
     from . import validate as v
 
-    def progress(done: int, total: int, name: str, seed: int, elapsed: float) -> None:
-        global _progress_open
-        v.print_progress(done, total, name, seed, elapsed)
-        _progress_open = done < total
-
     names = v.ALL if args.manoeuvre == "all" else [args.manoeuvre]
     with contextlib.ExitStack() as outputs:
         # every output under a temporary name until all are complete (`vehcan.cli_common`)
         plots = outputs.enter_context(staged_dir(args.plots)) if args.plots else None
-        json_tmp = outputs.enter_context(atomic_path(args.json))
+        json_tmp = outputs.enter_context(atomic_path(args.json)) if args.json else None
         md_tmp = outputs.enter_context(atomic_path(args.markdown)) if args.markdown else None
         try:
             from .drivetrain import Drivetrain
 
             drivetrain = None if args.drivetrain == "in_wheel" \
                 else Drivetrain(kind=args.drivetrain, gain_scale=args.brake_gain_scale)
-            doc = v.validate(names, args.seeds, config_path=args.config, plots=plots,
-                             progress=progress, noise=_noise(args), sensor_set=args.sensor_set,
-                             drivetrain=drivetrain, car=args.car)
+            with v.progress_reporter(len(names) * len(args.seeds)) as progress:
+                doc = v.validate(names, args.seeds, config_path=args.config, plots=plots,
+                                 progress=progress, noise=_noise(args), sensor_set=args.sensor_set,
+                                 drivetrain=drivetrain, car=args.car)
         except VehcanError as exc:
             raise SimEcuError(str(exc)) from None
-        v.write_json(doc, json_tmp)
+        if json_tmp is not None:
+            v.write_json(doc, json_tmp)
         table = v.markdown(doc)
         if md_tmp is not None:
             try:
@@ -585,7 +583,8 @@ def _cmd_check_log(args) -> int:
     if args.json:
         write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
     print("ok" if report["ok"] else "FAILED: " + ("no frame of the car's mapped messages"
-                                                  if not report["frames"] else "see the table"))
+                                                  if not report["frames"] else "see the table")
+          + (f"; {report['hint']}" if report["hint"] else ""))
     return 0 if report["ok"] else 1
 
 

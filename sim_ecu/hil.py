@@ -210,10 +210,12 @@ def main(args) -> int:
             write_text_atomic(args.json, json.dumps(doc, indent=2) + "\n")
         except OSError as exc:
             raise SimEcuError(f"cannot write {args.json}: {exc.strerror}") from None
+    print(nrms_note(bool(args.faults)))
     for name, row in doc["manoeuvres"].items():
         t = row["timing"]["sample_age_ms"]
         fy = " ".join(f"{row['nrms_percent']['Fy'][w]:.2f}" for w in ("FL", "FR", "RL", "RR"))
-        print(f"{name}: Fy {fy} | Vx {row['nrms_percent']['Vx']:.2f} | mass {row['mass_error_percent']:.3f} % | "
+        print(f"{name}: NRMS % Fy {fy} | Vx {row['nrms_percent']['Vx']:.2f} | mass "
+              f"{row['mass_error_percent']:.3f} % | {row['timing']['samples_scored']} samples | "
               f"age p50 {t['p50']:.1f} p99 {t['p99']:.1f} max {t['max']:.1f} ms | "
               f"late ticks {row['timing']['late_ticks']}, frames lost {row['timing']['frames_lost']}, "
               f"CRC failures {row['timing']['crc_failures']}")
@@ -227,6 +229,17 @@ def main(args) -> int:
     if args.faults:
         print(f"  daemon alive {doc['daemon_alive']}, non-finite outputs {doc['nonfinite_outputs']}")
     return 0
+
+
+def nrms_note(faults: bool) -> str:
+    """How the headline's NRMS counts a sample (`Recorder.score`, `validate.nrms_percent`): every
+    sample the daemon sent estimates for, an output it flagged invalid as an estimate of 0."""
+    text = ("NRMS % (paper eq. 13) over every sample with estimates on the bus; an output flagged "
+            "invalid counts as 0, i.e. at its full error")
+    if faults:
+        text += (": the fault periods are included, and the outputs vehcan flags invalid in them "
+                 "count at full error, so these figures are above a clean run's")
+    return text
 
 
 def _opt(x) -> str:
@@ -243,6 +256,6 @@ def _fault_summary(doc: dict, faults) -> None:
         doc["faults"] += [{"manoeuvre": name, **f} for f in row.pop("faults")]
         alive = alive and row.pop("daemon_alive")
         nonfinite += row.pop("nonfinite_outputs")
-        row["nrms_note"] = "NRMS includes the fault periods (invalid estimates count as 0)"
+        row["nrms_note"] = nrms_note(True)
     doc["daemon_alive"] = alive
     doc["nonfinite_outputs"] = nonfinite

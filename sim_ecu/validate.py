@@ -6,11 +6,13 @@ vehcan.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 import sys
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -307,11 +309,27 @@ def write_json(doc: dict, path: Path) -> None:
         raise SimEcuError(f"cannot write {path}: {exc.strerror}") from None
 
 
-def print_progress(done: int, total: int, name: str, seed: int, elapsed: float) -> None:
-    sys.stderr.write(f"\r[{done}/{total}] {name} seed {seed}  ({elapsed:.0f} s)")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+@contextlib.contextmanager
+def progress_reporter(total: int) -> Iterator[Callable[[int, int, str, float, float], None]]:
+    """The ``progress`` callback of `validate` for ``total`` runs: a bar on a terminal
+    (`vehcan.progress`), else one plain line per run ("[3/15] dlc-dry seed 2  (4 s)"), which a
+    log or the journal keeps as it is."""
+    from vehcan import progress
+
+    if progress.enabled():
+        with progress.bar(total, "validate", unit="run") as bar:
+            def on_bar(done: int, total: int, name: str, seed: int, elapsed: float) -> None:
+                bar.set_postfix_str(f"{name} seed {seed}")
+                bar.update(1)
+
+            yield on_bar
+        return
+
+    def on_line(done: int, total: int, name: str, seed: int, elapsed: float) -> None:
+        sys.stderr.write(f"[{done}/{total}] {name} seed {seed}  ({elapsed:.0f} s)\n")
+        sys.stderr.flush()
+
+    yield on_line
 
 
 ALL = list(PAPER_MANOEUVRES)

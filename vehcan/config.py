@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .config_checks import sensor_problem, vehicle_problem
+from .config_checks import sensor_problem, tuning_problem, vehicle_problem
 # reading the file and its tables strictly; ConfigError, MAX_CONFIG_BYTES and read_regular_file
 # are re-exported: `from vehcan.config import ConfigError, read_regular_file` goes on working
 from .config_toml import (MAX_CONFIG_BYTES, ConfigError, _build, _one_line,  # noqa: F401
@@ -256,6 +256,11 @@ class EstimatorConfig:
             if moved:
                 raise ConfigError(f"[tuning.{module}] {key} has moved: set {moved} instead")
         values = _typed_fields(overrides, cls, f"[tuning.{module}]")
+        defaults = {f.name: f.default for f in fields(cls)}
+        for key, value in values.items():
+            why = tuning_problem(module, key, value, defaults[key])
+            if why:
+                raise ConfigError(f"[tuning.{module}] {why}")
         try:
             return cls(**values)
         except VehcanError as exc:

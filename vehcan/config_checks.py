@@ -220,3 +220,109 @@ def _suspension(v) -> str:
                     f"damping ratio of {zeta:.2f}, outside {lo:g}..{hi:g} (damper_* is per corner, "
                     "at the wheel)")
     return ""
+
+
+# --------------------------------------------------------------------------------------------
+# [tuning.<module>]: each value in the range of what it measures
+# --------------------------------------------------------------------------------------------
+_S = (0.0, 3600.0, "s")                  # a time: up to an hour of driving
+_HZ = (1e-3, 50.0, "Hz")                 # a filter corner: below the 100 Hz loop's Nyquist limit
+_MS = (0.0, 100.0, "m/s")                # a speed (360 km/h)
+_MS2 = (0.0, 100.0, "m/s^2")             # an acceleration (10 g)
+_RADS = (0.0, 20.0, "rad/s")             # a body or steering rate
+_RAD = (0.0, 1.6, "rad")                 # an angle (90 deg)
+_KG = (0.0, 7500.0, "kg")                # a mass (the heaviest vehicle of VEHICLE_RANGES)
+_N = (0.0, 1e5, "N")                     # a tyre force, or (N m) a moment
+_NS = (0.0, 1e7, "N/s")                  # a force's rate, or a stiffness (N/rad) or its rate
+_MU = (0.0, 3.0, "1")                    # a road friction (race slicks ~1.8)
+_SHARE = (0.0, 1.0, "1")                 # a share, a slip ratio, a relative error
+
+#: (module, key) -> (lowest, highest, unit); a key ending in _s or _hz not listed is a time or a
+#: frequency; any other float keeps its default's sign within `TUNING_FACTOR` x its default
+TUNING_RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
+    **{("mass", k): _KG for k in ("prior_std", "restore_std", "max_extra", "max_less")},
+    ("mass", "memory_s"): (0.0, math.inf, "s"),           # inf: the learning never forgets
+    **{("mass", k): _MS for k in ("min_speed", "start_speed")},
+    ("mass", "max_lateral_accel"): _MS2, ("mass", "max_yaw_rate"): _RADS,
+    ("mass", "max_steer"): _RAD, ("mass", "max_slip"): _SHARE, ("mass", "converged_rel"): _SHARE,
+    ("roll_pitch", "model_moment_std"): _N,
+    **{("roll_pitch", k): _RAD for k in ("roll_offset_std", "pitch_offset_std")},
+    **{("slip", k): _MU for k in ("peak_friction_nominal", "peak_friction_low", "lowest_road_mu")},
+    **{("slip", k): _SHARE for k in ("slip_limit", "initial_slip_std", "max_valid_std",
+                                    "offset_std", "fz_rel_std", "slope_rel_std")},
+    ("slip", "min_speed"): _MS, ("slip", "min_fz"): _N, ("slip", "torque_noise_std"): _N,
+    ("slip", "accel_model_std"): _MS2, ("slip", "max_dt"): (1e-3, 10.0, "s"),
+    ("velocity", "max_wheel_accel"): _MS2, ("velocity", "max_accel_deviation"): _MS2,
+    ("velocity", "hold_time"): _S, ("velocity", "max_slip"): _SHARE,
+    **{("velocity_aided", k): _MS2 for k in ("bias_prior_std", "lateral_bias_std",
+                                            "max_accel_mismatch", "peak_accel_mismatch")},
+    **{("velocity_aided", k): _MS for k in ("slip_min_speed", "standstill_speed", "std_abs",
+                                           "slide_speed_std", "peak_speed_gain")},
+    ("velocity_aided", "sideslip_std"): _RAD,
+    **{("velocity_aided", k): _SHARE for k in ("std_rel", "max_rolling_slip",
+                                              "max_slip_correction", "slip_residual",
+                                              "unknown_slip_std", "slide_ratio")},
+    **{("lateral_force", k): _N for k in ("yaw_moment_noise", "initial_force_std",
+                                         "max_force_std")},
+    **{("lateral_force", k): _NS for k in ("lateral_force_rate_max", "yaw_moment_rate_max",
+                                          "stiffness_std", "stiffness_rate_max")},
+    ("lateral_force", "sigma_alpha"): _RAD, ("lateral_force", "slip_rate_vx_min"): _MS,
+    ("lateral_force", "split_friction"): _MU,
+    **{("plausibility", k): _MS2 for k in ("max_horizontal_accel", "max_vertical_accel",
+                                          "rest_max_horizontal_accel")},
+    ("plausibility", "min_vertical_accel"): (-100.0, 100.0, "m/s^2"),
+    **{("plausibility", k): _RADS for k in ("max_roll_pitch_rate", "max_yaw_rate",
+                                           "rest_max_yaw_rate")},
+    ("plausibility", "max_steer_rate"): (0.0, 100.0, "rad/s"),    # of the steering wheel
+    ("plausibility", "max_road_wheel_angle"): _RAD, ("plausibility", "steer_tolerance"): _RAD,
+    **{("plausibility", k): _MS for k in ("max_speed", "rest_speed", "frozen_speed",
+                                         "speed_tolerance", "speed_drift")},
+    ("plausibility", "max_friction"): _MU,
+    **{("imu_bias", k): _RAD for k in ("roll_excursion", "pitch_excursion")},
+    ("imu_bias", "gyro_bias_std"): _RADS, ("imu_bias", "standstill_omega"): _RADS,
+    ("imu_bias", "accel_z_bias_std"): _MS2, ("imu_bias", "max_ay"): _MS2,
+    ("imu_bias", "min_speed"): _MS,
+    ("brake_gain", "min_brake_force"): _N, ("brake_gain", "max_ay"): _MS2,
+    ("brake_gain", "max_scale_error"): _SHARE,
+    **{("friction", k): _MU for k in ("prior", "prior_std", "max_valid_std", "road_rate_std")},
+    ("friction", "speed_std"): _MS, ("friction", "min_speed"): _MS,
+    ("friction", "force_std"): _N, ("friction", "min_load"): _N,
+    ("friction", "max_sideslip_accel"): _MS2, ("friction", "max_dt"): (1e-3, 10.0, "s"),
+    ("supervisor", "force_abs"): _N, ("supervisor", "accel_std"): _MS2,
+    ("mass_check", "rel_tolerance"): _SHARE,
+}
+TUNING_FACTOR = 100.0
+
+
+def tuning_range(module: str, key: str, default) -> tuple[float, float, str] | None:
+    """The range of [tuning.<module>] ``key`` (None: not a number, or no default to judge by)."""
+    if (module, key) in TUNING_RANGES:
+        return TUNING_RANGES[module, key]
+    if key.endswith("_s"):
+        return _S
+    if key.endswith("_hz"):
+        return _HZ
+    if isinstance(default, bool) or not isinstance(default, (int, float)) or not math.isfinite(default):
+        return None
+    if default > 0:
+        return (0.0, TUNING_FACTOR * default, f"(at most {TUNING_FACTOR:g} x the default {default:g})")
+    if default < 0:
+        return (TUNING_FACTOR * default, 0.0, f"(at most {TUNING_FACTOR:g} x the default {default:g})")
+    return None
+
+
+def tuning_problem(module: str, key: str, value, default) -> str:
+    """'' if ``value`` of [tuning.<module>] ``key`` is in its range (`tuning_range`), else why not."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return ""
+    limits = tuning_range(module, key, default)
+    if math.isinf(value) and (limits is None or not math.isinf(limits[1])):
+        return f"{key} = {value} must be a finite number"
+    if limits is None or limits[0] <= value <= limits[1]:
+        return ""
+    lo, hi, unit = limits
+    if unit.startswith("("):
+        return f"{key} = {value:g} is outside {lo:g}..{hi:g} {unit}"
+    if unit == "1":                  # a ratio: no unit to show
+        return f"{key} = {value:g} is outside {lo:g}..{hi:g}"
+    return f"{key} = {value:g} {unit} is outside {lo:g}..{hi:g} {unit}"

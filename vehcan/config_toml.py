@@ -104,6 +104,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise _toml_error(path, text, exc) from None
+    except RecursionError:        # tomllib parses nested arrays and inline tables recursively
+        raise ConfigError(f"{path}: not valid TOML (arrays or tables nested too deep)") from None
 
 
 def _table(raw: dict[str, Any], section: str, path: Path) -> dict[str, Any]:

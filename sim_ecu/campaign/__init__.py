@@ -1,4 +1,4 @@
-"""Robustness campaigns (issue 12, design §7): many scenarios through plant -> sensors -> vehcan's
+"""Robustness campaigns (design §7): many scenarios through plant -> sensors -> vehcan's
 strategy on Dask, one row of scores and flags per case.
 
 One module per concern:

@@ -12,7 +12,7 @@ run on a fresh LocalCluster of 1 worker, then of 2. For each:
   worker waits for the other's last case. ``overhead_pct`` = overhead_s / case_cpu_s (target
   <= 10 %); ``start_pct`` = start_s / N / case_cpu_s, the start amortised over these N cases;
 - ``contention``: sum of the cases' wall time / their CPU time (two workers on two vCPUs slow each
-  other: the issue expects ~20 %).
+  other: ~20 % is expected).
 
 The ratio 2 workers / 1 worker of cases_per_min is the scaling figure (target >= 1.5x). The
 rounds alternate (1, 2, 1, 2, ...) and the best of each count is compared, so that other work on a

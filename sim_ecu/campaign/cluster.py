@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from .case import Case, one_line, run_case, warm_up
 from .errors import CampaignError
+from .worker_death import PARENT_ENV
 
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 CONNECT_TIMEOUT_S = 30
@@ -117,7 +118,9 @@ def client(*, workers: int | None = None, scheduler: str | None = None, warm: bo
                 # on 127.0.0.1 when 8787 is taken: not worth a warning
                 warnings.filterwarnings("ignore", message="Port .* is already in use")
                 # worker processes talk tcp on 127.0.0.1 only; threads talk in-process (inproc://)
-                where = {"host": "127.0.0.1", "env": dict(WORKER_ENV)} if processes else {}
+                # and die with this process (`worker_death`: also when it is killed)
+                where = {"host": "127.0.0.1", "preload": ["sim_ecu.campaign.worker_death"],
+                         "env": {**WORKER_ENV, PARENT_ENV: str(os.getpid())}} if processes else {}
                 cluster = distributed.LocalCluster(
                     n_workers=n, threads_per_worker=1, processes=processes,
                     dashboard_address=None, worker_dashboard_address=None,
@@ -132,10 +135,13 @@ def client(*, workers: int | None = None, scheduler: str | None = None, warm: bo
                     sys.stderr.write(f"campaign: warm-up failed on {w}: "
                                      f"{' '.join(str(a.get('exception', a)).split())[:200]}\n")
             yield c
-        except BaseException:              # Ctrl-C or an error: shut down without noise
+        except BaseException as exc:       # Ctrl-C, SIGTERM or an error: shut down without noise
             _quiet_logs()
-            with contextlib.suppress(Exception):
-                c.run(_quiet_logs, wait=True)
+            if isinstance(exc, KeyboardInterrupt) and cluster is not None and processes:
+                _kill_workers(cluster)     # at once: their cases are cancelled anyway
+            else:
+                with contextlib.suppress(Exception):
+                    c.run(_quiet_logs, wait=True)
             raise
         finally:
             c.close()
@@ -144,32 +150,65 @@ def client(*, workers: int | None = None, scheduler: str | None = None, warm: bo
             cluster.close()
 
 
+def _kill_workers(cluster) -> None:
+    """The embedded cluster's worker processes killed now (SIGKILL): after an interrupt their
+    running cases are cancelled and nothing of them is waited for, and a worker deep in compiled
+    code would keep the cluster's graceful close waiting seconds for each (then it kills them
+    all the same). The nannies are this process's; the cluster's close then takes milliseconds."""
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(nanny, "pid", None)
+        if isinstance(pid, int) and pid > 0:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+
+
 @dataclass
 class Progress:
-    """Cases done / failed and the ETA, one plain line per finished case on stderr."""
+    """Cases done / failed and the ETA on stderr: a bar on a terminal (`vehcan.progress`), else
+    one plain line per finished case (what a log of a long campaign keeps)."""
 
     total: int
     skipped: int = 0
     done: int = 0
     failed: int = 0
-    stream: object = sys.stderr
+    stream: object = None              # default: standard error (as it is when made)
     quiet: bool = False
 
     def __post_init__(self) -> None:
+        if self.stream is None:
+            self.stream = sys.stderr
         self.t0 = time.perf_counter()
+        self._bar = None
+        self._bars = contextlib.ExitStack()
 
     def start(self) -> None:
         """The cases go out now (the rate and ETA count from here, after the cluster's start)."""
+        from vehcan import progress
+
         self.t0 = time.perf_counter()
         if not self.quiet:
             self.stream.write(f"campaign: {self.total} cases to run"
                               + (f", {self.skipped} already in DIR" if self.skipped else "") + "\n")
             self.stream.flush()
+            if self.stream is sys.stderr and progress.enabled():
+                self._bar = self._bars.enter_context(progress.bar(self.total, "campaign", unit="case"))
+
+    def close(self) -> None:
+        """The bar, if one is drawn, erased (safe to call twice)."""
+        self._bars.close()
+        self._bar = None
 
     def case(self, case: Case, row: dict) -> None:
         self.done += 1
         self.failed += bool(row.get("error"))
         if self.quiet:
+            return
+        if self._bar is not None:
+            if row.get("error"):         # above the bar, which stays at the bottom
+                self._bar.write(f"campaign: {case.label} seed {case.seed}: FAILED {row['error'][:120]}",
+                                file=self.stream)
+            self._bar.set_postfix_str(f"{self.failed} failed; {case.label} seed {case.seed}")
+            self._bar.update(1)
             return
         elapsed = time.perf_counter() - self.t0
         rate = self.done / elapsed * 60.0 if elapsed > 0 else float("nan")
@@ -218,3 +257,6 @@ def run_cases(c, cases: list[Case], on_result: Callable[[Case, dict], None],
     except BaseException:
         c.cancel(futures)
         raise
+    finally:
+        if progress:
+            progress.close()

@@ -1,12 +1,14 @@
 """``sim-ecu campaign``: run a SPEC on Dask into DIR, re-run one case, or the throughput benchmark.
 
 Exit status: 0 done (failed cases are recorded, not fatal), 1 runtime error, 2 usage error (a bad
-SPEC, DIR holding results without --resume), 130 interrupted (Ctrl-C: results so far kept).
+SPEC, DIR holding results without --resume), 130 interrupted (Ctrl-C) or 143 terminated (SIGTERM):
+the results so far kept, the workers stopped.
 """
 from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 import time
 from datetime import datetime, timezone
@@ -46,11 +48,15 @@ def run_campaign(spec_path: Path, out: Path, *, workers: int | None = None,
 
     spec = parse_spec(spec_path)
     cases = make_cases(spec)
-    have = store.stored_ids(out)
-    if have and not resume:
-        raise UsageError(f"{out} already holds {len(have)} case results: add --resume to reuse "
-                         "them, or give another --out")
+    have, broken = store.scan(out)
+    if (have or broken) and not resume:
+        raise UsageError(f"{out} already holds {len(have) + len(broken)} case results: add --resume "
+                         "to reuse them, or give another --out")
     store.prepare(out)
+    if broken:            # said even with --quiet: results that were thought safe were not
+        cid, why = next(iter(broken.items()))
+        sys.stderr.write(f"campaign: {len(broken)} case file(s) in {out / store.CASES} hold no result "
+                         f"(e.g. {cid}.json: {why}): running those cases again\n")
     pending = [c for c in _unique(cases) if c.case_id not in have]
     where = scheduler or f"LocalCluster, {workers or len(os.sched_getaffinity(0))} workers"
     meta = {"name": spec.name, "spec": str(spec_path), "code_version": cases[0].code_version,
@@ -61,13 +67,13 @@ def run_campaign(spec_path: Path, out: Path, *, workers: int | None = None,
     if not pending and not quiet:
         sys.stderr.write(f"campaign: all {len(cases)} cases are already in {out}: nothing to run\n")
     t0 = time.perf_counter()
-    interrupted = False
+    interrupted, signum = False, signal.SIGINT
     try:
         if pending:
             with client(workers=workers, scheduler=scheduler, processes=processes) as c:
                 run_cases(c, pending, lambda case, row: store.save_case(out, case, row), progress)
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as exc:          # Ctrl-C, or SIGTERM (`vehcan.cli_common.Interrupted`)
+        interrupted, signum = True, getattr(exc, "signum", signal.SIGINT)
     wall = time.perf_counter() - t0
     df = store.table(out, cases)
     store.write_tables(out, df)
@@ -80,9 +86,10 @@ def run_campaign(spec_path: Path, out: Path, *, workers: int | None = None,
                  "wall_s_all_runs": sum(h["wall_s"] for h in history if h["ran"])})
     if interrupted:
         store.write_json(out / "campaign.json", meta)
-        sys.stderr.write(f"sim-ecu: interrupted: {len(df)} of {len(cases)} cases are in {out} "
+        what = "interrupted" if signum == signal.SIGINT else "terminated"
+        sys.stderr.write(f"sim-ecu: {what}: {len(df)} of {len(cases)} cases are in {out} "
                          "(the same command with --resume goes on from there)\n")
-        return 130
+        return 128 + signum
     from .summary import markdown
 
     store.write_text(out / "summary.md", markdown(df, meta) + "\n")

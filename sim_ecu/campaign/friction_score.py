@@ -1,10 +1,10 @@
-"""How the published road friction mu-hat scores against the plant's road (issue 13 item 1).
+"""How the published road friction mu-hat scores against the plant's road.
 
 Per case: ``n_mu_valid`` (samples with the vehicle mu-hat valid), ``n_mu_within`` (of those,
 |mu-hat - mu| <= `MU_TOLERANCE`, mu the plant's road friction at that sample, the mean of the
 four wheels' on a split road), ``n_mu_excited`` (samples from the first at which a wheel's truth
 utilisation sqrt(F_x^2 + F_y^2) / F_z reached `EXCITED_UTILISATION` of its road's mu, on) and
-``n_mu_excited_valid`` (of those, mu-hat valid). The issue's bars: within in >= 95 % of the valid
+``n_mu_excited_valid`` (of those, mu-hat valid). The bars: within in >= 95 % of the valid
 samples, valid in >= 50 % of the excited ones; `acceptance` pools both over the cases.
 """
 from __future__ import annotations

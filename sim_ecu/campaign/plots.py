@@ -3,7 +3,8 @@
 - ``heatmaps.png``: NRMS (median per cell) over road mu x payload position, one panel per
   quantity (forces: the worst wheel of each case), the paper's worst value marked on the colour bar;
 - ``cdf.png``: the distribution over the cases of each quantity, the paper's worst value marked;
-- ``worst10.png``: the ten worst cases with their parameters (as in summary.md).
+- ``worst10.png``: the ten worst cases, each quantity's NRMS against the paper's worst value of
+  it (a dot plot, log axis), labelled with the case's family, seed and parameters.
 """
 from __future__ import annotations
 
@@ -88,22 +89,28 @@ def heatmaps(df, path: Path, bins: int = 6) -> Path | None:
         paper = PAPER_WORST.get(kind)
         vmax = max(top, paper or 0.0) or 1.0
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(cell), cmap="magma_r", vmin=0.0, vmax=vmax)
+        # the cases as small dots below the numbers; each number on a light box of its own,
+        # so neither a dot nor an axle's line runs through it
+        ax.scatter(x, y, s=5, c="tab:cyan", edgecolors="none", alpha=0.7, zorder=2)
         for i in range(nb):
             for j in range(nb):
                 if np.isfinite(cell[i, j]):
                     ax.text(0.5 * (xe[j] + xe[j + 1]), 0.5 * (ye[i] + ye[i + 1]), f"{cell[i, j]:.1f}",
-                            ha="center", va="center", fontsize=8,
-                            color="white" if cell[i, j] > 0.6 * vmax else "black")
-        ax.scatter(x, y, s=9, c="tab:cyan", edgecolors="black", linewidths=0.3)
-        for pos, name in axles:
-            if xe[0] <= pos <= xe[-1]:
-                ax.axvline(pos, color="tab:green", ls="--", lw=1.0)
-                ax.text(pos, ye[-1], f" {name}", color="tab:green", fontsize=7, va="top", rotation=90)
+                            ha="center", va="center", fontsize=8, zorder=4,
+                            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none",
+                                  "alpha": 0.8})
+        shown = [(pos, name) for pos, name in axles if xe[0] <= pos <= xe[-1]]
+        for pos, _ in shown:
+            ax.axvline(pos, color="tab:green", ls="--", lw=1.0, zorder=3)
+        if shown:       # the axles' names above the panel, as ticks of a top axis
+            top_axis = ax.secondary_xaxis("top")
+            top_axis.set_xticks([p for p, _ in shown], [n for _, n in shown], fontsize=7,
+                                color="tab:green")
+            top_axis.tick_params(length=2, pad=1)
         bar = fig.colorbar(mesh, ax=ax)
         if paper:
             bar.ax.axhline(paper, color="tab:blue", lw=2)
-            bar.ax.text(1.6, paper, "paper\nworst", va="center", fontsize=7, color="tab:blue",
-                        transform=bar.ax.get_yaxis_transform())
+            bar.set_label(f"blue line: the paper's worst, {paper:g}", fontsize=7, color="tab:blue")
         ax.set_title(title, fontsize=10)
         ax.set_xlabel(x_label, fontsize=8)
         ax.set_ylabel(y_label, fontsize=8)
@@ -164,32 +171,62 @@ def cdfs(df, path: Path) -> Path | None:
     return path
 
 
+#: worst10.png: the quantities of each case, as a ratio to the paper's worst value of each
+WORST_KINDS = (("Fx", "o", "tab:blue"), ("Fy", "s", "tab:orange"), ("Fz", "^", "tab:green"),
+               ("Vx", "D", "tab:purple"), ("mass", "v", "tab:brown"))
+
+
+def _case_label(i: int, r, params: list[str]) -> str:
+    """Two lines naming a case of the ten worst: rank, label, seed and flags; its parameters."""
+    ptext = ", ".join(f"{p[2:]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p[2:]}={r[p]}"
+                      for p in shown_params(r, params)
+                      if not (isinstance(r[p], float) and math.isnan(r[p])))
+    flags = [n for n, c in (("spin-out", "spin_out"), ("lift-off", "lift_off")) if c in r and bool(r[c])]
+    head = f"#{i} {r['label']} seed {r['seed']}" + (f" ({', '.join(flags)})" if flags else "")
+    ptext = ptext if len(ptext) <= 70 else ptext[:67] + "..."
+    return f"{head}\n{ptext or '(the family defaults)'}"
+
+
 def worst_figure(df, path: Path) -> Path | None:
+    """The ten worst cases as a dot plot: per case (a row, worst at the top) each quantity's NRMS
+    (the worst excited wheel for a force) / the paper's worst value of it, on a log axis with the
+    paper's worst at 1; the worst quantity, which ranks the case, is the filled marker, with its
+    value written beside it."""
     worst = worst_cases(df)
     if not len(worst):
         return None
     plt = _plt()
     params = varied_params(df)
-    rows = []
-    for i, (_, r) in enumerate(worst.iterrows(), 1):
-        ptext = ", ".join(f"{p[2:]}={r[p]:.3g}" if isinstance(r[p], float) else f"{p[2:]}={r[p]}"
-                          for p in shown_params(r, params)
-                          if not (isinstance(r[p], float) and math.isnan(r[p])))
-        flags = ", ".join(n for n, c in (("spin", "spin_out"), ("lift", "lift_off")) if bool(r[c]))
-        rows.append([str(i), r["case_id"], r["label"], str(r["seed"]),
-                     f"{r['badness']:.2f} (seeds {r['seeds_badness']})",
-                     f"{r['worst_quantity']} = {r['worst_value']:.1f}", ptext, flags or "-"])
-    fig, ax = plt.subplots(figsize=(18, 0.45 * len(rows) + 1.2))
-    ax.axis("off")
-    table = ax.table(cellText=rows, colLabels=["#", "case", "label", "seed", "badness",
-                                               "worst quantity", "parameters", "flags"],
-                     loc="center", cellLoc="left", colLoc="left")
-    table.auto_set_font_size(False)
-    table.set_fontsize(7.5)
-    table.auto_set_column_width(list(range(8)))
-    table.scale(1.0, 1.35)
-    ax.set_title("The ten worst cases (badness = worst quantity / the paper's worst value of it)")
-    fig.savefig(path, dpi=100, bbox_inches="tight")
+    n = len(worst)
+    fig, ax = plt.subplots(figsize=(13, 0.62 * n + 1.8), constrained_layout=True)
+    y = np.arange(n)[::-1]                   # the worst case on top
+    ratios = {kind: _values(worst, kind) / PAPER_WORST[kind] for kind, _, _ in WORST_KINDS}
+    finite = np.concatenate([r[np.isfinite(r) & (r > 0)] for r in ratios.values()] + [np.array([1.0])])
+    lo, hi = max(float(finite.min()) / 2.0, 1e-3), float(finite.max()) * 1.5
+    for kind, marker, colour in WORST_KINDS:
+        r = np.clip(ratios[kind], lo, hi)
+        ax.scatter(r, y, marker=marker, s=46, facecolors="none", edgecolors=colour, linewidths=1.3,
+                   label=f"{kind} (paper worst {PAPER_WORST[kind]:g})", zorder=3)
+    for row_y, (_, r) in zip(y, worst.iterrows()):
+        b = float(r["badness"])
+        shown = min(max(b, lo), hi) if math.isfinite(b) else hi
+        ax.plot([lo, shown], [row_y, row_y], color="0.75", lw=1.0, zorder=1)
+        ax.scatter([shown], [row_y], s=70, color="black", zorder=4)
+        ax.annotate(f"{r['worst_quantity']} = {r['worst_value']:.1f}  (x{b:.2f})", (shown, row_y),
+                    xytext=(8, 0), textcoords="offset points", va="center", fontsize=8)
+    ax.axvline(1.0, color="red", ls="--", lw=1.2, zorder=2)
+    ax.text(1.0, n - 0.45, " the paper's worst", color="red", fontsize=8, va="bottom")
+    ax.set_xscale("log")
+    ax.set_xlim(lo, hi * 8.0)                # room for the value beside the worst marker
+    ax.set_ylim(-0.7, n - 0.1)
+    ax.set_yticks(y, [_case_label(i, r, params) for i, (_, r) in enumerate(worst.iterrows(), 1)],
+                  fontsize=7.5)
+    ax.set_xlabel("NRMS % / the paper's worst value of the quantity (log; forces: worst excited wheel)")
+    ax.grid(axis="x", which="both", alpha=0.25)
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="outside lower center", ncol=5)
+    ax.set_title("The ten worst cases: each quantity / the paper's worst value of it (black: the "
+                 "quantity that ranks the case)", fontsize=10)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 

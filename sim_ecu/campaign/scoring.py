@@ -18,7 +18,7 @@ Flags (each with the continuous value it is decided on, so a reader can set anot
 
 - **mass excitation** (``straight_ax_phase_s``): the longest run of samples, in seconds, of straight
   acceleration or braking within the friction limit (truth: |a_x| >= 1 m/s^2, |a_y| < 0.5 m/s^2,
-  above 3 m/s, no wheel's slip limiter acting). Issue 13 holds the mass to 1.49 % in every case
+  above 3 m/s, no wheel's slip limiter acting). The mass bar holds it to 1.49 % in every case
   with such a phase of at least `STRAIGHT_PHASE_S`: what the force balance needs to see the mass.
 - **the mass over a spin-out** (``spin_mass_shift_pct``, ``spin_mass_shift_after_pct``): the
   published mass at the end of an unstable episode (a run of moving samples past the body-slip
@@ -55,7 +55,7 @@ LIFT_OFF_N = 50.0
 STRAIGHT_AX_M_S2 = 1.0      # |a_x| of a phase that excites the mass (truth)
 STRAIGHT_AY_M_S2 = 0.5      # |a_y| below which the phase counts as straight
 STRAIGHT_SPEED_M_S = 3.0
-STRAIGHT_PHASE_S = 1.0      # issue 13: cases with such a phase this long hold the mass to 1.49 %
+STRAIGHT_PHASE_S = 1.0      # the mass bar: cases with such a phase this long hold it to 1.49 %
 SPIN_AFTERMATH_S = 2.0
 VX_BOUND_ABS, VX_BOUND_REL = 0.3, 0.02   # m/s, 1: the aided V_x's validity bound (1-sigma)
 VX_MIN_SPEED = 1.0

@@ -83,29 +83,47 @@ class CampaignSpec:
         return sum(f.runs for f in self.families)
 
 
-def _int(where: str, value: Any, *, lo: int) -> int:
+MAX_SEED = 2**63 - 1     # a seed is a column of results.parquet: a signed 64-bit integer
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _int(where: str, value: Any, *, lo: int, hi: int, what: str = "") -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise SpecError(f"{where}: expected an integer, not {value!r}")
+        raise SpecError(f"{where}: expected an integer, not {_shown(value)}")
     if value < lo:
-        raise SpecError(f"{where}: must be >= {lo}, not {value}")
+        raise SpecError(f"{where}: must be >= {lo}, not {_shown(value)}")
+    if value > hi:
+        raise SpecError(f"{where}: must be <= {hi}{what}, not {_shown(value)}")
     return value
 
 
 def _number(where: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SpecError(f"{where}: expected a finite number, not {value!r}")
+    try:
+        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+    except OverflowError:          # an integer beyond any float
+        ok = False
+    if not ok:
+        raise SpecError(f"{where}: expected a finite number, not {_shown(value)}")
     return float(value)
+
+
+def _seed(where: str, value: Any) -> int:
+    return _int(where, value, lo=0, hi=MAX_SEED, what=" (a seed is a 64-bit signed integer)")
 
 
 def _seeds(where: str, value: Any) -> tuple[int, ...]:
     if isinstance(value, list):
         if not value:
             raise SpecError(f"{where}: the list of seeds is empty")
-        seeds = tuple(_int(f"{where}[{i}]", s, lo=0) for i, s in enumerate(value))
+        seeds = tuple(_seed(f"{where}[{i}]", s) for i, s in enumerate(value))
         if len(set(seeds)) != len(seeds):
             raise SpecError(f"{where}: a seed appears twice")
         return seeds
-    return tuple(range(_int(where, value, lo=1)))
+    return tuple(range(_int(where, value, lo=1, hi=MAX_RUNS, what=" (a count of seeds)")))
 
 
 def _table(where: str, value: Any) -> dict[str, Any]:
@@ -227,7 +245,7 @@ def _family(where: str, raw: Any, default_seeds: tuple[int, ...],
     if ranges:
         if "cases" not in raw:
             raise SpecError(f"{where}: missing key 'cases' (the Latin hypercube's points)")
-        cases = _int(f"{where}.cases", raw["cases"], lo=1)
+        cases = _int(f"{where}.cases", raw["cases"], lo=1, hi=MAX_RUNS)
     else:
         cases = math.prod(len(v) for v in levels.values())
         if "cases" in raw:
@@ -258,6 +276,17 @@ def _faults(where: str, value: Any) -> str:
         raise SpecError(f"{where}: {exc}") from None
 
 
+def _check_config(where: str, path: Path) -> None:
+    """The estimator config loads (vehcan's own checks), or the SPEC is refused: every case
+    would fail on it."""
+    from vehcan.config import ConfigError, load_config
+
+    try:
+        load_config(path)
+    except ConfigError as exc:
+        raise SpecError(f"{where}: {' '.join(str(exc).split())}") from None
+
+
 def parse_spec(path: Path | str) -> CampaignSpec:
     path = Path(path)
     try:
@@ -269,7 +298,7 @@ def parse_spec(path: Path | str) -> CampaignSpec:
     name = raw.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise SpecError(f"{where}: name: expected a non-empty string, not {name!r}")
-    sample_seed = _int(f"{where}: sample_seed", raw.get("sample_seed", 0), lo=0)
+    sample_seed = _seed(f"{where}: sample_seed", raw.get("sample_seed", 0))
     seeds = _seeds(f"{where}: seeds", raw["seeds"]) if "seeds" in raw else (0,)
     bus = raw.get("bus", False)
     if not isinstance(bus, bool):
@@ -281,6 +310,7 @@ def parse_spec(path: Path | str) -> CampaignSpec:
         config_path = (path.parent / raw["config"]).resolve()
         if not config_path.is_file():
             raise SpecError(f"{where}: config: no such file {config_path}")
+        _check_config(f"{where}: config", config_path)
     families_raw = raw.get("family")
     if not isinstance(families_raw, list) or not families_raw:
         raise SpecError(f"{where}: needs at least one [[family]] table")

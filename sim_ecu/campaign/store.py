@@ -23,13 +23,32 @@ def case_path(out: Path, cid: str) -> Path:
     return out / CASES / f"{cid}.json"
 
 
+#: what a scored row holds besides its error text (a failed case's row needs only the error)
+SCORED_KEYS = ("nrms_Vx", "mass_error_percent", "cpu_s")
+
+
 def _write_atomic(path: Path, text: str) -> None:
+    """``text`` in ``path``, whole or not at all, also across a power cut: the temporary file's
+    data reaches the disk (fsync) before the rename, and the rename itself (fsync of the
+    directory) before this returns; otherwise a crash can leave a renamed but empty file."""
     tmp = path.with_name(path.name + ".tmp")
     try:
-        tmp.write_text(text)
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
+        _fsync_dir(path.parent)
     except OSError as exc:
         raise CampaignError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def prepare(out: Path) -> None:
@@ -54,12 +73,51 @@ def load_case(out: Path, cid: str) -> dict:
         raise CampaignError(f"cannot read {path}: {exc}") from None
 
 
-def stored_ids(out: Path) -> set[str]:
-    """Ids of the cases whose result is in DIR (a half-written file never is: writes are atomic)."""
+def case_problem(path: Path) -> str:
+    """'' if ``path`` holds a case's result (its case and a row that scored, or failed with an
+    error text), else what is wrong with it: empty, not JSON, or without the scored fields."""
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        return f"unreadable ({getattr(exc, 'strerror', None) or exc})"
+    if not text.strip():
+        return "empty"
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        return "not valid JSON"
+    row = doc.get("row") if isinstance(doc, dict) else None
+    if not isinstance(doc, dict) or not isinstance(doc.get("case"), dict) or not isinstance(row, dict):
+        return "no case and row"
+    if not isinstance(row.get("error"), str):
+        return "no error field"
+    if not row["error"]:
+        missing = [k for k in SCORED_KEYS if k not in row]
+        if missing:
+            return f"no {', '.join(missing)}"
+    return ""
+
+
+def scan(out: Path) -> tuple[set[str], dict[str, str]]:
+    """The ids of the cases whose result is in DIR, and the case files that hold none (id -> what
+    is wrong: empty, not JSON, unscored), which a resumed campaign runs again."""
     folder = out / CASES
     if not folder.is_dir():
-        return set()
-    return {p.stem for p in folder.glob("*.json")}
+        return set(), {}
+    good, bad = set(), {}
+    for p in sorted(folder.glob("*.json")):
+        why = case_problem(p)
+        if why:
+            bad[p.stem] = why
+        else:
+            good.add(p.stem)
+    return good, bad
+
+
+def stored_ids(out: Path) -> set[str]:
+    """Ids of the cases whose result is in DIR (a file that is empty, not JSON or unscored is
+    none: `scan`)."""
+    return scan(out)[0]
 
 
 def write_text(path: Path, text: str) -> None:
@@ -106,4 +164,6 @@ def write_tables(out: Path, df) -> list[Path]:
         df.to_csv(paths[1], index=False, float_format="%.6g")
     except OSError as exc:
         raise CampaignError(f"cannot write the tables in {out}: {exc.strerror}") from None
+    except (ValueError, OverflowError, TypeError) as exc:    # a value Parquet cannot hold
+        raise CampaignError(f"cannot write {paths[0]}: {' '.join(str(exc).split())[:300]}") from None
     return paths

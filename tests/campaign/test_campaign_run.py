@@ -1,6 +1,7 @@
 """A campaign on Dask (here an in-process LocalCluster, so that a stub family can be patched in):
 a raising case is recorded, not fatal; --resume does no work for what DIR already holds."""
 import dataclasses
+import json
 from types import SimpleNamespace
 
 import pandas as pd
@@ -105,3 +106,26 @@ def test_the_embedded_cluster_listens_on_loopback_with_one_blas_thread_per_worke
     assert len(info["workers"]) == 2 and all(a.startswith("tcp://127.0.0.1:") for a in info["workers"])
     assert threads == {1}
     assert set(env.values()) == {("1", "1")}
+
+
+def test_resume_runs_again_the_cases_whose_file_is_empty_corrupt_or_unscored(tmp_path, stub, capsys):
+    """A power cut can leave a renamed case file empty; such a file, one that is not JSON, and a
+    JSON without the scored fields hold no result: --resume runs those cases again, and says so."""
+    assert _run(tmp_path, "0.1, 0.2, 0.3, 0.4") == 0
+    cases = {p.stem: p for p in (tmp_path / "out" / "cases").glob("*.json")}
+    by_x = {json.loads(p.read_text())["case"]["params"]["x"]: p for p in cases.values()}
+    by_x[0.1].write_text("")
+    by_x[0.2].write_text('{"case": {"case_id": "x", "label"')
+    by_x[0.3].write_text("{}")
+    kept = by_x[0.4].stat().st_mtime_ns
+    stub.clear()
+    capsys.readouterr()
+    assert _run(tmp_path, "0.1, 0.2, 0.3, 0.4", resume=True) == 0
+    assert sorted(stub) == [0.1, 0.2, 0.3]
+    assert by_x[0.4].stat().st_mtime_ns == kept
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "3 case file(s)" in lines[0] and "running those cases again" in lines[0]
+    df = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    assert len(df) == 4 and (df["error"] == "").all() and df["nrms_Vx"].notna().all()
+    stub.clear()
+    assert _run(tmp_path, "0.1, 0.2, 0.3, 0.4", resume=True) == 0 and stub == []

@@ -181,21 +181,66 @@ def test_a_file_that_is_no_config_file_is_a_one_line_error(tmp_path, kind, needl
     _one_line_error(_cli("check-config", str(path), timeout=30), needle)
 
 
-def test_an_unreadable_file_is_a_one_line_error(tmp_path):
-    import tempfile
+#: the CLI with every open of one path refused as the kernel refuses a file without read
+#: permission (root reads any file, and another user may not reach the checkout to import vehcan)
+_DENIED = """
+import errno, os, runpy, sys
+real_open, target = os.open, os.path.realpath(sys.argv[1])
+def denied_open(path, *args, **kwargs):
+    if os.path.realpath(path) == target:
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), path)
+    return real_open(path, *args, **kwargs)
+os.open = denied_open
+sys.argv = ["vehcan", "check-config", sys.argv[1]]
+runpy.run_module("vehcan.cli", run_name="__main__")
+"""
 
-    if os.geteuid() == 0 and shutil.which("setpriv") is None:
-        pytest.skip("running as root without setpriv to drop to another user")
-    home = Path(tempfile.mkdtemp(prefix="vehcan-unreadable-"))
-    try:
-        home.chmod(0o755)
-        path = home / "c.toml"
-        shutil.copy(DEFAULT_CONFIG, path)
-        path.chmod(0o000 if os.geteuid() else 0o600)     # root: readable by root only
-        res = _cli("check-config", str(path), cwd="/", user=65534 if os.geteuid() == 0 else None)
-        _one_line_error(res, "not readable (permission denied)")
-    finally:
-        shutil.rmtree(home)
+
+def test_an_unreadable_file_is_a_one_line_error(tmp_path):
+    """A file without read permission (chmod 000); as root, which reads it anyway, the CLI in a
+    process where opening it fails as it does for another user: wherever the checkout is."""
+    path = tmp_path / "c.toml"
+    shutil.copy(DEFAULT_CONFIG, path)
+    path.chmod(0o000)
+    if os.geteuid() != 0:
+        res = _cli("check-config", str(path))
+    else:
+        res = subprocess.run([sys.executable, "-c", _DENIED, str(path)], capture_output=True,
+                             text=True, timeout=60, cwd=ROOT)
+    path.chmod(0o600)
+    _one_line_error(res, "not readable (permission denied)")
+
+
+@pytest.mark.parametrize("section, value, needle", [
+    ("mass", "max_extra = 1e308", "[tuning.mass] max_extra = 1e+308 kg is outside 0..7500 kg"),
+    ("mass", "prior_std = -5", "[tuning.mass] prior_std = -5 kg is outside 0..7500 kg"),
+    ("mass", "highpass_hz = 400", "[tuning.mass] highpass_hz = 400 Hz is outside 0.001..50 Hz"),
+    ("mass", "start_delay_s = 1e9", "[tuning.mass] start_delay_s = 1e+09 s is outside 0..3600 s"),
+    ("mass", "max_extra = inf", "[tuning.mass] max_extra = inf must be a finite number"),
+    ("friction", "prior = 40", "[tuning.friction] prior = 40 is outside 0..3"),
+    ("slip", "trust_ratio = 1e6", "[tuning.slip] trust_ratio = 1e+06 is outside 0..50"),
+])
+def test_tuning_values_out_of_their_physical_range_are_one_line_naming_the_key(
+        tmp_path, section, value, needle):
+    path = tmp_path / "c.toml"
+    path.write_text(DEFAULT_CONFIG.read_text() + f"\n[tuning.{section}]\n{value}\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert "\n" not in str(info.value) and needle in str(info.value), str(info.value)
+
+
+def test_every_tuning_default_is_inside_its_range_and_memory_may_be_endless(tmp_path):
+    from dataclasses import fields
+
+    from vehcan.config_checks import tuning_problem
+    from vehcan.estimators.tuning import TUNING_SECTIONS
+
+    for module, cls in TUNING_SECTIONS.items():
+        for f in fields(cls):
+            assert tuning_problem(module, f.name, f.default, f.default) == "", (module, f.name)
+    path = tmp_path / "c.toml"
+    path.write_text(DEFAULT_CONFIG.read_text() + "\n[tuning.mass]\nmemory_s = inf\nmax_extra = 1500\n")
+    assert load_config(path).tuning_for("mass", MassConfig).max_extra == 1500.0
 
 
 def test_a_utf8_byte_order_mark_is_accepted(tmp_path):

@@ -13,9 +13,8 @@ from sim_ecu import demo
 from sim_ecu.player import Player
 from vehcan.daemon.loop import Service
 
-DURATION_S = 10.0
 STALL_S = 0.4
-AT_SAMPLE = 500                 # 5 s in: the slalom is under way
+AT_SAMPLE = 500                 # 5 s into the 15 s slalom: it is under way
 
 
 def _cells(row: dict) -> dict[str, float]:
@@ -23,11 +22,14 @@ def _cells(row: dict) -> dict[str, float]:
            for w, v in wheels.items()}
     out["Vx"] = row["nrms_percent"]["Vx"]
     out["mass"] = row["mass_error_percent"]
+    out["scored"] = row["timing"]["samples_scored"]
     return out
 
 
 def _run(tmp_path, name: str) -> dict:
-    return _cells(demo.run_demo("slalom-dry", tmp_path / name, live=False, duration_s=DURATION_S))
+    """The whole demo, as `make demo` plays it (a shorter run's NRMS is normalised by a smaller
+    peak force, which makes the samples a stall leaves unscored weigh more)."""
+    return _cells(demo.run_demo("slalom-dry", tmp_path / name, live=False))
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +38,11 @@ def unstalled(tmp_path_factory):
 
 
 def _assert_close(stalled: dict, unstalled: dict) -> None:
+    # the stall happened: the service caught up on its backlog in a few ticks, each publishing
+    # (so the recorder scoring) only its newest sample
+    assert stalled["scored"] <= unstalled["scored"] - 20, (stalled["scored"], unstalled["scored"])
     far = {k: (round(stalled[k], 2), round(unstalled[k], 2)) for k in unstalled
-           if not abs(stalled[k] - unstalled[k]) <= 0.2}
+           if k != "scored" and not abs(stalled[k] - unstalled[k]) <= 0.2}
     assert not far, f"stalled vs unstalled NRMS beyond 0.2 points: {far}"
 
 

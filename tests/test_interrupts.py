@@ -193,7 +193,7 @@ def test_ctrl_c_in_demo(tmp_path):
     out = tmp_path / "demo"
     run = Running(["vehcan.cli", "demo", "--manoeuvre", "dlc-dry", "--out", str(out)], tmp_path)
     try:
-        run.wait_for("the live view", lambda: b"| Vx" in run.out)
+        run.wait_for("the live view", lambda: b" Vx " in run.out and b" m/s " in run.out)
         run.interrupt("group")
         rc, _, err = run.finish()
     finally:
@@ -209,7 +209,7 @@ def test_ctrl_c_in_demo_keeps_an_earlier_demo(tmp_path):
     (out / "nrms.md").write_text("an earlier, complete demo\n")
     run = Running(["vehcan.cli", "demo", "--manoeuvre", "dlc-dry", "--out", str(out)], tmp_path)
     try:
-        run.wait_for("the live view", lambda: b"| Vx" in run.out)
+        run.wait_for("the live view", lambda: b" Vx " in run.out and b" m/s " in run.out)
         run.interrupt("group")
         rc, _, err = run.finish()
     finally:

@@ -7,7 +7,6 @@ cache). `.ci/run` goes further: a fresh venv with the dependencies, then `vehcan
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 import sysconfig
@@ -15,30 +14,14 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from wheel_build import ROOT, build_wheel
 
-ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "vehcan", "sim_ecu", "dbc", "config")
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> tuple[Path, str]:
     """A wheel built from a copy of the sources (a stale build/ of the checkout cannot leak in)."""
-    tmp = tmp_path_factory.mktemp("wheel")
-    src = tmp / "src"
-    src.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
-    for name in SOURCES:
-        path = ROOT / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, symlinks=True, ignore=ignore)
-        else:
-            shutil.copy2(path, src / name)
-    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet",
-                          "--wheel-dir", str(tmp / "dist"), str(src)],
-                         capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-2000:]
-    (whl,) = (tmp / "dist").glob("vehcan-*.whl")
-    return whl, res.stdout + res.stderr
+    return build_wheel(tmp_path_factory.mktemp("wheel"))
 
 
 @pytest.fixture(scope="module")

@@ -12,17 +12,16 @@ import os
 import pwd
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import pytest
 
 from vehcan import _numba_cache
+from wheel_build import build_wheel
 from vehcan.replay import COMPILE_ABOVE_BYTES
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "vehcan", "sim_ecu", "dbc", "config")
 ANALYZE = shutil.which("systemd-analyze")
 RUNUSER = shutil.which("runuser")
 CACHE_OFF = "numba's on-disk cache is off"
@@ -110,20 +109,7 @@ def installed():
     top = Path(tempfile.mkdtemp(prefix="vehcan-service-", dir="/tmp"))
     top.chmod(0o755)
     try:
-        src = top / "src"
-        src.mkdir()
-        ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
-        for name in SOURCES:
-            path = ROOT / name
-            if path.is_dir():
-                shutil.copytree(path, src / name, symlinks=True, ignore=ignore)
-            else:
-                shutil.copy2(path, src / name)
-        res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet",
-                              "--wheel-dir", str(top / "dist"), str(src)],
-                             capture_output=True, text=True, timeout=600)
-        assert res.returncode == 0, res.stderr[-2000:]
-        (wheel,) = (top / "dist").glob("vehcan-*.whl")
+        wheel, _ = build_wheel(top)
         res = subprocess.run(["bash", str(ROOT / "systemd" / "install"), "--wheel", str(wheel),
                               "--prefix", str(top / "opt" / "vehcan"),
                               "--units-dir", str(top / "units"),

@@ -73,27 +73,34 @@ class LogPathError(VehcanError):
     """A log path that names no readable log file of a format vehcan reads."""
 
 
+def readable_file(path: Path, error: type[VehcanError] = VehcanError) -> int:
+    """The size of ``path`` if it is a readable regular file (not a directory, nor a FIFO that
+    would block the reader, nor a device); ``error`` with one line otherwise."""
+    from .cli_common import file_kind
+
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise error(f"{path}: no such log file") from None
+    except OSError as exc:
+        raise error(f"cannot read {path}: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path} is not a regular file ({file_kind(st.st_mode)})")
+    if not os.access(path, os.R_OK):
+        raise error(f"cannot read {path}: permission denied")
+    return st.st_size
+
+
 def check_log_path(path: Path | str) -> int:
     """The size of ``path`` if it is a readable regular file whose suffix names a log format
     vehcan reads (`LOG_SUFFIXES`); `LogPathError` otherwise. Only the file's metadata: a command
     calls it before its imports (~1-5 s on a loaded machine), so that a mistyped name is an
     error at once."""
-    from .cli_common import file_kind
-
     path = Path(path)
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise LogPathError(f"{path}: no such log file") from None
-    except OSError as exc:
-        raise LogPathError(f"cannot read {path}: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise LogPathError(f"{path} is not a regular file ({file_kind(st.st_mode)})")
-    if not os.access(path, os.R_OK):
-        raise LogPathError(f"cannot read {path}: permission denied")
+    size = readable_file(path, LogPathError)
     if path.suffix.lower() not in LOG_SUFFIXES:
         raise LogPathError(f"{path}: not a CAN log vehcan reads ({LOG_KINDS})")
-    return st.st_size
+    return size
 
 
 _EDGE = 65536          # bytes read at each end of a log for its time span

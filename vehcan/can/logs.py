@@ -7,13 +7,11 @@ keeps its log readers in `can.io`, apart from `can.bus`)."""
 from __future__ import annotations
 
 import math
-import os
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..cli_common import file_kind
 from ..errors import VehcanError
+from ..fileio import readable_file
 from .codec import frame_key
 
 CAN_ERR_FLAG = 0x20000000          # SocketCAN: an error frame's identifier field
@@ -287,17 +285,7 @@ def _read_python_can(path: Path, fh, ids, channel, one_channel, info: LogInfo):
 def check_log_file(path: Path) -> int:
     """The size of ``path`` if it is a readable regular file (not a directory, nor a FIFO that
     would block the reader, nor a device); `LogError` otherwise."""
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise LogError(f"{path}: no such log file") from None
-    except OSError as exc:
-        raise LogError(f"cannot read {path}: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise LogError(f"{path} is not a regular file ({file_kind(st.st_mode)})")
-    if not os.access(path, os.R_OK):
-        raise LogError(f"cannot read {path}: permission denied")
-    return st.st_size
+    return readable_file(Path(path), LogError)
 
 
 def read_log(path, ids=None, *, channel: str | None = None, one_channel: bool = False,

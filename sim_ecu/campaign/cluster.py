@@ -56,6 +56,15 @@ class WarmUp(WorkerPlugin):
         await asyncio.get_running_loop().run_in_executor(None, _warm_worker)
 
 
+def _sync_cancel_race(record: logging.LogRecord) -> bool:
+    """False for distributed's own error when an interrupt (Ctrl-C, SIGTERM) lands inside
+    ``Client.sync`` before its future exists: the cancel callback it then schedules on the event
+    loop's thread fails with a NameError that tornado logs as a traceback, at once, before this
+    process's shutdown can quiet the logs (distributed 2026.11, `distributed.utils.sync`)."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (isinstance(exc, NameError) and "sync.<locals>.cancel" in record.getMessage())
+
+
 def _quiet_logs() -> None:
     """Dask's shutdown of interrupted work logs errors nobody needs to read."""
     for name in ("distributed", "tornado", "asyncio"):
@@ -97,6 +106,8 @@ def client(*, workers: int | None = None, scheduler: str | None = None, warm: bo
     distributed = _import_distributed()
     for name in ("distributed", "tornado", "bokeh"):
         logging.getLogger(name).setLevel(logging.ERROR)
+    if _sync_cancel_race not in logging.getLogger("tornado.application").filters:
+        logging.getLogger("tornado.application").addFilter(_sync_cancel_race)
     cluster = None
     try:
         if scheduler:

@@ -13,6 +13,7 @@ from vehcan.estimators.brake_gain import BrakeGain, BrakeGainConfig
 from vehcan.estimators.drivetrain import Drivetrain, DrivetrainConfig
 
 ROOT = Path(__file__).resolve().parents[2]
+STAND_IN = "the example DBC has no pressure signal: another signal stands in for it"
 
 
 def test_an_axle_motor_splits_equally_and_a_brake_opposes_the_rotation():
@@ -135,8 +136,12 @@ def test_a_mapped_fwd_bus_composes_the_wheel_torques():
     db = cantools.database.load_file(str(ROOT / "dbc" / "examples" / "oem_example.dbc"))
     table = {k: v for k, v in cfg.inputs.items() if not k.startswith("drive_torque")}
     table["motor_torque_front"] = {"signal": "EDU_Torques.TORQUE_FL", "unit": "N.m"}
-    for w, sig in zip(("FL", "FR", "RL", "RR"), ("TORQUE_FR", "TORQUE_RL", "TORQUE_RR", "TORQUE_RR")):
-        table[f"brake_pressure_{w}"] = {"signal": f"EDU_Torques.{sig}", "unit": "bar"}
+    # the example DBC has no pressure signal: three torques and the pitch rate stand in
+    table["pitch_rate"] = {"absent": True}
+    for w, sig in zip(("FL", "FR", "RL", "RR"), ("EDU_Torques.TORQUE_FR", "EDU_Torques.TORQUE_RL",
+                                                 "EDU_Torques.TORQUE_RR", "IMU_Aux.PITCH_RATE")):
+        table[f"brake_pressure_{w}"] = {"signal": sig, "unit": "bar",
+                                        "unit_override_reason": STAND_IN}
     m = load_signal_map(table, base_dir=cfg.base_dir, wheel_radius=0.3043,
                         drivetrain=DrivetrainConfig(kind="front_axle", gear_ratio=9.0))
     ingest = MappedIngest(m)
@@ -180,7 +185,8 @@ def test_a_master_cylinder_pressure_brakes_every_wheel():
     db = cantools.database.load_file(str(ROOT / "dbc" / "examples" / "oem_example.dbc"))
     table = {k: v for k, v in cfg.inputs.items() if not k.startswith("drive_torque")}
     table["motor_torque_front"] = {"signal": "EDU_Torques.TORQUE_FL", "unit": "N.m"}
-    table["brake_pressure"] = {"signal": "EDU_Torques.TORQUE_RL", "unit": "bar"}
+    table["brake_pressure"] = {"signal": "EDU_Torques.TORQUE_RL", "unit": "bar",
+                               "unit_override_reason": STAND_IN}
     m = load_signal_map(table, base_dir=cfg.base_dir, wheel_radius=0.3043,
                         drivetrain=DrivetrainConfig(kind="front_axle", brake_pressures="master"))
     ingest = MappedIngest(m)

@@ -40,6 +40,11 @@ step as a 0.03 m/s speed jump in 10 ms, i.e. 3 m/s^2 of wheel acceleration that 
 A sign carried apart (Volkswagen's ``..._VZ_...`` bits: a magnitude signal and a sign bit) is
 ``sign_signal = "SIGNAL"`` in the same message: the value is negated when that bit is 1.
 
+The map must not contradict its DBC (`vehcan.can.signal_map_checks`, docs/cars.md): a signal's
+unit in the DBC, when vehcan knows its spelling, is the map's ``unit`` unless the input says why
+the DBC is wrong (``unit_override_reason = "..."``); no wheel speed is negated, no signal is read
+as two inputs, a sign bit is another signal; scale, offset, cycle and stale_s are a car's.
+
 End-to-end protection, per message (``protection`` for all, ``[inputs.messages.NAME] protection``
 for one): ``"none"``, only DLC and the DBC's signal ranges are checked; ``"vehcan"``, the CRC-8
 in byte 0 and the alive counter in byte 1 of `dbc/E2E.md` with the data ID in the DBC; or
@@ -76,7 +81,7 @@ UNITS: dict[str, dict[str, float | None]] = {
 _SPEED_UNITS = {"km/h": 1.0 / 3.6, "m/s": 1.0}
 PROTECTIONS = ("none", "vehcan", "opendbc")
 _INPUT_KEYS = {"signal", "unit", "scale", "offset", "stale_s", "policy", "absent", "sign_signal",
-               "reference"}
+               "reference", "unit_override_reason"}
 POLICIES = ("hold", "extrapolate")
 TICK_S = 0.01
 DEFAULT_CYCLE_S = 0.01
@@ -266,6 +271,9 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         messages.append(MappedMessage(name, frame_key(msg.frame_id, msg.is_extended_frame),
                                       msg.length, _cycle_s(msg, own, _sub(where, f"messages.{name}")),
                                       protection, data_id, brand))
+    from .signal_map_checks import check_map     # the map against its DBC: units, signs, ranges
+
+    check_map(table, inputs, messages, db, where)
     return SignalMap(path, tuple(inputs), frozenset(absent), tuple(messages), db, drivetrain)
 
 

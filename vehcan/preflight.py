@@ -10,6 +10,8 @@ failure is a one-line `VehcanError` (`ConfigError` for the file's contents).
 What depends on the machine rather than on the file — whether the state directory can be created
 and written, whether this kernel has SocketCAN and the CAN device — `run` treats as errors and
 `check-config` (``for_run=False``) reports as warnings: the file may be meant for another machine.
+`check-config` also warns of a mapped signal's DBC range that looks like a placeholder
+(`vehcan.can.signal_ranges`): `run` would reject half its readings, counting them.
 """
 from __future__ import annotations
 
@@ -48,7 +50,8 @@ class Preflight:
     bus: BusSettings                  # what `open_bus` is given (interface, channel and the rest)
     state_directory: Path | None      # None: the learned mass is not persisted
     signal_map: SignalMap | None = None   # [inputs]: the car's own DBC (None: vehcan's bus)
-    warnings: tuple[str, ...] = ()    # machine-dependent findings (``for_run=False`` only)
+    #: machine-dependent findings and placeholder DBC ranges (``for_run=False`` only)
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> str:
         v, t = self.config.vehicle, self.config.tuning
@@ -92,6 +95,10 @@ def preflight(config_path: Path | str | None = None, *, interface: str | None = 
             warnings += _state_directory_warnings(directory)
     if not for_run:
         warnings += _bus_warnings(bus_interface, bus_channel)
+        if signal_map is not None:          # a catalogue DBC's placeholder ranges
+            from .can.signal_ranges import range_warnings
+
+            warnings += [f"{path}: {w}" for w in range_warnings(signal_map)]
     return Preflight(config_path=path, config=config, strategy=strategy, codec=codec,
                      dbc_path=dbc_path, interface=bus_interface, channel=bus_channel, bus=bus,
                      state_directory=directory, signal_map=signal_map, warnings=tuple(warnings))

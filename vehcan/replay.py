@@ -28,12 +28,13 @@ per restart cost ~30 ms."""
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .can.codec import Codec
 from .can.ingest import Ingest, IngestStats
 from .can.logs import LogInfo, check_log_file, read_log
+from .can.signal_ranges import rejection_line
 from . import progress
 from .config import EstimatorConfig, load_config
 from .errors import VehcanError
@@ -101,11 +102,16 @@ class ReplayResult:
     ingest: IngestStats            # summed over the estimators
     jobs: int = 1
     compiled: bool = False
+    #: a car's own bus: mapped signal -> (readings rejected by its range, readings)
+    range_rejected: dict = field(default_factory=dict)
 
     def summary(self) -> str:
-        """Validity, one line: 'valid (% of samples): Fx 98.9, Fy 97.8, ...'."""
-        return "valid (% of samples): " + ", ".join(
+        """Validity, one line: 'valid (% of samples): Fx 98.9, Fy 97.8, ...'; and a second,
+        'out of range (rejected): MSG.SIG 5412 of 6000, ...', when a range rejected readings."""
+        line = "valid (% of samples): " + ", ".join(
             f"{name} {pct:.1f}" for name, pct in self.valid_percent.items())
+        rejected = rejection_line(self.range_rejected)
+        return line if rejected is None else f"{line}\n{rejected}"
 
 
 def replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
@@ -159,7 +165,8 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
             _pipelined(stream, writer, config, compiled)
         result = ReplayResult(samples=writer.n, restarts=reading.restarts,
                               valid_percent=writer.valid_percent(), log=reading.info,
-                              ingest=reading.ingest_stats(), jobs=jobs, compiled=compiled)
+                              ingest=reading.ingest_stats(), jobs=jobs, compiled=compiled,
+                              range_rejected=reading.range_rejected())
         _check_usable(Path(log), result, channel, mapped=signal_map is not None)
     return result
 
@@ -199,6 +206,17 @@ class _Reading:
         self.info = info
         self.restarts = 0
         self.ingests: list[Ingest] = []
+
+    def range_rejected(self) -> dict[str, tuple[int, int]]:
+        """Per mapped signal, summed over the estimators: (rejected by its range, readings)."""
+        total: dict[str, tuple[int, int]] = {}
+        for ingest in self.ingests:
+            if not hasattr(ingest, "range_rejections"):
+                continue                # vehcan's own bus: ranges are the codec's
+            for name, (bad, n) in ingest.range_rejections().items():
+                old_bad, old_n = total.get(name, (0, 0))
+                total[name] = (old_bad + bad, old_n + n)
+        return total
 
     def ingest_stats(self) -> IngestStats:
         total = IngestStats()

@@ -8,7 +8,8 @@ own rates and phases: wheel speeds at 50 Hz, the ESC cluster at 100 Hz, the stee
 * Each frame passes its message's checks (DLC; the vehcan CRC and counter where the map says so;
   an identifier repeated with the wrong length is junk), then every mapped signal in it is
   converted to SI and stored with the frame's receive time. A signal at its DBC's 'not available'
-  code or outside its DBC range is stored as missing.
+  code or outside its range (the DBC's, or the map's ``range``) is stored as missing, and
+  counted per signal (`range_rejections`).
 * Each tick (`due`), the sample takes every input's newest value: held (a message at the tick's
   rate or faster), or, for a slower one, carried on along the slope of its last two frames for
   up to one of its cycles (first-order extrapolation: a held 50 Hz wheel speed would step every
@@ -37,6 +38,7 @@ from .e2e import frame_crc
 from .health import MessageHealth
 from .ingest import IngestStats
 from .signal_map import GROUPS, MODELLED_WHEN_ABSENT, SignalMap
+from .signal_ranges import dbc_range
 
 PERIOD_S = 0.01
 _WHEELS = ("FL", "FR", "RL", "RR")
@@ -65,6 +67,9 @@ class MappedIngest:
         # the daemon's tick, quantised to 10 ms)
         self._stamp = [-math.inf] * len(signal_map.inputs)
         self._prev_stamp = [-math.inf] * len(signal_map.inputs)
+        # per input: readings decoded, and those rejected by the range (`range_rejections`)
+        self._read = [0] * len(signal_map.inputs)
+        self._out_of_range = [0] * len(signal_map.inputs)
         self._stale = [entry.stale_s for entry in signal_map.inputs]
         self._cycle = [entry.cycle_s for entry in signal_map.inputs]
         self._extrapolate = [entry.policy == "extrapolate" for entry in signal_map.inputs]
@@ -74,8 +79,7 @@ class MappedIngest:
             signals = []
             for i, entry in slot[m.name]:
                 sig = msg.get_signal_by_name(entry.signal)
-                lo = -math.inf if sig.minimum is None else float(sig.minimum)
-                hi = math.inf if sig.maximum is None else float(sig.maximum)
+                lo, hi = entry.range if entry.range is not None else dbc_range(sig)
                 signals.append((i, sig, not_available_field(sig), (1 << sig.length) - 1, lo, hi,
                                 entry.factor, entry.offset, entry.sign_signal))
             health = MessageHealth(period_s=m.cycle_s,
@@ -168,9 +172,11 @@ class MappedIngest:
                 values[i] = math.nan              # 'not available': missing, not a reading
                 continue
             physical = sig.conversion.raw_to_scaled(code, decode_choices=False)
+            self._read[i] += 1
             if not (lo <= physical <= hi) or not math.isfinite(physical):
                 values[i] = math.nan
                 stats.implausible += 1
+                self._out_of_range[i] += 1
                 continue
             if sign is not None and raw[sign]:
                 physical = -physical
@@ -178,6 +184,11 @@ class MappedIngest:
             seen[i] = t_s
         self._ever = True
         return []
+
+    def range_rejections(self) -> dict[str, tuple[int, int]]:
+        """Per mapped signal ``MESSAGE.SIGNAL``: (readings rejected by its range, readings)."""
+        return {f"{e.message}.{e.signal}": (self._out_of_range[i], self._read[i])
+                for i, e in enumerate(self.map.inputs)}
 
     def _fresh(self, i: int | None, now_s: float) -> bool:
         if i is None:

@@ -37,6 +37,12 @@ the slope of its last two frames for up to one cycle (``"extrapolate"``, the def
 message: a held 50 Hz wheel speed would step every other tick, and the wheel dynamics read each
 step as a 0.03 m/s speed jump in 10 ms, i.e. 3 m/s^2 of wheel acceleration that is not there).
 
+Plausibility: a reading outside its signal's DBC ``[min|max]`` is missing, and counted per
+signal (``vehcan replay`` prints the counts). ``range = [min, max]`` (the signal's physical DBC
+units, before sign bit and scale) replaces a DBC's range, ``range = "none"`` drops it: a catalogue
+DBC's placeholder (``[0|65535]`` on a field that decodes below 0), which ``check-config`` warns of
+(`vehcan.can.signal_ranges`).
+
 A sign carried apart (Volkswagen's ``..._VZ_...`` bits: a magnitude signal and a sign bit) is
 ``sign_signal = "SIGNAL"`` in the same message: the value is negated when that bit is 1.
 
@@ -46,7 +52,7 @@ the DBC is wrong (``unit_override_reason = "..."``); no wheel speed is negated, 
 as two inputs, a sign bit is another signal; scale, offset, cycle and stale_s are a car's.
 
 End-to-end protection, per message (``protection`` for all, ``[inputs.messages.NAME] protection``
-for one): ``"none"``, only DLC and the DBC's signal ranges are checked; ``"vehcan"``, the CRC-8
+for one): ``"none"``, only DLC and the signal ranges are checked; ``"vehcan"``, the CRC-8
 in byte 0 and the alive counter in byte 1 of `dbc/E2E.md` with the data ID in the DBC; or
 ``"opendbc"``, the brand's own checksum and counter as opendbc defines them for the DBC (the
 optional ``[cars]`` extra, `vehcan.can.brands`). ``dbc = "opendbc:vw_mqb"`` takes a DBC from
@@ -59,6 +65,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import ConfigError
+from .signal_ranges import map_range
 
 G_STANDARD = 9.80665        # m/s^2, the unit "g"
 
@@ -81,7 +88,7 @@ UNITS: dict[str, dict[str, float | None]] = {
 _SPEED_UNITS = {"km/h": 1.0 / 3.6, "m/s": 1.0}
 PROTECTIONS = ("none", "vehcan", "opendbc")
 _INPUT_KEYS = {"signal", "unit", "scale", "offset", "stale_s", "policy", "absent", "sign_signal",
-               "reference", "unit_override_reason"}
+               "reference", "unit_override_reason", "range"}
 POLICIES = ("hold", "extrapolate")
 TICK_S = 0.01
 DEFAULT_CYCLE_S = 0.01
@@ -103,6 +110,9 @@ class MappedInput:
     cycle_s: float            # its message's cycle time
     policy: str               # between frames: "hold" or "extrapolate"
     sign_signal: str | None = None   # a sign bit in the same message: 1 = negative
+    #: the map's own plausibility range, physical DBC units (`vehcan.can.signal_ranges`);
+    #: None: the DBC's [min|max]
+    range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -245,8 +255,9 @@ def load_signal_map(table: dict, *, base_dir: Path, wheel_radius: float, where: 
         if sign is not None and (not isinstance(sign, str)
                                  or sign not in [x.name for x in msg.signals]):
             raise ConfigError(f"{key} sign_signal {sign!r}: message {message} has no such signal")
+        own_range = map_range(entry["range"], key) if "range" in entry else None
         inputs.append(MappedInput(name, group, message, signal, unit, factor * scale, offset, stale,
-                                  cycle, policy, sign))
+                                  cycle, policy, sign, own_range))
         used.setdefault(message, msg)
     for name in per_message:
         if name not in used:

@@ -189,10 +189,10 @@ def _cmd_replay(args) -> None:
     t0 = time.perf_counter()
     r = run_replay(args.log, args.out, config, jobs=args.jobs, channel=args.channel)
     wall = time.perf_counter() - t0
-    n = r.samples
-    speed = (n * 0.01 / wall) if wall > 0 else float("inf")
+    n, driving_s = r.samples, r.driving_s      # the log's clock (a car's bus: not n x 10 ms)
+    speed = (driving_s / wall) if wall > 0 else float("inf")
     restarts = f", {r.restarts} restarts at sensor gaps" if r.restarts else ""
-    print(f"{n} samples ({n * 0.01:.1f} s of driving{restarts}) in {wall:.2f} s = {speed:.0f}x "
+    print(f"{n} samples ({driving_s:.1f} s of driving{restarts}) in {wall:.2f} s = {speed:.0f}x "
           f"real time -> {args.out}")
     print(r.summary())
     if skipped := r.log.skipped():

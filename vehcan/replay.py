@@ -44,6 +44,8 @@ from .fileio import log_span_s
 # looks them up in vehcan.replay_pipeline, so that is where to set them.
 from .replay_pipeline import BATCH, MAX_AHEAD  # noqa: F401 - re-exported
 from .replay_pipeline import _RESTART, _pipelined, _strategy
+# a car's own bus: the daemon's ticks and sample times on the log's clock
+from .replay_ticks import Spans, mapped_stream
 
 # the columns, their units and the formats (CSV, Parquet, MDF 4): vehcan.outputs
 from .outputs import COLUMNS, WHEELS, open_sink  # noqa: F401 - COLUMNS, WHEELS re-exported
@@ -104,6 +106,8 @@ class ReplayResult:
     compiled: bool = False
     #: a car's own bus: mapped signal -> (readings rejected by its range, readings)
     range_rejected: dict = field(default_factory=dict)
+    #: s of driving by the log's clock: each estimator's first-to-last sensor frame, summed
+    driving_s: float = 0.0
 
     def summary(self) -> str:
         """Validity, one line: 'valid (% of samples): Fx 98.9, Fy 97.8, ...'; and a second,
@@ -158,7 +162,7 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
         if signal_map is None:
             stream = _sample_stream(log, restart_gap_s, codec, channel, reading)
         else:
-            stream = _mapped_stream(log, restart_gap_s, signal_map, channel, reading)
+            stream = mapped_stream(log, restart_gap_s, signal_map, channel, reading)
         if jobs == 1:
             _sequential(stream, writer, config, compiled)
         else:
@@ -166,7 +170,8 @@ def run_replay(log: Path, out: Path, config: EstimatorConfig | None = None, *,
         result = ReplayResult(samples=writer.n, restarts=reading.restarts,
                               valid_percent=writer.valid_percent(), log=reading.info,
                               ingest=reading.ingest_stats(), jobs=jobs, compiled=compiled,
-                              range_rejected=reading.range_rejected())
+                              range_rejected=reading.range_rejected(),
+                              driving_s=reading.spans.span_s)
         _check_usable(Path(log), result, channel, mapped=signal_map is not None)
     return result
 
@@ -200,11 +205,12 @@ def _check_usable(log: Path, r: ReplayResult, channel: str | None, mapped: bool 
 
 class _Reading:
     """What `_sample_stream` found, for the report: the log's `LogInfo`, the restarts, the
-    ingest statistics of every estimator."""
+    ingest statistics of every estimator, the stretches' spans on the log's clock."""
 
     def __init__(self, info: LogInfo) -> None:
         self.info = info
         self.restarts = 0
+        self.spans = Spans()
         self.ingests: list[Ingest] = []
 
     def range_rejected(self) -> dict[str, tuple[int, int]]:
@@ -308,60 +314,19 @@ def _sample_stream(log: Path, restart_gap_s: float, codec: Codec, channel: str |
             reading.ingests.append(ingest)
             reading.restarts += 1
             offset = round((t - first_frame_t) / 0.01) * 0.01
+            reading.spans.restart()
             yield _RESTART
         last_frame_t = t
+        reading.spans.frame(t)
         for sample in ingest.feed(frame_id, data, t, is_error=is_error):
             dt = 0.01 if last_t is None else sample.t - last_t
             last_t = sample.t
             yield sample, dt, offset
 
 
-def _mapped_stream(log: Path, restart_gap_s: float, signal_map, channel: str | None,
-                   reading: _Reading):
-    """`_sample_stream` for a car's own bus (`MappedIngest`): the daemon's 100 Hz ticks replayed
-    on the log's clock, half a period after the first frame and every 10 ms from there, each
-    tick's sample made from the frames logged before it (a live daemon's phase against the ECUs'
-    is arbitrary; half a period is its middle). Sample times count from the first frame of each
-    estimator's stretch, as on vehcan's bus."""
-    from .can.mapped_ingest import MappedIngest
-
-    ingest = MappedIngest(signal_map)
-    reading.ingests.append(ingest)
-    last_t = None
-    first_frame_t = last_frame_t = start = None
-    offset = 0.0
-    tick = 0
-    for t, frame_id, data, is_error in read_log(log, ids=set(ingest.input_ids), channel=channel,
-                                                one_channel=True, info=reading.info):
-        if first_frame_t is None:
-            first_frame_t = start = t
-        elif t - last_frame_t > restart_gap_s:
-            ingest, last_t, start, tick = MappedIngest(signal_map), None, t, 0
-            reading.ingests.append(ingest)
-            reading.restarts += 1
-            offset = round((t - first_frame_t) / 0.01) * 0.01
-            yield _RESTART
-        last_frame_t = t
-        while start + (tick + 0.5) * 0.01 < t:          # the ticks before this frame came in
-            for sample in ingest.due(start + (tick + 0.5) * 0.01):
-                sample_t = tick * 0.01
-                dt = 0.01 if last_t is None else sample_t - last_t
-                last_t = sample_t
-                yield _at(sample, sample_t), dt, offset
-            tick += 1
-        ingest.feed(frame_id, data, t, is_error=is_error)
-
-
 def _whole(seconds: float | None) -> int | None:
     """The progress bar's total: whole seconds of driving (None: unknown, a counter)."""
     return None if seconds is None else max(1, round(seconds))
-
-
-def _at(sample, t: float):
-    """``sample`` with its time set to ``t``."""
-    import dataclasses
-
-    return dataclasses.replace(sample, t=t)
 
 
 def _sequential(stream, writer: _Writer, config: EstimatorConfig, compiled: bool) -> None:
